@@ -1,0 +1,52 @@
+"""The stack's executables, by the names `ros2 run snake_control NAME` uses.
+
+Each is imported only when it runs, so starting one node does not import the others.
+`python -m snake_control.executables NAME [args]` is what the lib/snake_control launchers call.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+#: executable name -> module whose main() runs it
+MODULES = {
+    "gait": "snake_control.gait_node",
+    "bridge": "snake_control.bridge_node",
+    "sim": "snake_control.sim_node",
+    "bringup": "snake_control.bringup",
+}
+
+
+def run(name: str, argv: list[str] | None = None) -> int:
+    """Run executable `name` with `argv` (defaults to this process's arguments)."""
+    if name not in MODULES:
+        print(f"snake_control: unknown executable {name!r}; one of {sorted(MODULES)}",
+              file=sys.stderr)
+        return 2
+    main = importlib.import_module(MODULES[name]).main
+    return int(main(argv if argv is not None else sys.argv) or 0)
+
+
+def gait() -> int:
+    return run("gait")
+
+
+def bridge() -> int:
+    return run("bridge")
+
+
+def sim() -> int:
+    return run("sim")
+
+
+def bringup() -> int:
+    return run("bringup")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 2:
+        print(f"usage: python -m snake_control.executables {{{','.join(MODULES)}}} [args]",
+              file=sys.stderr)
+        sys.exit(2)
+    sys.exit(run(sys.argv[1], [sys.argv[0], *sys.argv[2:]]))

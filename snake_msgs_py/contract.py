@@ -1,0 +1,88 @@
+"""Topic names, actuator order, units and the checks every command passes. No ROS import.
+
+Order of actuators (the same everywhere: topics, simulator, serial protocol, firmware pins):
+valve index k = 2*(s-1) + side, segment s = 1 tail, 2 middle, 3 head, side 0 = left, 1 = right.
+Regulator index s-1, one per segment. Left is the robot's left looking from tail to head.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+N_SEGMENTS = 3
+N_VALVES = 2 * N_SEGMENTS
+N_JOINTS = 8
+N_LINKS = 9
+
+SEGMENT_NAMES = ("tail", "middle", "head")
+VALVE_NAMES = tuple(f"{seg}_{side}" for seg in SEGMENT_NAMES for side in ("left", "right"))
+REGULATOR_NAMES = tuple(f"{seg}_regulator" for seg in SEGMENT_NAMES)
+JOINT_NAMES = tuple(f"joint_{j}" for j in range(1, N_JOINTS + 1))
+LINK_NAMES = tuple(f"link_{i}" for i in range(1, N_LINKS + 1))
+
+VALVE_VENTED = 0
+VALVE_OPEN = 1
+
+PA_PER_MPA = 1.0e6
+
+# Topic names are relative, so `-r __ns:=/snake` moves the whole stack.
+TOPIC_VALVE_STATES = "valve_states"            # gait -> sim | bridge
+TOPIC_PRESSURE_SETPOINTS = "pressure_setpoints"  # gait -> sim | bridge
+TOPIC_APPLIED_VALVES = "applied/valve_states"  # sim | bridge -> users
+TOPIC_APPLIED_PRESSURES = "applied/pressures"   # sim | bridge -> users
+TOPIC_DIAGNOSTICS = "/diagnostics"             # sim | bridge -> users (absolute, ROS convention)
+TOPIC_ODOM = "odom"                            # sim -> users
+TOPIC_LINK_POSES = "link_poses"                # sim -> users
+TOPIC_JOINT_STATES = "joint_states"            # sim -> users
+TOPIC_MARKERS = "markers"                      # sim -> users
+
+FRAME_ODOM = "odom"        # world-fixed, the robot starts with its tail centroid at the origin
+FRAME_BASE = "base_link"   # at the centre of mass, x along the mean body axis (tail to head)
+
+#: Commands older than this are treated as lost: chambers vent, setpoints go to zero.
+COMMAND_TIMEOUT_S = 0.5
+
+
+class CommandError(ValueError):
+    """A command that must not be applied; the message says which value and what is allowed."""
+
+
+@dataclass(frozen=True)
+class Command:
+    """Six valve states (0 vented, 1 open) and three gauge pressure setpoints in pascals."""
+
+    valves: tuple[int, ...]
+    pressures_pa: tuple[float, ...]
+
+    @staticmethod
+    def safe() -> Command:
+        """Every valve vented and every setpoint zero: the state after any loss or stop."""
+        return Command((VALVE_VENTED,) * N_VALVES, (0.0,) * N_SEGMENTS)
+
+    @property
+    def is_safe(self) -> bool:
+        return not any(self.valves) and not any(self.pressures_pa)
+
+
+def check_valves(values: Sequence[int]) -> tuple[int, ...]:
+    """Return the six valve states, or raise CommandError naming what is wrong."""
+    if len(values) != N_VALVES:
+        raise CommandError(f"valve_states has {len(values)} values; exactly {N_VALVES} "
+                           f"are allowed, in the order {', '.join(VALVE_NAMES)}")
+    for name, v in zip(VALVE_NAMES, values):
+        if v not in (VALVE_VENTED, VALVE_OPEN):
+            raise CommandError(f"valve {name} = {v!r}; allowed: 0 (vented) or 1 (open)")
+    return tuple(int(v) for v in values)
+
+
+def check_pressures(values: Sequence[float], max_pa: float) -> tuple[float, ...]:
+    """Return the three setpoints in pascals, or raise CommandError naming what is wrong."""
+    if len(values) != N_SEGMENTS:
+        raise CommandError(f"pressure_setpoints has {len(values)} values; exactly {N_SEGMENTS} "
+                           f"are allowed, in the order {', '.join(REGULATOR_NAMES)}")
+    for name, p in zip(REGULATOR_NAMES, values):
+        if not isinstance(p, (int, float)) or not math.isfinite(p) or not 0.0 <= p <= max_pa:
+            raise CommandError(f"setpoint {name} = {p!r} Pa; allowed: 0 to {max_pa:g} Pa")
+    return tuple(float(p) for p in values)

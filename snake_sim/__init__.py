@@ -1,0 +1,1 @@
+"""Pseudo-rigid-body simulator of the three-segment pneumatic soft snake (docs: model.md)."""
