@@ -1,0 +1,24 @@
+# Model parameters of the soft snake (docs: ../shared/docs/model.md; paper Table 1).
+# Every value is in SI units unless the comment says otherwise. Load with
+# snake_sim.params.load_params("config/robot.yaml"); unknown keys are refused.
+robot:
+  m_b: 0.02          # kg, mass of one link
+  a: 0.018           # m, link centroid to its rear end
+  b: 0.018           # m, link centroid to its front end
+  c: 0.018           # m, body axis to each actuator's line (half width)
+  g: 9.81            # m/s^2
+  mu_tf: 0.3         # -, tangential Coulomb friction moving head first (scales' easy way)
+  mu_tb: 0.5         # -, tangential Coulomb friction moving tail first
+  mu_n: 0.5          # -, normal Coulomb friction
+  eta_t: 0.01        # N*s/m, tangential viscous friction
+  eta_n: 0.05        # N*s/m, normal viscous friction
+  v_s: 0.001         # m/s, velocity scale of the smooth sign tanh(v / v_s)
+  c_k: [0.1, 0.1, 0.1, 0.1, 0.1, 0.1]                    # N*s/m, actuator dampers
+  k_w: [0.6, 0.8, 0.0, 0.6, 0.8, 0.0, 0.6, 0.8]          # N*m/rad, joint springs
+  zeta_w: [0.2, 0.2, 1000, 0.2, 0.2, 1000, 0.2, 0.2]     # N*m*s/rad, joint dampers
+  period: 2.0        # s, gait period T
+  shift_percent: 33  # %, lag of each segment behind the one ahead, in percent of T
+  epsilon: 2.0       # -, smoothness of the tanh drive
+  chamber_lag: 0.1   # s, chamber pneumatic lag tau (valve drive)
+  regulator_lag: 0.2 # s, regulator first-order lag (valve drive)
+  k_A: 40.0          # N/MPa, actuator force per unit gauge pressure (valve drive)

@@ -1,0 +1,155 @@
+"""Whole runs of the model: the paper's tanh drive and the valve drive, sampled at 100 Hz.
+
+Directions: `forward` (the scales' friction, mu_tf < mu_tb), `reverse-friction` (the paper's
+simulated reverse undulation: mu_tf and mu_tb swapped) and `reverse-signals` (the physical
+robot's reverse undulation: head and tail signals swapped).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from snake_msgs_py.contract import PA_PER_MPA
+from snake_sim import model
+from snake_sim.gait import actuator_phases, edge_times, valve_pattern
+from snake_sim.metrics import undulation_speed
+from snake_sim.params import N_SEGMENTS, RobotParams
+from snake_sim.snake import DEFAULT_DT, TanhSnake, ValveSnake
+
+DIRECTIONS = ("forward", "reverse-friction", "reverse-signals")
+SAMPLE_DT = 0.01  # s: 100 Hz
+
+
+@dataclass
+class Result:
+    """A sampled run: t (n,), q (n, 11), and what follows from them."""
+
+    t: np.ndarray
+    q: np.ndarray
+    params: RobotParams
+    info: dict[str, object] = field(default_factory=dict)
+
+    @property
+    def link_positions(self) -> np.ndarray:
+        """(n, 9, 2) centroids."""
+        par = model.pack_params(self.params)
+        return np.stack([model.link_positions(q, par) for q in self.q])
+
+    @property
+    def com(self) -> np.ndarray:
+        return np.asarray(self.link_positions.mean(axis=1))
+
+    @property
+    def joint_angles(self) -> np.ndarray:
+        return np.asarray(np.diff(self.q[:, 2:], axis=1))
+
+    @property
+    def speed_m_s(self) -> float:
+        """Undulation speed of model.md: signed, positive head first."""
+        p = self.link_positions
+        return undulation_speed(self.t, p.mean(axis=1), p[:, 0], p[:, -1], self.params.period)
+
+    def summary(self) -> dict[str, object]:
+        com = self.com
+        return {
+            **self.info,
+            "duration_s": float(self.t[-1]),
+            "speed_m_s": self.speed_m_s,
+            "com_initial": [float(x) for x in com[0]],
+            "com_final": [float(x) for x in com[-1]],
+            "displacement_m": float(np.linalg.norm(com[-1] - com[0])),
+            "max_joint_angle_rad": float(np.abs(self.joint_angles).max()),
+        }
+
+
+def _check_direction(direction: str) -> None:
+    if direction not in DIRECTIONS:
+        raise ValueError(f"direction = {direction!r}; allowed: {', '.join(DIRECTIONS)}")
+
+
+def _check_duration(duration: float) -> None:
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration = {duration!r} s: allowed is a number > 0 s")
+
+
+def _params_for(params: RobotParams, direction: str) -> RobotParams:
+    return params.with_reversed_friction() if direction == "reverse-friction" else params
+
+
+def _signal_order(direction: str) -> str:
+    return "reverse" if direction == "reverse-signals" else "forward"
+
+
+def run_tanh(amplitude: float, duration: float, direction: str = "forward",
+             params: RobotParams | None = None, dt: float = DEFAULT_DT) -> Result:
+    """The paper's simulation: tanh drive of amplitude A (N) for `duration` seconds."""
+    _check_direction(direction)
+    _check_duration(duration)
+    p = _params_for(params or RobotParams(), direction)
+    every = _sample_every(dt)
+    snake = TanhSnake(amplitude, actuator_phases(p.shift_percent, _signal_order(direction)),
+                      p, dt)
+    n = _samples(duration)
+    q = np.empty((n + 1, model.NQ))
+    q[0] = snake.q
+    q[1:], _ = snake.advance(n * SAMPLE_DT, sample_every=every)
+    info = {"drive": "tanh", "amplitude_N": float(amplitude), "direction": direction, "dt_s": dt}
+    return Result(np.arange(n + 1) * SAMPLE_DT, q, p, info)
+
+
+def run_valves(pressure_mpa: float, duration: float, direction: str = "forward",
+               params: RobotParams | None = None, dt: float = DEFAULT_DT) -> Result:
+    """The valve drive: the gait's square waves, every regulator set to `pressure_mpa`.
+
+    The valves switch exactly at the gait's edges; regulators start at zero and chambers vented.
+    """
+    _check_direction(direction)
+    _check_duration(duration)
+    p = _params_for(params or RobotParams(), direction)
+    snake = ValveSnake(p, dt)
+    if not (isinstance(pressure_mpa, (int, float)) and pressure_mpa >= 0.0
+            and pressure_mpa * PA_PER_MPA <= snake.max_pressure_pa):
+        raise ValueError(f"pressure = {pressure_mpa!r} MPa: allowed is 0 to "
+                         f"{snake.max_pressure_pa / PA_PER_MPA:g} MPa")
+    order = _signal_order(direction)
+    setpoints = (pressure_mpa * PA_PER_MPA,) * N_SEGMENTS
+    n = _samples(duration)
+    _sample_every(dt)
+    q = np.empty((n + 1, model.NQ))
+    q[0] = snake.q
+    edges = [*edge_times(0.0, n * SAMPLE_DT, p.period, p.shift_percent, order), math.inf]
+    next_edge = 0
+    snake.command(valve_pattern(0.0, p.period, p.shift_percent, order), setpoints)
+    for row in range(1, n + 1):
+        t_end = row * SAMPLE_DT
+        while edges[next_edge] <= t_end + 1e-9:
+            te = edges[next_edge]
+            snake.advance(max(te - snake.time, 0.0))
+            snake.time = te
+            # the pattern just after the edge
+            snake.command(valve_pattern(te + 1e-9, p.period, p.shift_percent, order), setpoints)
+            next_edge += 1
+        snake.advance(max(t_end - snake.time, 0.0))
+        snake.time = t_end
+        q[row] = snake.q
+    info = {"drive": "valves", "pressure_MPa": float(pressure_mpa), "direction": direction,
+            "dt_s": dt}
+    return Result(np.arange(n + 1) * SAMPLE_DT, q, p, info)
+
+
+def _samples(duration: float) -> int:
+    n = round(duration / SAMPLE_DT)
+    if n < 1 or abs(n * SAMPLE_DT - duration) > 1e-9:
+        raise ValueError(f"duration = {duration!r} s: allowed is a multiple of {SAMPLE_DT} s")
+    return n
+
+
+def _sample_every(dt: float) -> int:
+    every = round(SAMPLE_DT / dt)
+    if every < 1 or abs(every * dt - SAMPLE_DT) > 1e-12:
+        raise ValueError(f"dt = {dt!r} s: allowed is a step that divides {SAMPLE_DT} s "
+                         "(the 100 Hz output)")
+    return every

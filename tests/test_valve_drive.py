@@ -1,0 +1,76 @@
+"""The steppable valve drive: commands, lags, the safe state, and stepping in pieces."""
+
+import math
+
+import numpy as np
+import pytest
+
+from snake_msgs_py.contract import CommandError
+from snake_sim.simulate import run_valves
+from snake_sim.snake import ValveSnake
+
+OPEN_TAIL_LEFT = (1, 0, 0, 0, 0, 0)
+
+
+def test_chambers_and_regulators_follow_with_their_lags():
+    snake = ValveSnake()
+    snake.command(OPEN_TAIL_LEFT, (5e5, 0.0, 2e5))
+    snake.advance(0.1)  # one chamber lag tau, half a regulator lag
+    w = snake.chamber_drive()
+    assert w[0] == pytest.approx(1 - 2 * math.exp(-1), rel=1e-12)
+    assert np.allclose(w[1:], -1.0)
+    expected = np.array([5e5, 0.0, 2e5]) * (1 - math.exp(-0.5))
+    np.testing.assert_allclose(snake.applied_pressures_pa(), expected, rtol=1e-12)
+
+
+def test_open_left_chamber_bends_its_segment_to_the_right():
+    snake = ValveSnake()
+    snake.command(OPEN_TAIL_LEFT, (5.5e5,) * 3)
+    snake.advance(1.0)
+    phi = snake.joint_angles()
+    assert phi[0] < -0.1 and phi[1] < -0.1  # joints inside the tail segment turn clockwise
+
+
+@pytest.mark.parametrize(("valves", "pressures", "match"), [
+    ((1, 0, 0), (5e5,) * 3, "valve_states has 3 values"),
+    ((1, 0, 2, 0, 0, 0), (5e5,) * 3, "valve middle_left = 2"),
+    (OPEN_TAIL_LEFT, (5e5, float("nan"), 5e5), "middle_regulator = nan"),
+    (OPEN_TAIL_LEFT, (5e5, 5e5, 2e6), r"head_regulator = 2000000.0 Pa; allowed: 0 to 900000"),
+    (OPEN_TAIL_LEFT, (-1.0, 5e5, 5e5), "tail_regulator = -1.0"),
+])
+def test_malformed_commands_are_refused_and_change_nothing(valves, pressures, match):
+    snake = ValveSnake()
+    snake.command((0, 1, 0, 1, 0, 1), (4e5,) * 3)
+    with pytest.raises(CommandError, match=match):
+        snake.command(valves, pressures)
+    assert snake.valves == (0, 1, 0, 1, 0, 1)
+    np.testing.assert_array_equal(snake.setpoints_pa, (4e5,) * 3)
+
+
+def test_vent_takes_pressure_and_drive_away():
+    snake = ValveSnake()
+    snake.command((1, 0, 1, 0, 1, 0), (6e5,) * 3)
+    snake.advance(1.0)
+    snake.vent()
+    snake.advance(2.0)  # ten regulator lags
+    assert snake.applied_pressures_pa().max() < 6e5 * math.exp(-9)
+    assert np.allclose(snake.chamber_drive(), -1.0)
+
+
+def test_stepping_in_pieces_equals_one_advance():
+    whole, pieces = ValveSnake(), ValveSnake()
+    for s in (whole, pieces):
+        s.command((1, 0, 0, 1, 1, 0), (5.5e5,) * 3)
+    whole.advance(1.0)
+    for _ in range(100):
+        pieces.advance(0.01)
+    np.testing.assert_allclose(pieces.q, whole.q, atol=1e-10)
+    np.testing.assert_allclose(pieces.chamber_drive(), whole.chamber_drive(), atol=1e-12)
+
+
+def test_valve_run_moves_at_the_speed_model_md_describes():
+    """model.md: 0.40-0.65 MPa gives 16-26 N and about 1-2 cm/s, head first."""
+    for pressure in (0.40, 0.65):
+        result = run_valves(pressure, 20.0)
+        assert 0.005 < result.speed_m_s < 0.03
+        assert 0.5 < result.summary()["max_joint_angle_rad"] < 1.2
