@@ -1,0 +1,103 @@
+"""Valve edge timing of the gait node against its ideal schedule. Prints figures; asserts nothing.
+
+    python -m benchmarks.bench_gait_timing [--duration 60] [--period 0.5] [--rate 20]
+
+The gait runs in its own process on the system clock. It is started through /gait/enable,
+whose answer gives the anchor (the pattern's t = 0 on the node clock); the ideal time of every
+edge follows from it (snake_control.scheduler, the same pure code). A probe in this process
+records valve_states with the system clock at receipt, so each figure is the whole way from the
+gait's timer to a subscriber: timer wake-up + publish + DDS delivery on localhost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from tests import rosproc
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="wall seconds to record")
+    parser.add_argument("--period", type=float, default=0.5, help="gait period, s")
+    parser.add_argument("--shift", type=int, default=33, help="shift_percent")
+    parser.add_argument("--rate", type=int, default=20, help="publish_rate_hz")
+    args = parser.parse_args(argv)
+
+    from std_msgs.msg import UInt8MultiArray
+    from std_srvs.srv import SetBool
+
+    from snake_control.scheduler import GaitScheduler, GaitSettings
+    from snake_msgs_py.contract import TOPIC_VALVE_STATES
+    from snake_msgs_py.messages import COMMAND_QOS
+
+    with tempfile.TemporaryDirectory(prefix="bench-gait-") as tmp:
+        rosproc.isolate_this_process(Path(tmp) / "log")
+        with rosproc.ros_env(Path(tmp) / "ros_log") as env:
+            group = rosproc.ProcessGroup(env)
+            probe = rosproc.Probe(env.domain_id)
+            try:
+                rec = probe.record(TOPIC_VALVE_STATES, UInt8MultiArray, COMMAND_QOS)
+                gait = group.executable("gait", "-p", "autostart:=false",
+                                        "-p", f"period:={args.period}",
+                                        "-p", f"shift_percent:={args.shift}",
+                                        "-p", f"publish_rate_hz:={args.rate}")
+                probe.wait_for_publishers(TOPIC_VALVE_STATES)
+                probe.wait_for_messages(rec, 1)
+                res = probe.call("/gait/enable", SetBool, SetBool.Request(data=True))
+                match = re.search(r"anchored at t = ([0-9.]+) s", res.message)
+                assert match, res.message
+                anchor = float(match.group(1))
+                cpu0 = cpu_seconds(gait.pid)
+                end = anchor + args.duration
+                rosproc.wait_for(lambda: rec.snapshot()[-1].wall >= end, args.duration + 30,
+                                 "the recording")
+                cpu = (cpu_seconds(gait.pid) - cpu0) / args.duration
+            finally:
+                probe.close()
+                group.stop_all()
+
+    samples = [s for s in rec.snapshot() if s.wall >= anchor - 0.01]
+    ideal = GaitScheduler(GaitSettings(period_s=args.period, shift_percent=float(args.shift)),
+                          anchor)
+    edges = []  # (ideal time, valve index) of every change in the ideal schedule
+    t = anchor - 1e-9
+    while t < end + 1.0:
+        before = ideal.command_at(t).valves
+        t = ideal.next_event_after(t)
+        after = ideal.command_at(t).valves
+        edges += [(t, k) for k in range(6) if before[k] != after[k]]
+    errors = []
+    prev = tuple(bytes(samples[0].msg.data))
+    for s in samples[1:]:
+        cur = tuple(bytes(s.msg.data))
+        for k in range(6):
+            if cur[k] != prev[k]:
+                nearest = min((abs(s.wall - te), s.wall - te) for te, kk in edges if kk == k)
+                errors.append(nearest[1])
+        prev = cur
+    e = np.array(errors) * 1e3
+    a = np.abs(e)
+    print(f"gait valve edges: {len(e)} changes over {args.duration:g} s, period "
+          f"{args.period:g} s, shift {args.shift} %, publish_rate_hz {args.rate}")
+    print(f"  late by (ms, receipt minus ideal): p50 {np.percentile(e, 50):.3f}  "
+          f"p99 {np.percentile(e, 99):.3f}  max {e.max():.3f}  min {e.min():.3f}")
+    print(f"  |error| p50 {np.percentile(a, 50):.3f} ms  p99 {np.percentile(a, 99):.3f} ms "
+          f"(target p99 < 2 ms)")
+    print(f"  gait CPU: {cpu * 100:.1f} % of one core")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,344 @@
+// Snake valve firmware for an Arduino Uno R3: six solenoid valves and three SMC ITV regulators,
+// commanded by the host over USB serial with the binary protocol of firmware/PROTOCOL.md.
+//
+// Safety first: any output change comes only from a frame that passed COBS, CRC, version, type
+// and length checks; no valid command for COMMAND_TIMEOUT_MS vents every valve and zeroes every
+// setpoint; the AVR watchdog resets a hung loop; every setpoint is clamped to MAX_SIGNAL.
+// Static memory only: no malloc, no String, no Arduino Serial (our own small UART driver counts
+// hardware overruns and framing errors, which HardwareSerial hides).
+
+#include <Arduino.h>
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <avr/wdt.h>
+#include <string.h>
+#include <util/atomic.h>
+#include <util/crc16.h>
+
+#include "config.h"
+
+// ---------------------------------------------------------------------------------------------
+// Protocol constants (PROTOCOL.md)
+static const uint8_t TYPE_COMMAND = 0x01;
+static const uint8_t TYPE_HELLO = 0x02;
+static const uint8_t TYPE_READY = 0x81;
+static const uint8_t TYPE_STATUS = 0x82;
+#ifdef SNAKE_TEST_HOOKS
+static const uint8_t TYPE_TEST_HANG = 0x7E;  // never in a flashed build (make TEST_HOOKS=1)
+#endif
+static const uint8_t HEADER_LEN = 3;  // version, type, seq
+static const uint8_t CRC_LEN = 2;
+static const uint8_t MAX_FRAME = 48;  // decoded: header + body + crc
+static const uint8_t MAX_ENCODED = MAX_FRAME + 1;
+static const uint8_t COMMAND_BODY = 7;
+static const uint8_t FLAG_WATCHDOG = 0x01;
+static const uint8_t FLAG_CLAMPED = 0x02;
+
+// ---------------------------------------------------------------------------------------------
+// UART0 driver: interrupt-driven ring buffers, sizes powers of two.
+static const uint8_t RX_SIZE = 128;
+static const uint8_t TX_SIZE = 64;
+static volatile uint8_t rx_buf[RX_SIZE];
+static volatile uint8_t rx_head, rx_tail;
+static volatile uint8_t tx_buf[TX_SIZE];
+static volatile uint8_t tx_head, tx_tail;
+static volatile uint16_t isr_overruns;  // bytes lost: hardware DOR or ring full
+static volatile uint16_t isr_uart_fe;   // UART stop-bit errors
+
+ISR(USART_RX_vect) {
+  uint8_t status = UCSR0A;
+  uint8_t c = UDR0;
+  if (status & _BV(DOR0)) isr_overruns++;
+  if (status & _BV(FE0)) isr_uart_fe++;
+  uint8_t next = (uint8_t)((rx_head + 1) & (RX_SIZE - 1));
+  if (next == rx_tail) {
+    isr_overruns++;
+    return;
+  }
+  rx_buf[rx_head] = c;
+  rx_head = next;
+}
+
+ISR(USART_UDRE_vect) {
+  if (tx_head == tx_tail) {
+    UCSR0B &= (uint8_t)~_BV(UDRIE0);
+    return;
+  }
+  UDR0 = tx_buf[tx_tail];
+  tx_tail = (uint8_t)((tx_tail + 1) & (TX_SIZE - 1));
+}
+
+static void uart_begin(uint32_t baud) {
+  uint16_t setting = (uint16_t)((F_CPU / 4 / baud - 1) / 2);  // U2X mode, as the Arduino core
+  UCSR0A = _BV(U2X0);
+  UBRR0H = (uint8_t)(setting >> 8);
+  UBRR0L = (uint8_t)setting;
+  UCSR0C = _BV(UCSZ01) | _BV(UCSZ00);  // 8N1
+  UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0);
+}
+
+static int16_t uart_read() {
+  if (rx_head == rx_tail) return -1;
+  uint8_t c = rx_buf[rx_tail];
+  rx_tail = (uint8_t)((rx_tail + 1) & (RX_SIZE - 1));
+  return c;
+}
+
+static void uart_write(uint8_t c) {
+  uint8_t next = (uint8_t)((tx_head + 1) & (TX_SIZE - 1));
+  while (next == tx_tail) {
+    wdt_reset();  // a full queue drains at the baud rate; never long
+  }
+  tx_buf[tx_head] = c;
+  tx_head = next;
+  UCSR0B |= _BV(UDRIE0);
+}
+
+// ---------------------------------------------------------------------------------------------
+// State and counters
+static uint32_t good_frames, crc_errors, framing_errors, overruns, rejected;
+static uint8_t applied_valves;       // bit k = valve k
+static uint16_t applied_signal[3];   // after the clamp
+static uint8_t flags = FLAG_WATCHDOG;  // safe until the first valid command
+static uint8_t ack_seq, tx_seq;
+static uint32_t last_command_ms, last_status_ms;
+static uint8_t reset_cause;
+
+// Saved before the Arduino core runs: a watchdog reset leaves the WDT on with a 15 ms period.
+void early_init() __attribute__((naked, used, section(".init3")));
+void early_init() {
+  reset_cause = MCUSR;
+  MCUSR = 0;
+  wdt_disable();
+}
+
+static void set_outputs(uint8_t valves, const uint16_t signal[3]) {
+  // One write to PORTD changes all six valves at once.
+  PORTD = (uint8_t)((PORTD & (uint8_t)~VALVE_MASK) | (uint8_t)((valves & 0x3F) << VALVE_FIRST_BIT));
+  applied_valves = (uint8_t)(valves & 0x3F);
+  for (uint8_t i = 0; i < 3; i++) {
+    applied_signal[i] = signal[i];
+    uint8_t duty = (uint8_t)(((uint32_t)signal[i] * 255UL + 32767UL) / 65535UL);
+    analogWrite(REGULATOR_PINS[i], duty);
+  }
+}
+
+static void set_safe() {
+  static const uint16_t zero[3] = {0, 0, 0};
+  set_outputs(0, zero);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Framing: CRC-16/CCITT-FALSE, COBS, send
+static uint16_t crc16(const uint8_t* data, uint8_t len) {
+  uint16_t crc = 0xFFFF;
+  for (uint8_t i = 0; i < len; i++) crc = _crc_xmodem_update(crc, data[i]);
+  return crc;
+}
+
+// Returns the decoded length, or -1 if `in` is not valid COBS or does not fit `out`.
+static int16_t cobs_decode(const uint8_t* in, uint8_t len, uint8_t* out, uint8_t cap) {
+  uint8_t o = 0;
+  uint16_t i = 0;
+  while (i < len) {
+    uint8_t code = in[i];
+    if (code == 0 || i + code > len) return -1;
+    for (uint8_t j = 1; j < code; j++) {
+      if (o >= cap) return -1;
+      out[o++] = in[i + j];
+    }
+    i += code;
+    if (code != 0xFF && i < len) {
+      if (o >= cap) return -1;
+      out[o++] = 0;
+    }
+  }
+  return o;
+}
+
+static void send_frame(uint8_t type, const uint8_t* body, uint8_t body_len) {
+  uint8_t raw[MAX_FRAME];
+  raw[0] = PROTOCOL_VERSION;
+  raw[1] = type;
+  raw[2] = tx_seq++;
+  memcpy(raw + HEADER_LEN, body, body_len);
+  uint8_t n = (uint8_t)(HEADER_LEN + body_len);
+  uint16_t crc = crc16(raw, n);
+  raw[n++] = (uint8_t)(crc >> 8);
+  raw[n++] = (uint8_t)crc;
+  // COBS encode on the fly: for each run, emit the code then the run's bytes.
+  uint8_t start = 0;
+  while (start <= n) {
+    uint8_t end = start;
+    while (end < n && raw[end] != 0 && end - start < 254) end++;
+    uint8_t run_len = (uint8_t)(end - start);
+    uart_write((uint8_t)(run_len + 1));
+    for (uint8_t i = start; i < end; i++) uart_write(raw[i]);
+    if (end - start == 254 && end < n) {
+      start = end;  // 0xFF block: no implied zero
+    } else {
+      start = (uint8_t)(end + 1);  // skip the zero this block stands for
+    }
+  }
+  uart_write(0x00);
+}
+
+static void put_u16(uint8_t* p, uint16_t v) {
+  p[0] = (uint8_t)v;
+  p[1] = (uint8_t)(v >> 8);
+}
+
+static void put_u32(uint8_t* p, uint32_t v) {
+  for (uint8_t i = 0; i < 4; i++) p[i] = (uint8_t)(v >> (8 * i));
+}
+
+static void send_ready() {
+  uint8_t body[8];
+  body[0] = FW_VERSION_MAJOR;
+  body[1] = FW_VERSION_MINOR;
+  body[2] = FW_VERSION_PATCH;
+  body[3] = reset_cause;
+  put_u16(body + 4, MAX_SIGNAL);
+  put_u16(body + 6, COMMAND_TIMEOUT_MS);
+  send_frame(TYPE_READY, body, sizeof body);
+}
+
+static void send_status() {
+  uint8_t body[33];
+  body[0] = ack_seq;
+  body[1] = applied_valves;
+  for (uint8_t i = 0; i < 3; i++) put_u16(body + 2 + 2 * i, applied_signal[i]);
+  body[8] = flags;
+  put_u32(body + 9, good_frames);
+  put_u32(body + 13, crc_errors);
+  put_u32(body + 17, framing_errors);
+  put_u32(body + 21, overruns);
+  put_u32(body + 25, rejected);
+  put_u32(body + 29, millis());
+  send_frame(TYPE_STATUS, body, sizeof body);
+  last_status_ms = millis();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Receiving: a frame is acted on only after every check passed.
+static void handle_frame(const uint8_t* raw, uint8_t len) {
+  if (len < HEADER_LEN + CRC_LEN) {
+    framing_errors++;
+    return;
+  }
+  uint16_t crc = (uint16_t)((uint16_t)raw[len - 2] << 8 | raw[len - 1]);
+  if (crc16(raw, (uint8_t)(len - CRC_LEN)) != crc) {
+    crc_errors++;
+    return;
+  }
+  uint8_t body_len = (uint8_t)(len - HEADER_LEN - CRC_LEN);
+  const uint8_t* body = raw + HEADER_LEN;
+  if (raw[0] != PROTOCOL_VERSION) {
+    rejected++;
+    return;
+  }
+  if (raw[1] == TYPE_COMMAND && body_len == COMMAND_BODY && (body[0] & 0xC0) == 0) {
+    good_frames++;
+    uint16_t signal[3];
+    bool clamped = false;
+    for (uint8_t i = 0; i < 3; i++) {
+      signal[i] = (uint16_t)(body[1 + 2 * i] | (uint16_t)body[2 + 2 * i] << 8);
+      if (signal[i] > MAX_SIGNAL) {
+        signal[i] = MAX_SIGNAL;
+        clamped = true;
+      }
+    }
+    set_outputs(body[0], signal);
+    ack_seq = raw[2];
+    last_command_ms = millis();
+    uint8_t old = flags;
+    flags = clamped ? FLAG_CLAMPED : 0;
+    if (old & FLAG_WATCHDOG) send_status();  // the host sees the recovery at once
+  } else if (raw[1] == TYPE_HELLO && body_len == 0) {
+    good_frames++;
+    send_ready();
+#ifdef SNAKE_TEST_HOOKS
+  } else if (raw[1] == TYPE_TEST_HANG && body_len == 0) {
+    for (;;) {
+      __asm__ __volatile__("nop");  // test builds only: a hung loop for the hardware watchdog
+    }
+#endif
+  } else {
+    rejected++;  // unknown type, wrong body length or valve bits beyond the six
+  }
+}
+
+static uint8_t enc_buf[MAX_ENCODED];
+static uint8_t enc_len;
+static bool enc_bad;           // oversize or bytes lost: drop at the next delimiter
+static uint16_t seen_overruns, seen_uart_fe;
+
+static void poll_uart() {
+  uint16_t ovr, fe;
+  ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+    ovr = isr_overruns;
+    fe = isr_uart_fe;
+  }
+  if (ovr != seen_overruns) {
+    overruns += (uint16_t)(ovr - seen_overruns);
+    seen_overruns = ovr;
+    enc_bad = true;  // counted as an overrun; the damaged frame is not counted again
+  }
+  if (fe != seen_uart_fe) {
+    framing_errors += (uint16_t)(fe - seen_uart_fe);
+    seen_uart_fe = fe;
+    enc_bad = true;
+  }
+  for (uint8_t budget = 0; budget < 64; budget++) {
+    int16_t c = uart_read();
+    if (c < 0) return;
+    if (c == 0) {
+      if (!enc_bad && enc_len > 0) {
+        uint8_t raw[MAX_FRAME];
+        int16_t n = cobs_decode(enc_buf, enc_len, raw, sizeof raw);
+        if (n < 0) {
+          framing_errors++;
+        } else {
+          handle_frame(raw, (uint8_t)n);
+        }
+      }
+      enc_len = 0;
+      enc_bad = false;
+    } else if (!enc_bad) {
+      if (enc_len >= sizeof enc_buf) {
+        framing_errors++;  // longer than any frame
+        enc_bad = true;
+      } else {
+        enc_buf[enc_len++] = (uint8_t)c;
+      }
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+void setup() {
+  PORTD &= (uint8_t)~VALVE_MASK;  // low before they become outputs: valves stay vented
+  DDRD |= VALVE_MASK;
+  for (uint8_t i = 0; i < 3; i++) {
+    digitalWrite(REGULATOR_PINS[i], LOW);
+    pinMode(REGULATOR_PINS[i], OUTPUT);
+  }
+  set_safe();
+  uart_begin(SNAKE_BAUD);
+  sei();
+  wdt_enable(WDTO_120MS);
+  send_ready();
+  send_status();
+}
+
+void loop() {
+  wdt_reset();
+  poll_uart();
+  uint32_t now = millis();
+  if (!(flags & FLAG_WATCHDOG) && now - last_command_ms >= WATCHDOG_TRIP_MS) {
+    set_safe();
+    flags = FLAG_WATCHDOG;
+    send_status();
+  }
+  if (now - last_status_ms >= STATUS_PERIOD_MS) send_status();
+}

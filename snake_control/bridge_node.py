@@ -1,0 +1,206 @@
+"""The hardware bridge: `ros2 run snake_control bridge --ros-args -p port:=/dev/ttyACM0`.
+
+Subscribes to the gait's `valve_states` and `pressure_setpoints`, refuses (logs, counts, never
+sends) a malformed message or a setpoint outside the hardware profile's regulator range, and
+streams the command to the Uno firmware through snake_control.serial_link. Publishes
+`applied/valve_states`, `applied/pressures` and /diagnostics through
+snake_control.actuator_status, exactly as the simulation node does. A lost port is reported and
+reconnected with backoff; on shutdown the last frame sent is the safe state.
+
+Parameters (read at start):
+
+- `hardware_profile` (string): a config/hardware_*.yaml file; default the ITV2050 profile.
+- `port` (string): serial port; default the profile's `serial.port`.
+- `baud` (integer): default the profile's `serial.baud`.
+- `command_rate_hz` (double): steady command rate, the firmware's heartbeat; default the
+  profile's `serial.command_rate_hz` (50).
+- `hardware_id` (string, default `snake_uno`): the DiagnosticStatus hardware_id.
+- `diagnostics_period_s` (double, default 1.0).
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray, UInt8MultiArray
+
+from snake_control import hardware_profile
+from snake_control.actuator_status import LINK_CONNECTING, LINK_DOWN, LINK_UP, ActuatorStatus
+from snake_control.hardware_profile import HardwareProfile, ProfileError, SetpointOutOfRangeError
+from snake_control.node_main import StartupError, run_node
+from snake_control.protocol import PROTOCOL_VERSION, StatusFrame
+from snake_control.serial_link import LinkConfig, LinkEvent, LinkState, SerialLink
+from snake_msgs_py.contract import (
+    COMMAND_TIMEOUT_S,
+    N_SEGMENTS,
+    N_VALVES,
+    TOPIC_PRESSURE_SETPOINTS,
+    TOPIC_VALVE_STATES,
+)
+from snake_msgs_py.messages import (
+    COMMAND_QOS,
+    MalformedCommand,
+    pressures_from_msg,
+    valves_from_msg,
+)
+
+NODE_NAME = "bridge"
+_LINK_STATES = {LinkState.UP: LINK_UP, LinkState.DOWN: LINK_DOWN,
+                LinkState.CONNECTING: LINK_CONNECTING}
+
+
+class BridgeNode(Node):
+    """Wires topics and parameters to a SerialLink; the logic lives in the pure modules."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        self._log = self.get_logger()  # type: ignore[no-untyped-call]
+        path = self.declare_parameter("hardware_profile", "").value
+        port = self.declare_parameter("port", "").value
+        baud = self.declare_parameter("baud", 0).value
+        rate = self.declare_parameter("command_rate_hz", 0.0).value
+        hardware_id = self.declare_parameter("hardware_id", "snake_uno").value
+        diag_period = self.declare_parameter("diagnostics_period_s", 1.0).value
+        try:
+            self.profile: HardwareProfile = hardware_profile.load(path or None)
+        except ProfileError as exc:
+            raise StartupError(str(exc)) from None
+        rate = float(rate) or self.profile.command_rate_hz
+        if not 5.0 <= rate <= 500.0:
+            raise StartupError(f"command_rate_hz = {rate:g}; allowed 5 to 500 Hz (the firmware "
+                               "vents after 250 ms without a command)")
+        baud = int(baud) or self.profile.baud
+        if baud not in hardware_profile.STANDARD_BAUDS:
+            raise StartupError(f"baud = {baud}; allowed: one of "
+                               f"{list(hardware_profile.STANDARD_BAUDS)} (the firmware's is "
+                               "115200 unless built with make BAUD=...)")
+        self.link_config = LinkConfig(port=str(port) or self.profile.port, baud=baud,
+                                      command_period_s=1.0 / rate)
+        self.status = ActuatorStatus(self, hardware_id=str(hardware_id),
+                                     firmware_version="unknown (no READY yet)",
+                                     diagnostics_period_s=float(diag_period))
+        self.status.extra_values.update({
+            "port": self.link_config.port,
+            "regulator": self.profile.regulator_model,
+            "max setpoint Pa": f"{self.profile.max_setpoint_pa:g}",
+        })
+        self._valves: tuple[tuple[int, ...], float] | None = None
+        self._pressures: tuple[tuple[float, ...], float] | None = None
+        # Link thread -> executor: statuses and events, delivered through a guard condition.
+        self._inbox: queue.SimpleQueue[StatusFrame | LinkEvent] = queue.SimpleQueue()
+        self._wake = self.create_guard_condition(self._drain_inbox)
+        self._lock = threading.Lock()
+        self.create_subscription(UInt8MultiArray, TOPIC_VALVE_STATES, self._on_valves,
+                                 COMMAND_QOS)
+        self.create_subscription(Float64MultiArray, TOPIC_PRESSURE_SETPOINTS, self._on_pressures,
+                                 COMMAND_QOS)
+        self.link = SerialLink(self.link_config, on_status=self._from_link,
+                               on_event=self._from_link).start()
+        self._log.info(
+            f"bridge to {self.link_config.port} at {self.link_config.baud} baud, "
+            f"{rate:g} Hz, profile {self.profile.source} ({self.profile.regulator_model}, "
+            f"setpoints 0 or {self.profile.pressure_min_pa:g}-{self.profile.max_setpoint_pa:g} Pa)")
+
+    # --- topics -> link ---------------------------------------------------------------------
+
+    def _on_valves(self, msg: UInt8MultiArray) -> None:
+        try:
+            valves = valves_from_msg(msg)
+        except MalformedCommand as exc:
+            self.status.command_refused(exc.kind, str(exc))
+            return
+        self.status.command_accepted()
+        self._valves = (valves, time.monotonic())
+        self._push()
+
+    def _on_pressures(self, msg: Float64MultiArray) -> None:
+        try:
+            pressures = self.profile.check_setpoints(
+                pressures_from_msg(msg, self.profile.max_setpoint_pa))
+        except MalformedCommand as exc:
+            self.status.command_refused(exc.kind, self._explain(str(exc)))
+            return
+        except SetpointOutOfRangeError as exc:
+            self.status.command_refused(exc.kind, str(exc))
+            return
+        self.status.command_accepted()
+        self._pressures = (pressures, time.monotonic())
+        self._push()
+
+    def _explain(self, reason: str) -> str:
+        return f"{reason} ({self.profile.regulator_model} profile {self.profile.source})"
+
+    def _push(self) -> None:
+        """Send the newest valves and pressures; a half older than the contract's timeout is 0."""
+        now = time.monotonic()
+        valves = (self._valves[0] if self._valves and now - self._valves[1] <= COMMAND_TIMEOUT_S
+                  else (0,) * N_VALVES)
+        pressures = (self._pressures[0]
+                     if self._pressures and now - self._pressures[1] <= COMMAND_TIMEOUT_S
+                     else (0.0,) * N_SEGMENTS)
+        signals = [self.profile.to_signal(p) for p in pressures]
+        self.link.set_command(valves, signals, valid_for_s=COMMAND_TIMEOUT_S)
+
+    # --- link -> topics -------------------------------------------------------------------------
+
+    def _from_link(self, item: StatusFrame | LinkEvent) -> None:
+        """Called in the link thread: hand over to the executor."""
+        self._inbox.put(item)
+        self._wake.trigger()  # type: ignore[no-untyped-call]
+
+    def _drain_inbox(self) -> None:
+        while True:
+            try:
+                item = self._inbox.get_nowait()
+            except queue.Empty:
+                break
+            if isinstance(item, LinkEvent):
+                self._on_event(item)
+            else:
+                self._on_status(item)
+        self.status.set_link(_LINK_STATES[self.link.state])
+
+    def _on_event(self, event: LinkEvent) -> None:
+        log = self._log
+        if event.kind in ("opened", "ready"):
+            log.info(event.message)
+        else:
+            log.warning(event.message)
+        if event.kind == "ready" and self.link.ready is not None:
+            self.status.firmware_version = (f"{self.link.ready.firmware_version_str} "
+                                            f"(protocol {PROTOCOL_VERSION})")
+            self.status.extra_values["firmware max signal"] = str(self.link.ready.max_signal)
+
+    def _on_status(self, frame: StatusFrame) -> None:
+        self.status.set_watchdog(frame.watchdog_tripped)
+        self.status.applied(frame.valves, [self.profile.from_signal(s) for s in frame.signals])
+        host = self.link.decoder_counters
+        self.status.extra_values.update({
+            "firmware good frames": str(frame.good_frames),
+            "firmware crc errors": str(frame.crc_errors),
+            "firmware framing errors": str(frame.framing_errors),
+            "firmware overruns": str(frame.overruns),
+            "firmware rejected frames": str(frame.rejected),
+            "firmware uptime s": f"{frame.uptime_ms / 1000:.3f}",
+            "firmware clamped": "yes" if frame.flags & 0x02 else "no",
+            "host crc errors": str(host.crc_errors),
+            "host framing errors": str(host.framing_errors),
+            "reconnects": str(self.link.counters.reconnects),
+            "firmware resets": str(self.link.counters.firmware_resets),
+        })
+
+    def on_exit(self) -> None:
+        """Ctrl-C/SIGTERM: the last frame written is the safe state, then the port closes."""
+        self.link.close(send_safe=True)
+        self._log.info("sent the safe state and closed the port")
+
+    def destroy_node(self) -> None:
+        self.link.close(send_safe=True)  # no-op after on_exit; covers an exit without it
+        super().destroy_node()  # type: ignore[no-untyped-call]
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(argv, BridgeNode)

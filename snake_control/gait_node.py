@@ -1,0 +1,296 @@
+"""The gait scheduler node: `ros2 run snake_control gait --ros-args -p pressure:=0.55`.
+
+Publishes `valve_states` and `pressure_setpoints` (snake_msgs_py.messages.TOPICS): at every
+valve edge, on a timer of its own for that edge (the time comes from snake_control.scheduler,
+computed from the node's clock, so edges do not drift and `use_sim_time` works), and at
+`publish_rate_hz` in between, which is what keeps the actuators' 0.5 s watchdog fed.
+
+Parameters (all but max_pressure can change at run time; a change takes effect at the next
+period boundary; a refused value leaves the old one running and the reason says why):
+
+- `pressure` (double, MPa, default 0.55): every regulator's setpoint; above 0, at most
+  max_pressure. Topics carry it in pascals.
+- `max_pressure` (double, MPa, default 0.65, read-only): the highest pressure allowed.
+- `period` (double, s, default 2.0, 0.2 to 60).
+- `shift_percent` (integer, % of period, default 33, 0 to 100): lag of each segment.
+- `direction` (string, default forward): `forward` (head leads) or `reverse` (the head's and
+  the tail's signals swapped, as in the paper's experiment).
+- `mode` (string, default undulation): `undulation` (left/right in antiphase) or `peristaltic`
+  (both chambers of a segment together, the paper's section 3.2 test).
+- `publish_rate_hz` (integer, Hz, default 20, 1 to 1000): repeat rate between edges.
+- `autostart` (bool, default true): run from the start, or wait for `~/enable`.
+
+Service `~/enable` (std_srvs/SetBool): true starts (the response message gives the start time on
+the node clock), false stops: every valve vented and every setpoint zero, published at once and
+repeated at publish_rate_hz. Ctrl-C/SIGTERM sends the same safe state last, before exiting.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.duration import Duration
+from rclpy.exceptions import InvalidParameterValueException, ParameterException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray, UInt8MultiArray
+from std_srvs.srv import SetBool
+
+from snake_control.node_main import StartupError, logger, run_node
+from snake_control.scheduler import GaitScheduler, GaitSettings, safe_command
+from snake_msgs_py.contract import PA_PER_MPA, TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES, Command
+from snake_msgs_py.messages import COMMAND_QOS, pressures_to_msg, valves_to_msg
+from snake_sim.gait import DIRECTIONS, MODES
+
+NODE_NAME = "gait"
+PERIOD_RANGE_S = (0.2, 60.0)
+#: The ITV regulators' limit; max_pressure itself may not be set above it.
+REGULATOR_LIMIT_MPA = 0.9
+#: A clock that goes back by more than this restarts the pattern (a restarted simulation).
+CLOCK_JUMP_BACK_S = 0.5
+
+
+def _double(description: str, low: float, high: float, read_only: bool = False
+            ) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        type=ParameterType.PARAMETER_DOUBLE, description=description, read_only=read_only,
+        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)])
+
+
+def _integer(description: str, low: int, high: int) -> ParameterDescriptor:
+    return ParameterDescriptor(type=ParameterType.PARAMETER_INTEGER, description=description,
+                               integer_range=[IntegerRange(from_value=low, to_value=high,
+                                                           step=1)])
+
+
+def _choice(description: str, choices: Sequence[str]) -> ParameterDescriptor:
+    return ParameterDescriptor(type=ParameterType.PARAMETER_STRING, description=description,
+                               additional_constraints="one of: " + ", ".join(choices))
+
+
+def check_gait_values(values: dict[str, object], max_pressure_mpa: float) -> str | None:
+    """None if these parameter values are allowed, else the reason (value and range named)."""
+    pressure = values.get("pressure")
+    if pressure is not None and not (isinstance(pressure, float) and math.isfinite(pressure)
+                                     and 0.0 < pressure <= max_pressure_mpa):
+        return (f"pressure = {pressure!r} MPa refused: allowed is above 0 and at most "
+                f"max_pressure = {max_pressure_mpa:g} MPa")
+    period = values.get("period")
+    low, high = PERIOD_RANGE_S
+    if period is not None and not (isinstance(period, float) and low <= period <= high):
+        return f"period = {period!r} s refused: allowed is {low:g} to {high:g} s"
+    shift = values.get("shift_percent")
+    if shift is not None and not (isinstance(shift, int) and 0 <= shift <= 100):
+        return f"shift_percent = {shift!r} refused: allowed is an integer 0 to 100 (%)"
+    direction = values.get("direction")
+    if direction is not None and direction not in DIRECTIONS:
+        return (f"direction = {direction!r} refused: allowed is "
+                + " or ".join(repr(d) for d in DIRECTIONS))
+    mode = values.get("mode")
+    if mode is not None and mode not in MODES:
+        return f"mode = {mode!r} refused: allowed is " + " or ".join(repr(m) for m in MODES)
+    rate = values.get("publish_rate_hz")
+    if rate is not None and not (isinstance(rate, int) and 1 <= rate <= 1000):
+        return f"publish_rate_hz = {rate!r} refused: allowed is an integer 1 to 1000 Hz"
+    return None
+
+
+class GaitNode(Node):
+    """Wires the scheduler to the command topics, the parameters and the enable service."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        try:
+            self._declare()
+        except (InvalidParameterValueException, ParameterException) as exc:
+            raise StartupError(f"{self.get_name()}: {exc}") from None
+        values = {n: self.get_parameter(n).value for n in
+                  ("pressure", "period", "shift_percent", "direction", "mode", "publish_rate_hz")}
+        reason = check_gait_values(values, self._max_pressure_mpa)
+        if reason is not None:
+            raise StartupError(f"{self.get_name()}: {reason}")
+        self._settings = self._settings_from(values)
+        self._valves_pub = self.create_publisher(UInt8MultiArray, TOPIC_VALVE_STATES,
+                                                 COMMAND_QOS)
+        self._pressures_pub = self.create_publisher(Float64MultiArray, TOPIC_PRESSURE_SETPOINTS,
+                                                    COMMAND_QOS)
+        self._sched: GaitScheduler | None = None
+        self._last_t = -math.inf
+        self._next_event = math.inf
+        # One timer re-armed for each edge, one for the steady repeat.
+        self._edge_timer = self.create_timer(1.0, self._on_edge, autostart=False)
+        self._repeat_timer = self.create_timer(1.0 / int(values["publish_rate_hz"]),  # type: ignore[call-overload]
+                                               self._on_repeat)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.create_service(SetBool, "~/enable", self._on_enable)
+        if self.get_parameter("autostart").value:
+            self.start()
+        else:
+            self._publish(safe_command())
+
+    # --- parameters ---------------------------------------------------------------------------
+
+    def _declare(self) -> None:
+        max_p = self.declare_parameter(
+            "max_pressure", 0.65,
+            _double("Highest pressure setpoint allowed, MPa (read-only; set at start only)",
+                    0.0, REGULATOR_LIMIT_MPA, read_only=True)).value
+        self._max_pressure_mpa = float(max_p)
+        self.declare_parameter(
+            "pressure", 0.55,
+            _double("Setpoint of every regulator, MPa gauge (topics carry pascals); "
+                    "above 0, at most max_pressure", 0.0, self._max_pressure_mpa))
+        self.declare_parameter(
+            "period", 2.0, _double("Gait period T, s", *PERIOD_RANGE_S))
+        self.declare_parameter(
+            "shift_percent", 33,
+            _integer("Lag of each segment behind the one ahead, % of the period", 0, 100))
+        self.declare_parameter(
+            "direction", "forward",
+            _choice("forward: the head leads; reverse: head and tail signals swapped",
+                    DIRECTIONS))
+        self.declare_parameter(
+            "mode", "undulation",
+            _choice("undulation: left/right in antiphase; peristaltic: both chambers of a "
+                    "segment together (paper section 3.2)", MODES))
+        self.declare_parameter(
+            "publish_rate_hz", 20,
+            _integer("Commands are repeated at this rate between edges, Hz", 1, 1000))
+        self.declare_parameter(
+            "autostart", True,
+            ParameterDescriptor(type=ParameterType.PARAMETER_BOOL,
+                                description="Start the gait at once (else wait for ~/enable)"))
+
+    @staticmethod
+    def _settings_from(values: dict[str, object]) -> GaitSettings:
+        return GaitSettings(period_s=float(values["period"]),  # type: ignore[arg-type]
+                            shift_percent=float(values["shift_percent"]),  # type: ignore[arg-type]
+                            direction=str(values["direction"]), mode=str(values["mode"]),
+                            pressure_pa=float(values["pressure"]) * PA_PER_MPA)  # type: ignore[arg-type]
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        changed = {p.name: p.value for p in params}
+        reason = check_gait_values(changed, self._max_pressure_mpa)
+        if reason is not None:
+            logger(self).warn(f"{reason}; keeping the running values")
+            return SetParametersResult(successful=False, reason=reason)
+        gait_keys = {"pressure", "period", "shift_percent", "direction", "mode"}
+        if gait_keys & changed.keys():
+            current = {n: self.get_parameter(n).value for n in gait_keys}
+            self._settings = self._settings_from({**current, **changed})
+            if self._sched is not None:
+                now = self._now()
+                boundary = self._sched.request(self._settings, now)
+                logger(self).info(
+                    f"new gait {self._describe(self._settings)} from t = {boundary:.3f} s "
+                    f"(the next period boundary)")
+                self._arm(now)
+        if "publish_rate_hz" in changed:
+            self._repeat_timer.timer_period_ns = int(1e9 / int(changed["publish_rate_hz"]))  # type: ignore[call-overload]
+            self._repeat_timer.reset()
+        return SetParametersResult(successful=True)
+
+    @staticmethod
+    def _describe(s: GaitSettings) -> str:
+        return (f"{s.mode} {s.direction}, {s.pressure_pa / PA_PER_MPA:g} MPa, "
+                f"period {s.period_s:g} s, shift {s.shift_percent:g} %")
+
+    # --- running ------------------------------------------------------------------------------
+
+    def _now(self) -> float:
+        return float(self.get_clock().now().nanoseconds) * 1e-9
+
+    @property
+    def running(self) -> bool:
+        return self._sched is not None
+
+    def start(self) -> float:
+        """Start the pattern now (its anchor); returns the anchor on the node clock."""
+        now = self._now()
+        self._sched = GaitScheduler(self._settings, now)
+        self._last_t = now
+        self._publish(self._sched.command_at(now))
+        self._arm(now)
+        logger(self).info(f"gait running: {self._describe(self._settings)}, "
+                               f"anchored at t = {now:.6f} s")
+        return now
+
+    def stop(self) -> None:
+        """Safe state at once: every valve vented, every setpoint zero."""
+        self._sched = None
+        self._edge_timer.cancel()
+        self._next_event = math.inf
+        self._publish(safe_command())
+        logger(self).info("gait stopped: all valves vented, setpoints zero")
+
+    def _arm(self, after: float) -> None:
+        """Wake up exactly at the first edge after node-clock time `after`."""
+        assert self._sched is not None
+        self._next_event = self._sched.next_event_after(after)
+        self._edge_timer.cancel()
+        delay = self._next_event - self._now()
+        self._edge_timer.timer_period_ns = max(1000, round(delay * 1e9))
+        self._edge_timer.reset()
+
+    def _command_for(self, t: float) -> Command:
+        """The command at node-clock time t; restarts the pattern if the clock went back."""
+        if self._sched is None:
+            return safe_command()
+        if t < self._last_t - CLOCK_JUMP_BACK_S:
+            logger(self).warn(f"clock jumped back from {self._last_t:.3f} s to {t:.3f} s;"
+                                   " restarting the pattern")
+            self._sched = GaitScheduler(self._settings, t)
+            self._last_t = t
+        self._last_t = max(self._last_t, t)
+        return self._sched.command_at(self._last_t)
+
+    def _on_edge(self) -> None:
+        self._edge_timer.cancel()
+        if self._sched is None:
+            return
+        now = self._now()
+        # Woken for the edge at _next_event; within the clock's resolution counts as on time.
+        t = max(now, self._next_event) if now >= self._next_event - 1e-6 else now
+        self._publish(self._command_for(t))
+        self._arm(self._last_t)
+
+    def _on_repeat(self) -> None:
+        self._publish(self._command_for(self._now()))
+
+    def _publish(self, cmd: Command) -> None:
+        # valves first: on a stop, venting must not wait for the pressure message
+        self._valves_pub.publish(valves_to_msg(cmd.valves))
+        self._pressures_pub.publish(pressures_to_msg(cmd.pressures_pa))
+
+    def _on_enable(self, request: SetBool.Request, response: SetBool.Response
+                   ) -> SetBool.Response:
+        if request.data:
+            if self.running:
+                response.message = "already running"
+            else:
+                response.message = f"running, anchored at t = {self.start():.9f} s"
+        else:
+            self.stop()
+            response.message = "stopped: all valves vented, setpoints zero"
+        response.success = True
+        return response
+
+    def on_exit(self) -> None:
+        """The last messages out are the safe state, delivered before the process ends."""
+        self._sched = None
+        self._edge_timer.cancel()
+        self._publish(safe_command())
+        for pub in (self._valves_pub, self._pressures_pub):
+            pub.wait_for_all_acked(Duration(seconds=1.0))
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(argv, GaitNode)

@@ -1,0 +1,82 @@
+"""How every node of the stack runs as a process: init, spin, and a safe end on Ctrl-C/SIGTERM.
+
+rclpy's own signal handler shuts the context down before user code runs again, so nothing could
+be published on the way out. Here SIGINT and SIGTERM raise KeyboardInterrupt instead; the node's
+`on_exit()` then runs with the context still up (the gait sends its safe state), and only then
+is rclpy shut down. ExternalShutdownException (another part of the process shut rclpy down) is
+caught too. Both are a normal end: exit code 0.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+from collections.abc import Callable
+from types import FrameType
+from typing import Any, Protocol
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import ok, try_shutdown
+
+#: Longest the executor blocks, so that a signal is seen even when no timer fires
+#: (a sim-time node whose /clock has stopped).
+SPIN_TIMEOUT_S = 0.1
+
+
+class StackNode(Protocol):
+    def on_exit(self) -> None: ...
+
+
+class StartupError(Exception):
+    """A node cannot start (a bad parameter value); the message says which and why."""
+
+
+def logger(node: Node) -> Any:
+    """The node's logger (rclpy's get_logger has no type hints)."""
+    return node.get_logger()
+
+
+def _interrupt(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def run_node(argv: list[str] | None, make: Callable[[], Node]) -> int:
+    """Init rclpy with `argv` (its --ros-args), build the node, spin until a signal, end safely.
+
+    Returns 0 after a signal, 2 if the node refused to start.
+    """
+    rclpy.init(args=argv if argv is not None else sys.argv,
+               signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
+    node: Node | None = None
+    try:
+        try:
+            node = make()
+        except StartupError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        spin_forever = getattr(node, "spin_forever", None)
+        if spin_forever is not None:
+            spin_forever(executor)  # a node that paces itself (the simulation)
+        else:
+            while ok():
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        # A second Ctrl-C during the safe stop must not cut it short.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        if node is not None:
+            on_exit = getattr(node, "on_exit", None)
+            if on_exit is not None and ok():
+                on_exit()
+            node.destroy_node()
+        try_shutdown()
+    return 0

@@ -1,0 +1,200 @@
+"""The gait's timing: valve states and setpoints as a function of clock time. No ROS in here.
+
+The pattern itself is the model's (snake_sim.gait): each segment's left valve opens for the first
+half of that segment's own cycle, which lags the leading segment's by `shift_percent` of the
+period per segment; the right valve is its complement (undulation) or its twin (peristaltic).
+The scheduler adds what a running robot needs:
+
+- **Edges from the clock.** The state at time t is computed from t and the anchor (the start
+  time), never by counting ticks, and `next_event_after(t)` gives the exact time of the next
+  edge, so a caller can wake up for it: no drift, whatever the caller's timer does.
+- **Changes at a period boundary, without short pulses.** `request()` schedules new settings
+  from the next boundary of the leading segment's cycle. Each segment then finishes the cycle
+  it is in, holds its last half (left vented) until the new pattern's next cycle start for that
+  segment, and only then follows the new pattern. So every pulse is at least half of the
+  shorter period; none is cut. A segment's setpoint changes with its pattern.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from snake_msgs_py.contract import N_SEGMENTS, PA_PER_MPA, VALVE_VENTED, Command
+from snake_sim.gait import DIRECTIONS, MODES, segment_lag_fractions, valve_pattern
+
+#: A time this close (s) before an edge or a switch counts as after it: the clocks' resolution.
+_TOL_S = 1e-9
+
+
+@dataclass(frozen=True)
+class GaitSettings:
+    """What the gait runs: period (s), shift (% of period), direction, mode, setpoint (Pa)."""
+
+    period_s: float = 2.0
+    shift_percent: float = 33.0
+    direction: str = "forward"
+    mode: str = "undulation"
+    pressure_pa: float = 0.55 * PA_PER_MPA
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.period_s) and self.period_s > 0.0):
+            raise ValueError(f"period = {self.period_s!r} s; allowed: > 0 s")
+        if not (math.isfinite(self.shift_percent) and 0.0 <= self.shift_percent <= 100.0):
+            raise ValueError(f"shift_percent = {self.shift_percent!r}; allowed: 0 to 100 %")
+        if self.direction not in DIRECTIONS:
+            raise ValueError(f"direction = {self.direction!r}; allowed: {', '.join(DIRECTIONS)}")
+        if self.mode not in MODES:
+            raise ValueError(f"mode = {self.mode!r}; allowed: {', '.join(MODES)}")
+        if not (math.isfinite(self.pressure_pa) and self.pressure_pa >= 0.0):
+            raise ValueError(f"pressure = {self.pressure_pa!r} Pa; allowed: >= 0 Pa")
+
+    def lags(self) -> tuple[float, ...]:
+        """Each segment's lag behind the leader, in periods (tail, middle, head), in [0, 1)."""
+        return tuple(float(x) % 1.0
+                     for x in segment_lag_fractions(self.shift_percent, self.direction))
+
+    def with_(self, **changes: object) -> GaitSettings:
+        return replace(self, **changes)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class _Regime:
+    """A segment following `settings`, its cycles anchored at `anchor`."""
+
+    anchor: float
+    settings: GaitSettings
+    segment: int
+
+    @property
+    def _lag(self) -> float:
+        return self.settings.lags()[self.segment]
+
+    def half_index(self, t: float) -> int:
+        """Which half cycle of this segment t falls in; even = first half (left open)."""
+        x = (t - self.anchor) / self.settings.period_s - self._lag
+        return math.floor(2.0 * x + 2.0 * _TOL_S / self.settings.period_s)
+
+    def edge(self, half: int) -> float:
+        """Start time of half cycle number `half`."""
+        return self.anchor + (self._lag + half / 2.0) * self.settings.period_s
+
+    def valves(self, t: float) -> tuple[int, int]:
+        """(left, right) at t, taken from the model's pattern in the middle of t's half cycle."""
+        k = self.half_index(t)
+        mid = 0.5 * (self.edge(k) + self.edge(k + 1)) - self.anchor
+        s = self.settings
+        pattern = valve_pattern(mid, s.period_s, s.shift_percent, s.direction, s.mode)
+        return pattern[2 * self.segment], pattern[2 * self.segment + 1]
+
+    def first_cycle_start_at_or_after(self, t: float) -> float:
+        """The earliest start of one of this segment's cycles (left opens) not before t."""
+        x = (t - self.anchor) / self.settings.period_s - self._lag
+        return self.edge(2 * math.ceil(x - _TOL_S / self.settings.period_s))
+
+
+@dataclass(frozen=True)
+class _Piece:
+    """From `start` on, a segment follows `regime`, or holds `hold` (left, right) if set."""
+
+    start: float
+    regime: _Regime
+    hold: tuple[int, int] | None = None
+
+
+class GaitScheduler:
+    """Valve states and setpoints of a running gait as a function of time (s, any clock).
+
+    Queries must not go back in time by more than the pieces already passed; the node starts a
+    new scheduler if its clock jumps back (a restarted simulation).
+    """
+
+    def __init__(self, settings: GaitSettings, start_s: float) -> None:
+        self._anchor = start_s
+        self._settings = settings
+        self._pending_boundary: float | None = None
+        self._before_pending: tuple[float, GaitSettings, list[list[_Piece]]] | None = None
+        self._pieces: list[list[_Piece]] = [[_Piece(start_s, _Regime(start_s, settings, s))]
+                                            for s in range(N_SEGMENTS)]
+
+    @property
+    def settings(self) -> GaitSettings:
+        """The newest settings (in effect now or from the next boundary)."""
+        return self._settings
+
+    @property
+    def anchor(self) -> float:
+        """Start of the newest settings' cycles: the leading segment opens at anchor + k T."""
+        return self._anchor
+
+    def transition_end(self) -> float:
+        """When every segment follows the newest settings."""
+        return max(p[-1].start for p in self._pieces)
+
+    def request(self, settings: GaitSettings, now: float) -> float:
+        """Run `settings` from the next period boundary after `now`; returns that boundary.
+
+        A request that comes before the previous one took effect replaces it; one that comes
+        while segments are still switching over waits for the first boundary after they are.
+        """
+        if self._pending_boundary is not None and now < self._pending_boundary \
+                and self._before_pending is not None:
+            self._anchor, self._settings, self._pieces = self._before_pending
+        self._before_pending = (self._anchor, self._settings, [list(p) for p in self._pieces])
+        period = self._settings.period_s
+        t0 = max(now, self.transition_end())
+        k = math.ceil((t0 - self._anchor - _TOL_S) / period)
+        boundary = self._anchor + k * period
+        if boundary <= now + _TOL_S:
+            boundary += period
+        for seg, pieces in enumerate(self._pieces):
+            old = pieces[-1].regime
+            new = _Regime(boundary, settings, seg)
+            end_old = old.first_cycle_start_at_or_after(max(boundary, pieces[-1].start))
+            start_new = new.first_cycle_start_at_or_after(end_old)
+            if start_new > end_old:
+                # the second half of the old cycle continues until the new one begins
+                last = old.valves(end_old - 0.25 * old.settings.period_s)
+                pieces.append(_Piece(end_old, old, hold=last))
+            pieces.append(_Piece(start_new, new))
+        self._anchor, self._settings = boundary, settings
+        self._pending_boundary = boundary
+        return boundary
+
+    def _piece(self, seg: int, t: float) -> tuple[_Piece, float]:
+        """The piece segment `seg` is in at t, and when the next one starts (inf if none)."""
+        pieces = self._pieces[seg]
+        while len(pieces) > 1 and pieces[1].start <= t + _TOL_S:
+            pieces.pop(0)  # passed for good
+        i = 0
+        while i + 1 < len(pieces) and pieces[i + 1].start <= t + _TOL_S:
+            i += 1
+        nxt = pieces[i + 1].start if i + 1 < len(pieces) else math.inf
+        return pieces[i], nxt
+
+    def command_at(self, t: float) -> Command:
+        """The six valve states and three setpoints (Pa) at time t."""
+        valves: list[int] = []
+        pressures: list[float] = []
+        for seg in range(N_SEGMENTS):
+            piece, _ = self._piece(seg, t)
+            valves += piece.hold if piece.hold is not None else piece.regime.valves(t)
+            pressures.append(piece.regime.settings.pressure_pa)
+        return Command(tuple(valves), tuple(pressures))
+
+    def next_event_after(self, t: float) -> float:
+        """The earliest time after t at which some valve or setpoint may change."""
+        best = math.inf
+        for seg in range(N_SEGMENTS):
+            piece, nxt = self._piece(seg, t)
+            edge = nxt
+            if piece.hold is None:
+                reg = piece.regime
+                edge = min(edge, reg.edge(reg.half_index(t) + 1))
+            best = min(best, edge)
+        return best
+
+
+def safe_command() -> Command:
+    """What a stopped gait sends: every valve vented, every setpoint zero."""
+    return Command((VALVE_VENTED,) * (2 * N_SEGMENTS), (0.0,) * N_SEGMENTS)

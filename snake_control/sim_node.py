@@ -1,0 +1,288 @@
+"""The simulation node: the drop-in for the hardware bridge, `ros2 run snake_control sim`.
+
+Subscribes to exactly what the bridge subscribes to (`valve_states`, `pressure_setpoints`),
+steps snake_sim's valve drive with the commands it receives, and publishes the robot's state
+(`odom`, `link_poses`, `joint_states`, `markers`) plus, through snake_control.actuator_status,
+the same `applied/*` topics and /diagnostics as the bridge.
+
+Time: the simulation advances in fixed steps of `step_s`, paced against the wall clock at
+`real_time_factor`. With `use_sim_time:=true` the node is the time source: it publishes /clock
+(the simulation's time, from 0) after every step and stamps everything with it, and the gait
+(run with use_sim_time too) follows. Without it, it runs at real time, stamped with the system
+clock, and `real_time_factor` must be 1.
+
+Safety, as the firmware does it: a command is applied only when both the valve states and the
+setpoints are fresh; if either is older than `command_timeout_s` (simulated time) every chamber
+vents and every regulator goes to zero until both arrive again. A malformed message (wrong
+length, NaN, out of range) is refused, logged once per kind, counted in /diagnostics and never
+applied.
+
+Parameters: `use_sim_time` (bool, false), `real_time_factor` (double, 1.0, 0.1 to 1000),
+`step_s` (double, s, 0.005, 0.001 to 0.05), `publish_rate_hz` (integer, Hz of simulated time,
+50, 1 to 1000, for odom, link_poses, joint_states and applied/*), `marker_rate_hz` (integer,
+10), `max_pressure` (double, MPa, 0.65: setpoints above are refused), `command_timeout_s`
+(double, s, 0.5, read-only), `robot_params` (string, a robot YAML for snake_sim.params, empty for
+Table 1), `hardware_id` (string, "snake_sim").
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from importlib import metadata
+
+from builtin_interfaces.msg import Time as TimeMsg
+from geometry_msgs.msg import PoseArray
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
+from rclpy.exceptions import InvalidParameterValueException, ParameterException
+from rclpy.executors import Executor
+from rclpy.node import Node
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, UInt8MultiArray
+from visualization_msgs.msg import MarkerArray
+
+from snake_control.actuator_status import LINK_UP, ActuatorStatus
+from snake_control.node_main import StartupError, logger, run_node
+from snake_control.sim_markers import MarkerBuilder
+from snake_msgs_py.contract import (
+    COMMAND_TIMEOUT_S,
+    N_SEGMENTS,
+    N_VALVES,
+    PA_PER_MPA,
+    TOPIC_JOINT_STATES,
+    TOPIC_LINK_POSES,
+    TOPIC_MARKERS,
+    TOPIC_ODOM,
+    TOPIC_PRESSURE_SETPOINTS,
+    TOPIC_VALVE_STATES,
+    VALVE_VENTED,
+)
+from snake_msgs_py.messages import (
+    CLOCK_QOS,
+    COMMAND_QOS,
+    STATE_QOS,
+    MalformedCommand,
+    joint_state_msg,
+    link_poses_msg,
+    odometry_msg,
+    pressures_from_msg,
+    valves_from_msg,
+)
+from snake_sim.params import ParameterError, load_params
+from snake_sim.valve_sim import ValveSimulation
+
+NODE_NAME = "sim"
+#: Behind the wall clock by more than this, the sim stops trying to catch up (it runs slower).
+MAX_LAG_S = 0.1
+
+
+def _version() -> str:
+    try:
+        return metadata.version("snake_control")
+    except metadata.PackageNotFoundError:
+        return "source"
+
+
+def _double(description: str, low: float, high: float, read_only: bool = False
+            ) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        type=ParameterType.PARAMETER_DOUBLE, description=description, read_only=read_only,
+        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)])
+
+
+def _integer(description: str, low: int, high: int) -> ParameterDescriptor:
+    return ParameterDescriptor(type=ParameterType.PARAMETER_INTEGER, description=description,
+                               read_only=True,
+                               integer_range=[IntegerRange(from_value=low, to_value=high,
+                                                           step=1)])
+
+
+class SimNode(Node):
+    """Steps the simulation with the received commands; publishes state, status, /clock."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        try:
+            self._declare()
+        except (InvalidParameterValueException, ParameterException) as exc:
+            raise StartupError(f"{self.get_name()}: {exc}") from None
+        gp = self.get_parameter
+        self.sim_time = bool(gp("use_sim_time").value)
+        self.rtf = float(gp("real_time_factor").value)
+        if not self.sim_time and self.rtf != 1.0:
+            raise StartupError(f"{self.get_name()}: real_time_factor = {self.rtf:g} refused: "
+                               "without use_sim_time only 1.0 is allowed (the wall clock is "
+                               "the time); set use_sim_time:=true to run faster")
+        self.step_s = float(gp("step_s").value)
+        self.timeout_s = float(gp("command_timeout_s").value)
+        self.max_pa = float(gp("max_pressure").value) * PA_PER_MPA
+        path = str(gp("robot_params").value) or None
+        try:
+            params = load_params(path)
+        except ParameterError as exc:
+            raise StartupError(f"{self.get_name()}: robot_params: {exc}") from None
+        self.sim = ValveSimulation(params, max_pressure_pa=self.max_pa)
+        self._publish_every = max(1, round(1.0 / (int(gp("publish_rate_hz").value) * self.step_s)))
+        self._marker_every = max(1, round(1.0 / (int(gp("marker_rate_hz").value) * self.step_s)))
+        self._steps = 0
+
+        self.status = ActuatorStatus(self, hardware_id=str(gp("hardware_id").value),
+                                     firmware_version=f"snake_sim {_version()} (simulated)")
+        self.status.set_link(LINK_UP)
+        self._odom_pub = self.create_publisher(Odometry, TOPIC_ODOM, STATE_QOS)
+        self._poses_pub = self.create_publisher(PoseArray, TOPIC_LINK_POSES, STATE_QOS)
+        self._joints_pub = self.create_publisher(JointState, TOPIC_JOINT_STATES, STATE_QOS)
+        self._markers_pub = self.create_publisher(MarkerArray, TOPIC_MARKERS, STATE_QOS)
+        self._clock_pub = (self.create_publisher(Clock, "/clock", CLOCK_QOS)
+                           if self.sim_time else None)
+        self._markers = MarkerBuilder(params.link_length, params.c)
+        self.create_subscription(UInt8MultiArray, TOPIC_VALVE_STATES, self._on_valves,
+                                 COMMAND_QOS)
+        self.create_subscription(Float64MultiArray, TOPIC_PRESSURE_SETPOINTS,
+                                 self._on_pressures, COMMAND_QOS)
+
+        self._valves: tuple[int, ...] = (VALVE_VENTED,) * N_VALVES
+        self._pressures: tuple[float, ...] = (0.0,) * N_SEGMENTS
+        self._valves_at = -math.inf   # simulated time of the last accepted message of each
+        self._pressures_at = -math.inf
+        self._ever_commanded = False
+        self._prev_heading = self.sim.heading()
+        self._prev_pub_t = self.sim.time
+        self._wall0 = time.monotonic()
+        self._sim0 = self.sim.time
+        logger(self).info(
+            f"simulation {'in sim time, /clock at ' + format(self.rtf, 'g') + 'x real time' if self.sim_time else 'in real time'}, "  # noqa: E501
+            f"step {self.step_s * 1e3:g} ms, setpoints up to {self.max_pa / PA_PER_MPA:g} MPa, "
+            f"watchdog {self.timeout_s:g} s")
+        if self._clock_pub is not None:
+            self._clock_pub.publish(Clock(clock=self._stamp()))
+
+    def _declare(self) -> None:
+        self.declare_parameter("real_time_factor", 1.0, _double(
+            "Simulated seconds per wall second, with use_sim_time (the sim publishes /clock)",
+            0.1, 1000.0, read_only=True))
+        self.declare_parameter("step_s", 0.005, _double(
+            "Simulation step between commands and /clock ticks, s of simulated time",
+            0.001, 0.05, read_only=True))
+        self.declare_parameter("publish_rate_hz", 50, _integer(
+            "Rate of odom, link_poses, joint_states and applied/*, Hz of simulated time",
+            1, 1000))
+        self.declare_parameter("marker_rate_hz", 10, _integer(
+            "Rate of the RViz markers, Hz of simulated time", 1, 1000))
+        self.declare_parameter("max_pressure", 0.65, _double(
+            "Highest setpoint accepted, MPa; higher ones are refused", 0.0, 0.9, read_only=True))
+        self.declare_parameter("command_timeout_s", COMMAND_TIMEOUT_S, _double(
+            "Commands older than this (simulated time) vent the chambers, s", 0.01, 10.0,
+            read_only=True))
+        self.declare_parameter("robot_params", "", ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING, read_only=True,
+            description="Robot parameter YAML for snake_sim (empty: Table 1 defaults)"))
+        self.declare_parameter("hardware_id", "snake_sim", ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING, read_only=True,
+            description="hardware_id in /diagnostics"))
+
+    # --- commands -----------------------------------------------------------------------------
+
+    def _on_valves(self, msg: UInt8MultiArray) -> None:
+        try:
+            self._valves = valves_from_msg(msg)
+        except MalformedCommand as exc:
+            self.status.command_refused(exc.kind, str(exc))
+            return
+        self._valves_at = self.sim.time
+        self.status.command_accepted()
+        self._apply()
+
+    def _on_pressures(self, msg: Float64MultiArray) -> None:
+        try:
+            self._pressures = pressures_from_msg(msg, self.max_pa)
+        except MalformedCommand as exc:
+            self.status.command_refused(exc.kind, str(exc))
+            return
+        self._pressures_at = self.sim.time
+        self.status.command_accepted()
+        self._apply()
+
+    def _fresh(self) -> bool:
+        oldest = min(self._valves_at, self._pressures_at)
+        return self.sim.time - oldest <= self.timeout_s
+
+    def _apply(self) -> None:
+        if self._fresh():
+            self.sim.command(self._valves, self._pressures)
+            self._ever_commanded = True
+            if self.status.watchdog_tripped:
+                self.status.set_watchdog(False)
+                logger(self).info("commands are back: watchdog released")
+
+    def _watchdog(self) -> None:
+        if self._ever_commanded and not self.status.watchdog_tripped and not self._fresh():
+            self.sim.vent()
+            self.status.set_watchdog(True)
+            logger(self).warn(f"no command for {self.timeout_s:g} s: watchdog vented every "
+                                   "chamber and zeroed every setpoint")
+
+    # --- stepping -----------------------------------------------------------------------------
+
+    def _stamp(self) -> TimeMsg:
+        if self.sim_time:
+            stamp: TimeMsg = Time(nanoseconds=round(self.sim.time * 1e9)).to_msg()
+        else:
+            stamp = self.get_clock().now().to_msg()
+        return stamp
+
+    def step(self) -> None:
+        """One step of simulated time, then whatever is due on the topics."""
+        self._watchdog()
+        self.sim.advance(self.step_s)
+        self._steps += 1
+        if self._clock_pub is not None:
+            self._clock_pub.publish(Clock(clock=self._stamp()))
+        if self._steps % self._publish_every == 0:
+            self._publish_state()
+        if self._steps % self._marker_every == 0:
+            self._markers_pub.publish(self._markers.build(
+                self._stamp(), self.sim.link_poses(), self.sim.com(), self.sim.chamber_drive()))
+
+    def _publish_state(self) -> None:
+        stamp = self._stamp()
+        sim = self.sim
+        heading = sim.heading()
+        dt = sim.time - self._prev_pub_t
+        yaw_rate = math.remainder(heading - self._prev_heading, math.tau) / dt if dt > 0 else 0.0
+        self._prev_heading, self._prev_pub_t = heading, sim.time
+        self._odom_pub.publish(odometry_msg(stamp, sim.com(), heading, sim.com_velocity(),
+                                            yaw_rate))
+        self._poses_pub.publish(link_poses_msg(stamp, sim.link_poses()))
+        self._joints_pub.publish(joint_state_msg(stamp, sim.joint_angles(),
+                                                 sim.joint_velocities()))
+        self.status.applied(sim.valves, sim.applied_pressures_pa())
+
+    def spin_forever(self, executor: Executor) -> None:
+        """Step at real_time_factor against the wall clock; serve callbacks in between."""
+        while executor.context.ok():
+            due = self._wall0 + (self.sim.time - self._sim0) / self.rtf
+            lag = time.monotonic() - due
+            if lag > MAX_LAG_S:  # cannot keep up: run slower rather than in bursts
+                self._wall0 += lag
+                due += lag
+            executor.spin_once(timeout_sec=max(0.0, due - time.monotonic()))
+            while time.monotonic() < due:
+                executor.spin_once(timeout_sec=max(0.0, due - time.monotonic()))
+            self.step()
+
+    def on_exit(self) -> None:
+        """Nothing to vent in a simulation; the last diagnostics say where it stopped."""
+        self.status.publish_diagnostics()
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(argv, SimNode)

@@ -1,0 +1,396 @@
+"""Run real ROS 2 nodes in separate processes, isolated on this machine, and watch them.
+
+Shared by the tests and the benchmarks (and free for the bridge's tests):
+
+- `RosEnv`: the environment every ROS process gets: discovery on localhost only, its own
+  `ROS_DOMAIN_ID` (leased through a lock file, so parallel runs never share one), a temporary
+  `ROS_LOG_DIR` and the fast-discovery Fast DDS profile in `tests/fastdds_profile.xml`.
+- `NodeProcess`: one executable started as a child process with `--ros-args`, stopped by its own
+  pid with SIGINT, then SIGKILL if it does not exit in time.
+- `Probe`: an rclpy node inside the test process, in its own context and domain, that records
+  messages with receive timestamps, publishes, calls services and sets remote parameters, and
+  waits for discovery by polling publisher/subscriber counts (never a fixed sleep).
+- `shm_clean()`: `fastdds shm clean`, for the segments a killed process leaves in /dev/shm.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+PROFILE = Path(__file__).resolve().with_name("fastdds_profile.xml")
+#: Children start here, so `python -m snake_control...` runs this source tree.
+SOURCE_ROOT = Path(__file__).resolve().parents[1]
+#: Domain ids handed out; 0 (the default, where a developer's own nodes live) is never used.
+DOMAIN_IDS = range(1, 101)
+_LOCK_DIR = Path(tempfile.gettempdir()) / "snake_ros_domains"
+
+#: Variables that could widen discovery beyond this machine or point at another profile.
+_DROPPED_VARS = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER",
+                 "FASTDDS_DEFAULT_PROFILES_FILE", "RMW_IMPLEMENTATION")
+
+
+def isolated_environ(domain_id: int, log_dir: Path,
+                     base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """A copy of `base` (default os.environ) that keeps DDS on localhost, in `domain_id`."""
+    env = dict(os.environ if base is None else base)
+    for var in _DROPPED_VARS:
+        env.pop(var, None)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_LOG_DIR"] = str(log_dir)
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(PROFILE)
+    env["PYTHONUNBUFFERED"] = "1"
+    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    return env
+
+
+def isolate_this_process(log_dir: Path) -> None:
+    """Apply the isolation to os.environ, before this process creates any DDS participant.
+
+    The domain id of the test process's own nodes is passed per context (`Probe`), so only the
+    variables that must be equal for all of them are set here.
+    """
+    env = isolated_environ(0, log_dir)
+    del env["ROS_DOMAIN_ID"]
+    os.environ.pop("ROS_DOMAIN_ID", None)
+    for var in _DROPPED_VARS:
+        os.environ.pop(var, None)
+    os.environ.update(env)
+    log_dir.mkdir(parents=True, exist_ok=True)
+
+
+class DomainLease:
+    """A ROS_DOMAIN_ID held by this process alone (an flock on a file per id) until release()."""
+
+    _next = random.randrange(len(DOMAIN_IDS))
+
+    def __init__(self) -> None:
+        _LOCK_DIR.mkdir(parents=True, exist_ok=True)
+        for _ in range(len(DOMAIN_IDS)):
+            candidate = DOMAIN_IDS[DomainLease._next % len(DOMAIN_IDS)]
+            DomainLease._next += 1
+            handle = open(_LOCK_DIR / f"{candidate}.lock", "w")  # noqa: SIM115 - held open
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                handle.close()
+                continue
+            self.domain_id = candidate
+            self._handle: IO[str] | None = handle
+            return
+        raise RuntimeError(f"every ROS_DOMAIN_ID in {DOMAIN_IDS} is leased by another run")
+
+    def release(self) -> None:
+        if self._handle is not None:
+            self._handle.close()  # closing drops the flock
+            self._handle = None
+
+
+@dataclass
+class RosEnv:
+    """Where one test's ROS processes live: a leased domain and a log directory."""
+
+    domain_id: int
+    log_dir: Path
+
+    def environ(self, extra: Mapping[str, str] | None = None) -> dict[str, str]:
+        env = isolated_environ(self.domain_id, self.log_dir)
+        env.update(extra or {})
+        return env
+
+
+@contextlib.contextmanager
+def ros_env(log_dir: Path) -> Iterator[RosEnv]:
+    """A RosEnv with a freshly leased domain, released (and /dev/shm cleaned) afterwards."""
+    lease = DomainLease()
+    log_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        yield RosEnv(lease.domain_id, log_dir)
+    finally:
+        lease.release()
+        shm_clean()
+
+
+def fastdds_tool() -> str | None:
+    """The `fastdds` CLI next to this interpreter (the venv's), else on PATH."""
+    beside = Path(sys.executable).with_name("fastdds")
+    return str(beside) if beside.exists() else shutil.which("fastdds")
+
+
+def shm_clean() -> None:
+    """Remove Fast DDS shared-memory segments no live process uses (safe beside live nodes)."""
+    tool = fastdds_tool()
+    if tool is not None:
+        subprocess.run([tool, "shm", "clean"], stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL, timeout=60, check=False)
+
+
+def executable_argv(name: str) -> list[str]:
+    """How to start executable `name` of snake_control without depending on PATH."""
+    return [sys.executable, "-m", "snake_control.executables", name]
+
+
+class NodeProcess:
+    """One ROS executable in a child process; output goes to files in the env's log dir."""
+
+    def __init__(self, env: RosEnv, argv: Sequence[str], *, ros_args: Sequence[str] = (),
+                 label: str | None = None, extra_env: Mapping[str, str] | None = None,
+                 cwd: Path | None = None) -> None:
+        """`cwd` defaults to the source tree; give another to run the installed package."""
+        self.label = label or Path(argv[-1]).name
+        stem = f"{self.label}-{os.getpid()}-{time.monotonic_ns()}"
+        self.stdout_path = env.log_dir / f"{stem}.out"
+        self.stderr_path = env.log_dir / f"{stem}.err"
+        cmd = [*argv, *(["--ros-args", *ros_args] if ros_args else [])]
+        self.argv = cmd
+        with open(self.stdout_path, "wb") as out, open(self.stderr_path, "wb") as err:
+            self.popen = subprocess.Popen(cmd, stdout=out, stderr=err, stdin=subprocess.DEVNULL,
+                                          env=env.environ(extra_env), cwd=cwd or SOURCE_ROOT)
+        self.pid = self.popen.pid
+
+    @classmethod
+    def executable(cls, env: RosEnv, name: str, *ros_args: str, label: str | None = None,
+                   extra_env: Mapping[str, str] | None = None) -> NodeProcess:
+        """Start `python -m snake_control.executables NAME --ros-args ROS_ARGS`."""
+        return cls(env, executable_argv(name), ros_args=ros_args, label=label or name,
+                   extra_env=extra_env)
+
+    @property
+    def returncode(self) -> int | None:
+        return self.popen.poll()
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def stdout(self) -> str:
+        return self.stdout_path.read_text(errors="replace")
+
+    def stderr(self) -> str:
+        return self.stderr_path.read_text(errors="replace")
+
+    def output(self) -> str:
+        """Both streams, for assertion messages and log checks."""
+        return f"--- {self.label} stdout ---\n{self.stdout()}--- {self.label} stderr ---\n" \
+               f"{self.stderr()}"
+
+    def interrupt(self) -> None:
+        """Send SIGINT (Ctrl-C) to this process alone."""
+        if self.alive():
+            os.kill(self.pid, signal.SIGINT)
+
+    def wait(self, timeout: float) -> int | None:
+        try:
+            return self.popen.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def stop(self, timeout: float = 10.0) -> int:
+        """SIGINT, then SIGKILL after `timeout` s; the exit code (negative: killed by signal)."""
+        if self.alive():
+            self.interrupt()
+            if self.wait(timeout) is None:
+                os.kill(self.pid, signal.SIGKILL)
+                self.popen.wait(timeout=30)
+        return int(self.popen.returncode)
+
+
+@dataclass
+class Sample:
+    """A message and when the probe got it: time.monotonic and time.time (system clock), s."""
+
+    t: float
+    msg: Any
+    wall: float = 0.0
+
+
+@dataclass
+class Recorder:
+    """Every message on one topic, in arrival order; safe to read while the probe spins."""
+
+    topic: str
+    samples: list[Sample] = field(default_factory=list)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def add(self, msg: Any) -> None:
+        with self._lock:
+            self.samples.append(Sample(time.monotonic(), msg, time.time()))
+
+    def snapshot(self) -> list[Sample]:
+        with self._lock:
+            return list(self.samples)
+
+    def messages(self) -> list[Any]:
+        return [s.msg for s in self.snapshot()]
+
+    def last(self) -> Any:
+        """The newest message, None before the first."""
+        with self._lock:
+            return self.samples[-1].msg if self.samples else None
+
+    def __len__(self) -> int:
+        with self._lock:
+            return len(self.samples)
+
+    def clear(self) -> None:
+        with self._lock:
+            self.samples.clear()
+
+
+def wait_for(predicate: Callable[[], bool], timeout: float, what: str,
+             poll_s: float = 0.01) -> None:
+    """Poll `predicate` until it holds; TimeoutError naming `what` after `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"timed out after {timeout:g} s waiting for {what}")
+        time.sleep(poll_s)
+
+
+class Probe:
+    """A node in the test process: its own rclpy context in `domain_id`, spun in a thread."""
+
+    def __init__(self, domain_id: int, name: str = "probe", *,
+                 parameter_overrides: Sequence[Any] = ()) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.signals import SignalHandlerOptions
+
+        self.context = Context()
+        rclpy.init(args=[], context=self.context, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = Node(name, context=self.context, parameter_overrides=list(parameter_overrides),
+                         start_parameter_services=False)
+        self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, name=f"{name}-spin", daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+
+        with contextlib.suppress(ExternalShutdownException):
+            while self.context.ok():
+                self._executor.spin_once(timeout_sec=0.05)
+
+    # --- topics -----------------------------------------------------------------------------
+
+    def record(self, topic: str, msg_type: Any, qos: Any = 10) -> Recorder:
+        rec = Recorder(topic)
+        self.node.create_subscription(msg_type, topic, rec.add, qos)
+        return rec
+
+    def publisher(self, topic: str, msg_type: Any, qos: Any = 10) -> Any:
+        return self.node.create_publisher(msg_type, topic, qos)
+
+    def wait_for_publishers(self, topic: str, count: int = 1, timeout: float = 15.0) -> None:
+        wait_for(lambda: self.node.count_publishers(topic) >= count, timeout,
+                 f"{count} publisher(s) on {topic}")
+
+    def wait_for_subscribers(self, topic: str, count: int = 1, timeout: float = 15.0) -> None:
+        wait_for(lambda: self.node.count_subscribers(topic) >= count, timeout,
+                 f"{count} subscriber(s) on {topic}")
+
+    def wait_for_matched(self, publisher: Any, count: int = 1, timeout: float = 15.0) -> None:
+        """Until `publisher` (ours) is matched with `count` subscriptions: then nothing is lost."""
+        wait_for(lambda: publisher.get_subscription_count() >= count, timeout,
+                 f"{count} matched subscription(s) of {publisher.topic_name}")
+
+    def wait_for_messages(self, rec: Recorder, count: int = 1, timeout: float = 15.0) -> None:
+        wait_for(lambda: len(rec) >= count, timeout, f"{count} message(s) on {rec.topic}")
+
+    # --- services and parameters ------------------------------------------------------------
+
+    def call(self, service: str, srv_type: Any, request: Any | None = None,
+             timeout: float = 15.0) -> Any:
+        """Call `service` and return its response (after waiting for the server to appear)."""
+        client = self.node.create_client(srv_type, service)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise TimeoutError(f"service {service} did not appear within {timeout:g} s")
+            future = client.call_async(request if request is not None else srv_type.Request())
+            wait_for(future.done, timeout, f"the response of {service}")
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def set_parameters(self, node_name: str, values: Mapping[str, Any],
+                       timeout: float = 15.0) -> list[Any]:
+        """Set parameters of a remote node at once; its SetParametersResult list, in order."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        req = SetParameters.Request()
+        req.parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+        return list(self.call(f"{node_name}/set_parameters", SetParameters, req, timeout).results)
+
+    def get_parameters(self, node_name: str, names: Sequence[str],
+                       timeout: float = 15.0) -> dict[str, Any]:
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        req = GetParameters.Request()
+        req.names = list(names)
+        res = self.call(f"{node_name}/get_parameters", GetParameters, req, timeout)
+        return {n: parameter_value_to_python(v) for n, v in zip(names, res.values, strict=True)}
+
+    # --- life cycle ---------------------------------------------------------------------------
+
+    def close(self) -> None:
+        import rclpy
+
+        if self.context.ok():
+            rclpy.shutdown(context=self.context)
+        self._thread.join(timeout=5)
+        self._executor.shutdown(timeout_sec=1)
+        self.node.destroy_node()
+
+    def __enter__(self) -> Probe:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class ProcessGroup:
+    """Processes started for one test; stop_all() stops each by its own pid, newest first."""
+
+    def __init__(self, env: RosEnv) -> None:
+        self.env = env
+        self.procs: list[NodeProcess] = []
+
+    def executable(self, name: str, *ros_args: str, label: str | None = None,
+                   extra_env: Mapping[str, str] | None = None) -> NodeProcess:
+        proc = NodeProcess.executable(self.env, name, *ros_args, label=label, extra_env=extra_env)
+        self.procs.append(proc)
+        return proc
+
+    def argv(self, argv: Sequence[str], *ros_args: str, label: str | None = None,
+             cwd: Path | None = None) -> NodeProcess:
+        proc = NodeProcess(self.env, argv, ros_args=ros_args, label=label, cwd=cwd)
+        self.procs.append(proc)
+        return proc
+
+    def stop_all(self, timeout: float = 10.0) -> dict[str, int]:
+        codes = {}
+        for proc in reversed(self.procs):
+            codes[f"{proc.label}[{proc.pid}]"] = proc.stop(timeout)
+        return codes
+
+    def outputs(self) -> str:
+        return "\n".join(p.output() for p in self.procs)

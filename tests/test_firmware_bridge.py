@@ -1,0 +1,265 @@
+"""Firmware in the loop with the real bridge node: gait (or a probe) -> DDS -> bridge -> pyserial
+-> pty -> the compiled firmware in simavr (throttled to real time) -> pin and duty reports.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from snake_control import hardware_profile
+from tests import firmware_harness as fh
+from tests import rosproc
+
+pytestmark = [pytest.mark.firmware, pytest.mark.ros]
+_missing = fh.toolchain_missing()
+if _missing:
+    pytest.skip(f"firmware tests need the AVR toolchain and libsimavr: {_missing}",
+                allow_module_level=True)
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from std_msgs.msg import Float64MultiArray, UInt8MultiArray  # noqa: E402
+
+from snake_msgs_py.messages import COMMAND_QOS, pressures_to_msg, valves_to_msg  # noqa: E402
+
+PROFILE = hardware_profile.load()
+CONFIG = Path(__file__).resolve().parents[1] / "config"
+VALVES = PROFILE.valve_pins
+REGS = PROFILE.regulator_pins
+SAFE = (0,) * 6
+
+
+@pytest.fixture(scope="module")
+def built() -> tuple[Path, Path]:
+    return fh.build()
+
+
+@pytest.fixture
+def uno(built: tuple[Path, Path], tmp_path: Path) -> Iterator[fh.FirmwareHarness]:
+    elf, harness = built
+    h = fh.FirmwareHarness(elf, harness, tmp_path / "ttyUNO", realtime=True).start()
+    yield h
+    h.stop()
+
+
+def _bridge(procs: rosproc.ProcessGroup, link: Path, *params: str) -> rosproc.NodeProcess:
+    args = ["-p", f"port:={link}", "-p", "diagnostics_period_s:=0.2",
+            "-p", f"hardware_profile:={CONFIG / 'hardware_itv2050.yaml'}"]
+    for p in params:
+        args += ["-p", p]
+    return procs.executable("bridge", *args)
+
+
+class Commander:
+    """Publishes a command from the probe at 20 Hz, as a gait would; `set` changes it."""
+
+    def __init__(self, probe: rosproc.Probe) -> None:
+        self.valves_pub = probe.publisher("valve_states", UInt8MultiArray, COMMAND_QOS)
+        self.pressures_pub = probe.publisher("pressure_setpoints", Float64MultiArray, COMMAND_QOS)
+        self.msgs: tuple[Any, Any] | None = None
+        probe.wait_for_matched(self.valves_pub)
+        probe.wait_for_matched(self.pressures_pub)
+        self.timer = probe.node.create_timer(0.05, self._tick)
+
+    def set(self, valves: Any, pressures: Any) -> None:
+        self.msgs = (valves, pressures)
+        self._tick()
+
+    def _tick(self) -> None:
+        if self.msgs is not None:
+            self.valves_pub.publish(self.msgs[0])
+            self.pressures_pub.publish(self.msgs[1])
+
+
+def _diag(rec: rosproc.Recorder) -> dict[str, str]:
+    msg = rec.last()
+    return {} if msg is None else {kv.key: kv.value for kv in msg.status[0].values}
+
+
+def _has(valves: tuple[int, ...], duties: tuple[int, ...] | None = None
+         ) -> Callable[[list[fh.Event]], bool]:
+    def check(ev: list[fh.Event]) -> bool:
+        return fh.valves_now(ev, VALVES) == valves and (
+            duties is None or tuple(fh.duty_now(ev, p) for p in REGS) == duties)
+    return check
+
+
+def _duty(p_pa: float) -> int:
+    return PROFILE.duty_of_signal(PROFILE.to_signal(p_pa))
+
+
+def _dedup(seq: list[tuple[int, ...]]) -> list[tuple[int, ...]]:
+    return [s for i, s in enumerate(seq) if i == 0 or s != seq[i - 1]]
+
+
+def test_gait_pattern_reaches_the_pins(uno: fh.FirmwareHarness, procs: rosproc.ProcessGroup,
+                                       probe: rosproc.Probe) -> None:
+    gait_valves = probe.record("valve_states", UInt8MultiArray, COMMAND_QOS)
+    applied = probe.record("applied/valve_states", UInt8MultiArray, COMMAND_QOS)
+    bridge = _bridge(procs, uno.link)
+    probe.wait_for_subscribers("valve_states")
+    procs.executable("gait", "-p", "period:=1.0", "-p", "pressure:=0.55")
+    probe.wait_for_messages(gait_valves, 1)
+    # Six changes of the pattern on the pins, then compare with what the gait published.
+    uno.wait_until(lambda ev: len(_dedup([s for _, s in fh.valve_timeline(ev, VALVES)])) >= 8,
+                   20.0, "the pattern to change 8 times on the pins")
+    events = uno.snapshot()
+    pins = _dedup([s for _, s in fh.valve_timeline(events, VALVES)])
+    published = _dedup([tuple(int(v) for v in m.data) for m in gait_valves.messages()])
+    assert len(set(pins)) >= 3, pins
+    n = len(pins) - 1
+    assert any(published[i:i + n] == pins[1:] for i in range(len(published))), \
+        f"pins {pins} are not the gait's sequence {published}"
+    # Every regulator output at the duty the profile maps 0.55 MPa to.
+    assert all(fh.duty_now(events, p) == _duty(0.55e6) for p in REGS), \
+        [fh.duty_now(events, p) for p in REGS]
+    # The bridge reports what the firmware applied: the gait's states (or the safe state).
+    rosproc.wait_for(lambda: len({tuple(m.data) for m in applied.messages()}) >= 3, 10.0,
+                     "3 distinct states on applied/valve_states")
+    reported = {tuple(int(v) for v in m.data) for m in applied.messages()}
+    gait_states = {tuple(int(v) for v in m.data) for m in gait_valves.messages()}
+    assert reported <= gait_states | {SAFE}, (reported, gait_states, bridge.output())
+
+
+def test_sigkill_of_the_bridge_vents_within_250_ms(uno: fh.FirmwareHarness,
+                                                  procs: rosproc.ProcessGroup,
+                                                  probe: rosproc.Probe) -> None:
+    bridge = _bridge(procs, uno.link)
+    cmd = Commander(probe)
+    pattern = (1, 0, 0, 1, 1, 0)
+    cmd.set(valves_to_msg(pattern), pressures_to_msg([0.5e6, 0.5e6, 0.5e6]))
+    uno.wait_until(_has(pattern, (_duty(0.5e6),) * 3), 15.0, "the pattern on the pins")
+    os.kill(bridge.pid, signal.SIGKILL)
+    bridge.wait(10)
+    events = uno.wait_until(_has(SAFE, (0, 0, 0)), 5.0, "the safe state after SIGKILL")
+    rosproc.shm_clean()
+    t_safe = fh.valve_timeline(events, VALVES)[-1][0]
+    t_last = max(e.t_ns for e in events if e.kind == "delim" and e.t_ns < t_safe)
+    assert 200e6 <= t_safe - t_last <= 250e6, f"vented {(t_safe - t_last) / 1e6:.1f} ms after"
+
+
+def test_shutdown_sends_the_safe_state(uno: fh.FirmwareHarness, procs: rosproc.ProcessGroup,
+                                       probe: rosproc.Probe) -> None:
+    bridge = _bridge(procs, uno.link)
+    cmd = Commander(probe)
+    pattern = (0, 1, 1, 0, 0, 1)
+    cmd.set(valves_to_msg(pattern), pressures_to_msg([0.4e6, 0.0, 0.6e6]))
+    uno.wait_until(_has(pattern, (_duty(0.4e6), 0, _duty(0.6e6))), 15.0, "the pattern")
+    assert bridge.stop() == 0, bridge.output()
+    events = uno.wait_until(_has(SAFE, (0, 0, 0)), 5.0, "the safe state after SIGINT")
+    t_safe = fh.valve_timeline(events, VALVES)[-1][0]
+    t_last = max(e.t_ns for e in events if e.kind == "delim" and e.t_ns < t_safe)
+    assert t_safe - t_last < 20e6, "vented by the watchdog, not by the bridge's safe frame"
+    assert "sent the safe state" in bridge.stderr() + bridge.stdout()
+
+
+def test_unplug_and_replug_resumes(built: tuple[Path, Path], tmp_path: Path,
+                                   procs: rosproc.ProcessGroup, probe: rosproc.Probe) -> None:
+    elf, harness = built
+    link = tmp_path / "ttyUNO"
+    diag = probe.record("/diagnostics", DiagnosticArray, COMMAND_QOS)
+    first = fh.FirmwareHarness(elf, harness, link, realtime=True).start()
+    second: fh.FirmwareHarness | None = None
+    try:
+        bridge = _bridge(procs, link)
+        cmd = Commander(probe)
+        pattern = (1, 1, 0, 0, 1, 1)
+        cmd.set(valves_to_msg(pattern), pressures_to_msg([0.45e6] * 3))
+        first.wait_until(_has(pattern), 15.0, "the pattern on the first board")
+        assert first.stop() == 0
+        rosproc.wait_for(lambda: _diag(diag).get("link") in ("down", "connecting"), 5.0,
+                         "/diagnostics to report the link down")
+        assert bridge.alive()
+        second = fh.FirmwareHarness(elf, harness, link, realtime=True).start()
+        # Bound, not a measurement: the issue asks for a resume within 3 s of the replug.
+        second.wait_until(_has(pattern, (_duty(0.45e6),) * 3), 3.0, "the resumed pattern")
+        rosproc.wait_for(lambda: _diag(diag).get("link") == "up"
+                         and int(_diag(diag).get("reconnects", "0")) >= 1, 5.0,
+                         "/diagnostics to report the link up again")
+        assert bridge.alive(), "the bridge must not need a restart"
+        assert "lost" in bridge.stderr()
+    finally:
+        first.stop()
+        if second is not None:
+            second.stop()
+
+
+def test_refused_setpoints_and_malformed_messages_never_reach_the_pins(
+        uno: fh.FirmwareHarness, procs: rosproc.ProcessGroup, probe: rosproc.Probe) -> None:
+    diag = probe.record("/diagnostics", DiagnosticArray, COMMAND_QOS)
+    bridge = _bridge(procs, uno.link)
+    cmd = Commander(probe)
+    good = (1, 0, 1, 0, 1, 0)
+    cmd.set(valves_to_msg(good), pressures_to_msg([0.4e6] * 3))
+    uno.wait_until(_has(good, (_duty(0.4e6),) * 3), 15.0, "the valid command")
+    bad_pressures: list[list[float]] = [[1000.0, 0.4e6, 0.4e6], [0.4e6, 0.7e6, 0.4e6],
+                                        [0.4e6, math.nan, 0.4e6], [0.4e6, 0.4e6],
+                                        [-5.0, 0.4e6, 0.4e6], [0.4e6, 0.4e6, 2.0e6]]
+    for values in bad_pressures:
+        msg = Float64MultiArray()
+        msg.data = values
+        cmd.pressures_pub.publish(msg)
+    bad_valves: list[list[int]] = [[1, 0, 2, 0, 1, 0], [1, 1, 1, 1, 1], [1, 1, 1, 1, 1, 1, 1]]
+    for bad in bad_valves:
+        vmsg = UInt8MultiArray()
+        vmsg.data = bad
+        cmd.valves_pub.publish(vmsg)
+    rosproc.wait_for(lambda: int(_diag(diag).get("commands refused", "0")) >= 9, 10.0,
+                     "9 refusals in /diagnostics")
+    d = _diag(diag)
+    assert int(d["refused pressure_setpoints out of range"]) >= 4
+    assert int(d["refused valve_states wrong length"]) == 2
+    events = uno.snapshot()
+    assert {s for _, s in fh.valve_timeline(events, VALVES)} <= {good, SAFE}
+    for pin in REGS:
+        assert {e.value for e in events if e.kind == "duty" and e.pin == pin} <= {0, _duty(0.4e6)}
+    log = bridge.stderr()
+    assert "tail_regulator = 1000 Pa is outside the range of the SMC ITV2050-312L" in log
+    assert "allowed 0 (vent) or 5000 to 650000 Pa" in log
+
+
+def test_itv2010_profile_refuses_the_papers_pressure(uno: fh.FirmwareHarness,
+                                                     procs: rosproc.ProcessGroup,
+                                                     probe: rosproc.Probe) -> None:
+    itv2010 = hardware_profile.load(CONFIG / "hardware_itv2010.yaml")
+    bridge = _bridge(procs, uno.link, f"hardware_profile:={CONFIG / 'hardware_itv2010.yaml'}")
+    cmd = Commander(probe)
+    pattern = (1, 0, 0, 0, 0, 1)
+    cmd.set(valves_to_msg(pattern), pressures_to_msg([0.4e6] * 3))
+    cmd.set(valves_to_msg(pattern), pressures_to_msg([0.05e6] * 3))
+    duty = itv2010.duty_of_signal(itv2010.to_signal(0.05e6))
+    events = uno.wait_until(_has(pattern, (duty,) * 3), 15.0, "0.05 MPa through the ITV2010 map")
+    for pin in REGS:
+        assert {e.value for e in events if e.kind == "duty" and e.pin == pin} <= {0, duty}
+    assert "0 to 100000 Pa (SMC ITV2010-312L" in bridge.stderr()
+
+
+def test_bad_profile_stops_the_bridge_with_a_clear_error(tmp_path: Path,
+                                                        procs: rosproc.ProcessGroup) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text((CONFIG / "hardware_itv2050.yaml").read_text().replace(
+        "pins: [9, 10, 11]", "pins: [9, 10, 12]"))
+    bridge = procs.executable("bridge", "-p", f"hardware_profile:={bad}")
+    assert bridge.wait(30) == 2, bridge.output()
+    assert f"hardware profile {bad}: regulator.pins = [9, 10, 12]; allowed: PWM pins" in \
+        bridge.stderr()
+
+
+def test_missing_port_keeps_running_and_reports(tmp_path: Path, procs: rosproc.ProcessGroup,
+                                                probe: rosproc.Probe) -> None:
+    diag = probe.record("/diagnostics", DiagnosticArray, COMMAND_QOS)
+    missing = tmp_path / "no-such-tty"
+    bridge = _bridge(procs, missing)
+    probe.wait_for_messages(diag, 3)
+    msg = diag.last()
+    assert msg.status[0].level == DiagnosticStatus.ERROR
+    assert msg.status[0].hardware_id == "snake_uno"
+    assert _diag(diag)["link"] in ("down", "connecting")
+    assert bridge.alive()
+    assert f"cannot open {missing}" in bridge.stderr()

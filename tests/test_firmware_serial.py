@@ -1,0 +1,217 @@
+"""The compiled firmware in simavr, driven byte by byte over its pseudo-terminal (no ROS).
+
+Corruption, the firmware's clamp and its command watchdog, asserted on the harness's pin and
+duty reports with simulated timestamps.
+"""
+
+from __future__ import annotations
+
+import random
+import struct
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from snake_control import hardware_profile
+from snake_control import protocol as P  # noqa: N812 - short name for a codec used everywhere
+from tests import firmware_harness as fh
+
+pytestmark = pytest.mark.firmware
+_missing = fh.toolchain_missing()
+if _missing:
+    pytest.skip(f"firmware tests need the AVR toolchain and libsimavr: {_missing}",
+                allow_module_level=True)
+
+PROFILE = hardware_profile.load()
+VALVE_PINS = PROFILE.valve_pins
+REG_PINS = PROFILE.regulator_pins
+
+
+@pytest.fixture(scope="module")
+def built() -> tuple[Path, Path]:
+    return fh.build()
+
+
+def _start(built: tuple[Path, Path], tmp_path: Path, realtime: bool) -> fh.FirmwareHarness:
+    elf, harness = built
+    return fh.FirmwareHarness(elf, harness, tmp_path / "uno", realtime=realtime).start()
+
+
+@pytest.fixture
+def sim(built: tuple[Path, Path], tmp_path: Path) -> Iterator[fh.FirmwareHarness]:
+    h = _start(built, tmp_path, realtime=False)
+    yield h
+    assert h.stop() == 0
+
+
+@pytest.fixture
+def client(sim: fh.FirmwareHarness) -> Iterator[fh.RawClient]:
+    c = fh.RawClient(sim.link)
+    c.handshake()
+    yield c
+    c.close()
+
+
+def _bits(pattern: int) -> tuple[int, ...]:
+    return tuple((pattern >> k) & 1 for k in range(6))
+
+
+def _status_after(client: fh.RawClient, seq: int, good: int) -> P.StatusFrame:
+    """The first status that acknowledges `seq` and has counted `good` good frames."""
+    frame = client.wait_frame(
+        lambda f: isinstance(f, P.StatusFrame) and f.ack_seq == seq and f.good_frames >= good,
+        10.0, f"a status acknowledging seq {seq} after {good} good frames")
+    assert isinstance(frame, P.StatusFrame)
+    return frame
+
+
+def _raw(version: int, ftype: int, seq: int, body: bytes, crc_xor: int = 0) -> bytes:
+    raw = struct.pack("<BBB", version, ftype, seq) + body
+    return P.cobs_encode(raw + struct.pack(">H", P.crc16(raw) ^ crc_xor)) + b"\x00"
+
+
+def _damaged(rng: random.Random, seq: int) -> bytes:
+    """One damaged frame, ending in a delimiter, built from a command no good frame sends:
+    odd valve parity and signals 2048 off the good grid."""
+    odd = rng.choice([p for p in range(64) if bin(p).count("1") % 2 == 1])
+    sig = [2048 + 4096 * rng.randrange(16) for _ in range(3)]
+    body = struct.pack("<B3H", odd, *sig)
+    good_wire = _raw(1, P.TYPE_COMMAND, seq, body)
+    kind = rng.randrange(6)
+    if kind == 0:  # 1 to 3 bit flips anywhere but the delimiter
+        wire = bytearray(good_wire[:-1])
+        for bit in rng.sample(range(8 * len(wire)), rng.randint(1, 3)):
+            wire[bit // 8] ^= 1 << (bit % 8)
+        return bytes(wire) + b"\x00"
+    if kind == 1:  # truncated
+        return good_wire[:rng.randrange(1, len(good_wire) - 1)] + b"\x00"
+    if kind == 2:  # garbage
+        return bytes(rng.randrange(1, 256) for _ in range(rng.randint(1, 70))) + b"\x00"
+    if kind == 3:  # wrong CRC
+        return _raw(1, P.TYPE_COMMAND, seq, body, crc_xor=rng.randrange(1, 65536))
+    if kind == 4:  # good CRC, bad length or unknown type or version
+        return rng.choice([_raw(1, P.TYPE_COMMAND, seq, body[:rng.randrange(7)]),
+                           _raw(1, P.TYPE_COMMAND, seq, body + b"\x01"),
+                           _raw(1, 0x55, seq, body),
+                           _raw(2, P.TYPE_COMMAND, seq, body)])
+    # valve bits 6-7 set, otherwise a valid command
+    return _raw(1, P.TYPE_COMMAND, seq, struct.pack("<B3H", odd | 0x80, *sig))
+
+
+def test_corruption_never_moves_a_pin_and_is_counted(sim: fh.FirmwareHarness,
+                                                     client: fh.RawClient) -> None:
+    rng = random.Random(4)
+    good_patterns = [p for p in range(64) if bin(p).count("1") % 2 == 0]
+    commanded_valves: set[tuple[int, ...]] = {(0,) * 6}
+    commanded_duties = {pin: {0} for pin in REG_PINS}
+    n_good, n_damaged, seq = 0, 0, 0
+    chunk = bytearray()
+    while n_damaged < 10_000:
+        seq = (seq + 1) & 0xFF
+        valves = _bits(rng.choice(good_patterns))
+        signals = tuple(4096 * rng.randrange(12) for _ in range(3))  # all below the clamp
+        chunk += P.encode(P.CommandFrame(seq, valves, signals))
+        n_good += 1
+        commanded_valves.add(valves)
+        for pin, s in zip(REG_PINS, signals, strict=True):
+            commanded_duties[pin].add(PROFILE.duty_of_signal(s))
+        for _ in range(5):
+            chunk += _damaged(rng, seq)
+            n_damaged += 1
+        if len(chunk) > 512:
+            client.write(bytes(chunk))
+            chunk.clear()
+    # A last good frame, so the status we wait for comes after every damaged one was counted.
+    seq = (seq + 1) & 0xFF
+    chunk += P.encode(P.CommandFrame(seq, valves, signals))
+    n_good += 1
+    client.write(bytes(chunk))
+    hellos = 1 if client.sent.count(P.encode(P.HelloFrame(0))) == 1 else None
+    assert hellos is not None, "the handshake took more than one HELLO; count them"
+    status = _status_after(client, seq, n_good + hellos)
+
+    # The firmware's counters agree, kind by kind, with the host decoder run on the same bytes.
+    ref = P.StreamDecoder()
+    list(ref.feed(bytes(client.sent)))
+    assert status.good_frames == n_good + hellos == ref.counters.good_frames
+    assert status.overruns == 0
+    assert (status.crc_errors, status.framing_errors, status.rejected) == (
+        ref.counters.crc_errors, ref.counters.framing_errors, ref.counters.rejected)
+    assert status.crc_errors + status.framing_errors + status.rejected >= n_damaged
+
+    events = sim.snapshot()
+    seen = {state for _, state in fh.valve_timeline(events, VALVE_PINS)}
+    assert len(seen) > 10, "the valves barely moved: the test would prove nothing"
+    assert seen <= commanded_valves, f"states no valid frame commanded: {seen - commanded_valves}"
+    for pin in REG_PINS:
+        duties = {e.value for e in events if e.kind == "duty" and e.pin == pin}
+        assert duties <= commanded_duties[pin], (pin, duties - commanded_duties[pin])
+    assert status.valves == valves
+
+
+def test_setpoints_above_the_compile_time_maximum_are_clamped(sim: fh.FirmwareHarness,
+                                                              client: fh.RawClient) -> None:
+    ready = next(f for f in client.frames if isinstance(f, P.ReadyFrame))
+    assert ready.max_signal == 650 * 65535 // 900
+    client.write(P.encode(P.CommandFrame(9, (1, 1, 0, 0, 0, 0), (65535, 1000, 47330))))
+    status = _status_after(client, 9, 2)
+    assert status.signals == (ready.max_signal, 1000, 47330)
+    assert status.flags & P.FLAG_CLAMPED
+    def duties(ev: list[fh.Event], pin: int) -> list[int]:
+        return [e.value for e in ev if e.kind == "duty" and e.pin == pin]
+
+    events = sim.wait_until(lambda ev: 184 in duties(ev, REG_PINS[0]), 5.0, "the clamped duty")
+    assert max(max(duties(events, pin)) for pin in REG_PINS) == 184  # never above the clamp
+    assert PROFILE.duty_of_signal(1000) in duties(events, REG_PINS[1])
+
+
+def test_watchdog_vents_within_250_ms_of_the_last_frame(sim: fh.FirmwareHarness,
+                                                        client: fh.RawClient) -> None:
+    pattern = (1, 0, 1, 1, 0, 1)
+    for seq in range(1, 6):
+        client.write(P.encode(P.CommandFrame(seq, pattern, (20000, 30000, 40000))))
+    sim.wait_until(lambda ev: fh.valves_now(ev, VALVE_PINS) == pattern, 5.0, "the pattern")
+    # The last frame alone: the harness stamps a delimiter when it enters simavr's UART queue,
+    # so a queue full of earlier bytes would shift it by up to 64 byte times.
+    client.write(P.encode(P.CommandFrame(6, pattern, (20000, 30000, 40000))))
+    events = sim.wait_until(lambda ev: fh.valves_now(ev, VALVE_PINS) == (0,) * 6
+                            and all(fh.duty_now(ev, p) == 0 for p in REG_PINS),
+                            10.0, "the watchdog's safe state")
+    t_safe = fh.valve_timeline(events, VALVE_PINS)[-1][0]
+    t_last = max(e.t_ns for e in events if e.kind == "delim" and e.t_ns < t_safe)
+    assert 200e6 <= t_safe - t_last <= 250e6, f"vented {(t_safe - t_last) / 1e6:.2f} ms after"
+    status = client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and f.watchdog_tripped
+                               and f.ack_seq == 6, 5.0, "a WATCHDOG status")
+    assert isinstance(status, P.StatusFrame) and status.valves == (0,) * 6
+    # ...until the next valid command.
+    client.write(P.encode(P.CommandFrame(7, pattern, (0, 0, 0))))
+    sim.wait_until(lambda ev: fh.valves_now(ev, VALVE_PINS) == pattern, 5.0, "recovery")
+
+
+def test_hardware_watchdog_resets_a_hung_loop(tmp_path: Path) -> None:
+    """A test build hangs its loop on frame type 0x7E; the AVR watchdog must reset the chip,
+    which drops every output (pins become inputs) and announces READY again."""
+    elf, harness = fh.build(test_hooks=True)
+    with fh.FirmwareHarness(elf, harness, tmp_path / "uno", realtime=False) as sim:
+        client = fh.RawClient(sim.link)
+        try:
+            client.handshake()
+            pattern = (1, 1, 0, 1, 0, 1)
+            client.write(P.encode(P.CommandFrame(1, pattern, (30000, 30000, 30000))))
+            sim.wait_until(lambda ev: fh.valves_now(ev, VALVE_PINS) == pattern, 5.0, "pattern")
+            readies = sum(isinstance(f, P.ReadyFrame) for f in client.frames)
+            client.write(_raw(1, 0x7E, 2, b""))
+            events = sim.wait_until(lambda ev: fh.valves_now(ev, VALVE_PINS) == (0,) * 6
+                                    and all(fh.duty_now(ev, p) == 0 for p in REG_PINS),
+                                    5.0, "the reset's safe outputs")
+            t_safe = fh.valve_timeline(events, VALVE_PINS)[-1][0]
+            t_hang = max(e.t_ns for e in events if e.kind == "delim" and e.t_ns < t_safe)
+            # WDTO_120MS nominal; the AVR's watchdog oscillator allows about +-10 %.
+            assert 100e6 <= t_safe - t_hang <= 150e6, (t_safe - t_hang) / 1e6
+            assert any(e.kind == "reset" and t_hang < e.t_ns <= t_safe + 1e6 for e in events)
+            client.wait_frame(
+                lambda f: sum(isinstance(g, P.ReadyFrame) for g in client.frames) > readies,
+                5.0, "READY after the watchdog reset")
+        finally:
+            client.close()

@@ -1,0 +1,107 @@
+"""Hardware profiles (config/hardware_*.yaml): loading, validation errors, the Pa -> signal map."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from snake_control import hardware_profile as hp
+from snake_control.protocol import SIGNAL_FULL_SCALE
+
+CONFIG = Path(__file__).resolve().parents[1] / "config"
+
+
+def test_default_is_itv2050_and_reaches_the_papers_pressures() -> None:
+    prof = hp.load()
+    assert prof.regulator_model == "SMC ITV2050-312L"
+    assert prof.check_setpoints([400e3, 550e3, 650e3]) == (400e3, 550e3, 650e3)
+    assert prof.baud == 115200
+    assert prof.valve_pins == (2, 3, 4, 5, 6, 7)
+
+
+def test_itv2010_refuses_the_papers_pressures_with_a_clear_error() -> None:
+    prof = hp.load(CONFIG / "hardware_itv2010.yaml")
+    with pytest.raises(hp.SetpointOutOfRangeError) as err:
+        prof.check_setpoints([0.0, 400e3, 0.0])
+    text = str(err.value)
+    assert "middle_regulator = 400000 Pa" in text
+    assert "ITV2010-312L" in text and "5000 to 100000 Pa" in text
+    assert prof.check_setpoints([5e3, 0.0, 100e3]) == (5e3, 0.0, 100e3)
+
+
+@pytest.mark.parametrize("bad", [1000.0, 650001.0, -1.0, float("nan"), float("inf")])
+def test_out_of_range_setpoints_are_refused(bad: float) -> None:
+    with pytest.raises(hp.SetpointOutOfRangeError, match="allowed 0 \\(vent\\) or 5000 to 650000"):
+        hp.load().check_setpoints([0.0, bad, 0.0])
+
+
+def test_zero_is_always_allowed() -> None:
+    for name in ("hardware_itv2050.yaml", "hardware_itv2010.yaml"):
+        assert hp.load(CONFIG / name).check_setpoints([0.0] * 3) == (0.0, 0.0, 0.0)
+
+
+def test_signal_mapping_is_linear_over_0_to_10_v() -> None:
+    prof = hp.load()
+    assert prof.to_signal(0.0) == 0
+    assert prof.signal_v(450e3) == pytest.approx(5.0)
+    assert prof.to_signal(450e3) == round(SIGNAL_FULL_SCALE / 2)
+    for p in (5e3, 123e3, 400e3, 650e3):
+        assert prof.from_signal(prof.to_signal(p)) == pytest.approx(p, abs=900e3 / 65535)
+    assert prof.duty_of_signal(SIGNAL_FULL_SCALE) == 255
+    assert prof.duty_of_signal(prof.to_signal(400e3)) == 113
+
+
+def _profile_dict() -> dict[str, Any]:
+    data = yaml.safe_load((CONFIG / "hardware_itv2050.yaml").read_text())
+    assert isinstance(data, dict)
+    return data
+
+
+@pytest.mark.parametrize(("section", "key", "value", "message"), [
+    ("valves", "pins", [2, 3, 4, 5, 6], "valves.pins = [2, 3, 4, 5, 6]; allowed: 6 distinct"),
+    ("valves", "pins", [0, 3, 4, 5, 6, 7], "D0/D1 are the serial port"),
+    ("regulator", "pins", [9, 10, 12], "PWM pins"),
+    ("regulator", "pins", [9, 10, 2], "not used by valves.pins"),
+    ("regulator", "pressure_range_mpa", [0.9, 0.005], "[low, high]"),
+    ("regulator", "full_scale_mpa", 0.5,
+     "regulator.full_scale_mpa = 0.5; allowed: a number >= 0.9"),
+    ("serial", "baud", 12345, "serial.baud = 12345; allowed: one of"),
+    ("serial", "port", "", "serial.port = ''"),
+    ("output_stage", "full_scale_v", 5.0, "output_stage.full_scale_v = 5.0"),
+])
+def test_invalid_profiles_name_key_value_and_range(tmp_path: Path, section: str, key: str,
+                                                   value: Any, message: str) -> None:
+    data = copy.deepcopy(_profile_dict())
+    data[section][key] = value
+    file = tmp_path / "bad.yaml"
+    file.write_text(yaml.safe_dump(data))
+    with pytest.raises(hp.ProfileError) as err:
+        hp.load(file)
+    assert message in str(err.value)
+    assert str(file) in str(err.value)
+
+
+def test_missing_key_and_missing_file(tmp_path: Path) -> None:
+    data = _profile_dict()
+    del data["regulator"]["model"]
+    file = tmp_path / "p.yaml"
+    file.write_text(yaml.safe_dump(data))
+    with pytest.raises(hp.ProfileError, match=r"missing key regulator\.model"):
+        hp.load(file)
+    with pytest.raises(hp.ProfileError, match="cannot read"):
+        hp.load(tmp_path / "nope.yaml")
+
+
+def test_profiles_match_the_firmware_pins() -> None:
+    """config.h is the firmware's truth; the shipped profiles must agree with it."""
+    header = (CONFIG.parent / "firmware" / "snake_firmware" / "config.h").read_text()
+    assert "REGULATOR_PINS[3] = {9, 10, 11}" in header
+    assert "#define VALVE_FIRST_BIT 2" in header
+    for name in ("hardware_itv2050.yaml", "hardware_itv2010.yaml"):
+        prof = hp.load(CONFIG / name)
+        assert prof.regulator_pins == (9, 10, 11)
+        assert prof.valve_pins == tuple(range(2, 8))

@@ -1,0 +1,126 @@
+"""The host codec (snake_control.protocol): round trips, error detection, resynchronisation."""
+
+from __future__ import annotations
+
+import struct
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from snake_control import protocol as P  # noqa: N812 - short name for a codec used everywhere
+
+valves = st.tuples(*[st.integers(0, 1)] * P.N_VALVES)
+signals = st.tuples(*[st.integers(0, P.SIGNAL_FULL_SCALE)] * P.N_REGULATORS)
+seqs = st.integers(0, 255)
+u32 = st.integers(0, 2**32 - 1)
+
+commands = st.builds(P.CommandFrame, seqs, valves, signals)
+statuses = st.builds(P.StatusFrame, seqs, seqs, valves, signals, st.integers(0, 3),
+                     u32, u32, u32, u32, u32, u32)
+readies = st.builds(P.ReadyFrame, seqs, st.tuples(seqs, seqs, seqs), seqs,
+                    st.integers(0, 65535), st.integers(0, 65535))
+frames = st.one_of(commands, statuses, readies, st.builds(P.HelloFrame, seqs))
+
+
+def test_crc_is_ccitt_false() -> None:
+    assert P.crc16(b"123456789") == 0x29B1  # the catalogue check value
+
+
+@given(st.binary(max_size=600))
+def test_cobs_round_trip_has_no_zero(data: bytes) -> None:
+    enc = P.cobs_encode(data)
+    assert 0 not in enc
+    assert P.cobs_decode(enc) == data
+
+
+@given(frames)
+def test_frame_round_trip(frame: P.Frame) -> None:
+    wire = P.encode(frame)
+    assert wire[-1] == 0 and 0 not in wire[:-1]
+    assert P.decode_frame(wire[:-1]) == frame
+    assert list(P.StreamDecoder().feed(wire)) == [frame]
+
+
+@given(frames, st.data())
+def test_every_single_bit_error_is_detected(frame: P.Frame, data: st.DataObject) -> None:
+    wire = bytearray(P.encode(frame)[:-1])
+    bit = data.draw(st.integers(0, 8 * len(wire) - 1))
+    wire[bit // 8] ^= 1 << (bit % 8)
+    if 0 in wire:
+        # The flip made a delimiter: the stream splits into two blocks, neither of them valid.
+        decoded = list(P.StreamDecoder().feed(bytes(wire) + b"\x00"))
+        assert decoded == []
+        return
+    with pytest.raises(P.ProtocolError):
+        P.decode_frame(wire)
+
+
+def test_all_single_bit_errors_of_one_command() -> None:
+    """Exhaustive for one frame: no flip of any bit yields an accepted frame."""
+    wire = P.encode(P.CommandFrame(7, (1, 0, 1, 0, 1, 0), (100, 40000, 65535)))
+    for bit in range(8 * len(wire)):
+        bad = bytearray(wire)
+        bad[bit // 8] ^= 1 << (bit % 8)
+        assert list(P.StreamDecoder().feed(bytes(bad))) == [], f"bit {bit} went undetected"
+
+
+@given(st.lists(st.tuples(st.binary(max_size=80), frames), min_size=1, max_size=10))
+@settings(max_examples=200)
+def test_garbage_between_frames_is_skipped(chunks: list[tuple[bytes, P.Frame]]) -> None:
+    """Garbage, then a delimiter, then a frame: every frame comes through, in order."""
+    stream = bytearray()
+    for garbage, frame in chunks:
+        stream += garbage + b"\x00" + P.encode(frame)
+    dec = P.StreamDecoder()
+    got: list[P.Frame] = []
+    for i in range(0, len(stream), 7):  # arbitrary chunking of the byte stream
+        got += dec.feed(stream[i:i + 7])
+    want = [f for _, f in chunks]
+    # Garbage can itself be a valid frame only with a matching CRC: vanishingly rare, but allowed.
+    assert [f for f in got if f in want] == want
+
+
+def test_truncated_frame_is_a_framing_or_crc_error() -> None:
+    wire = P.encode(P.CommandFrame(1, (1,) * 6, (1, 2, 3)))
+    dec = P.StreamDecoder()
+    assert list(dec.feed(wire[:6] + b"\x00")) == []
+    assert dec.counters.crc_errors + dec.counters.framing_errors == 1
+    assert list(dec.feed(wire)) == [P.CommandFrame(1, (1,) * 6, (1, 2, 3))]
+
+
+def _raw_frame(version: int, ftype: int, body: bytes) -> bytes:
+    raw = struct.pack("<BBB", version, ftype, 0) + body
+    return P.cobs_encode(raw + struct.pack(">H", P.crc16(raw))) + b"\x00"
+
+
+@pytest.mark.parametrize(("version", "ftype", "body", "message"), [
+    (2, P.TYPE_COMMAND, bytes(7), "protocol version 2"),
+    (1, 0x55, bytes(7), "unknown frame type 0x55"),
+    (1, P.TYPE_COMMAND, bytes(6), "body of 6 bytes; 7 expected"),
+    (1, P.TYPE_COMMAND, b"\x40" + bytes(6), "only the low 6"),
+])
+def test_rejected_frames_say_why(version: int, ftype: int, body: bytes, message: str) -> None:
+    dec = P.StreamDecoder()
+    assert list(dec.feed(_raw_frame(version, ftype, body))) == []
+    assert dec.counters.rejected == 1
+    assert message in dec.counters.last_error
+
+
+def test_oversize_block_is_one_framing_error_then_resync() -> None:
+    dec = P.StreamDecoder()
+    good = P.CommandFrame(3, (0,) * 6, (0, 0, 0))
+    assert list(dec.feed(b"\x01" * 500 + b"\x00" + P.encode(good))) == [good]
+    assert dec.counters.framing_errors == 1
+
+
+@pytest.mark.parametrize(("valves_in", "signals_in"), [
+    ((1, 0, 1), (0, 0, 0)),
+    ((2, 0, 0, 0, 0, 0), (0, 0, 0)),
+    ((0,) * 6, (0, 70000, 0)),
+    ((0,) * 6, (0, -1, 0)),
+])
+def test_encoder_refuses_out_of_range(valves_in: tuple[int, ...],
+                                      signals_in: tuple[int, ...]) -> None:
+    with pytest.raises(ValueError, match="allowed"):
+        P.encode(P.CommandFrame(0, valves_in, signals_in))

@@ -1,0 +1,176 @@
+"""The gait scheduler without ROS: the pattern, its edges, and switching at period boundaries."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from snake_control.scheduler import GaitScheduler, GaitSettings, safe_command
+from snake_sim.gait import valve_pattern
+
+periods = st.floats(0.2, 5.0)
+shifts = st.floats(0.0, 100.0)
+directions = st.sampled_from(["forward", "reverse"])
+modes = st.sampled_from(["undulation", "peristaltic"])
+gait_settings = st.builds(GaitSettings, period_s=periods, shift_percent=shifts,
+                          direction=directions, mode=modes,
+                          pressure_pa=st.floats(1e4, 6.5e5))
+
+
+def _states(sched: GaitScheduler, t0: float, t1: float) -> list[tuple[float, tuple[int, ...]]]:
+    """(time, valves) at t0 and after every event up to t1, from the scheduler's own events."""
+    out = [(t0, sched.command_at(t0).valves)]
+    t = t0
+    while True:
+        t = sched.next_event_after(t)
+        if t > t1:
+            return out
+        out.append((t, sched.command_at(t).valves))
+
+
+def _pulses(states: list[tuple[float, tuple[int, ...]]], valve: int) -> list[float]:
+    """Lengths of the completed intervals between changes of one valve (both levels)."""
+    changes = [t for (_, prev), (t, v) in itertools.pairwise(states) if v[valve] != prev[valve]]
+    return list(np.diff(changes))
+
+
+@given(gait_settings, st.floats(-100.0, 1e5))
+@settings(max_examples=60, deadline=None)
+def test_steady_pattern_is_the_models(s: GaitSettings, start: float) -> None:
+    sched = GaitScheduler(s, start)
+    for t in np.linspace(start, start + 3 * s.period_s, 97):
+        # away from edges the model's pattern and the scheduler's agree exactly
+        phase = (t - start) / s.period_s
+        lags = np.array(s.lags())
+        dist = np.abs(((phase - lags) * 2 + 0.5) % 1.0 - 0.5).min()
+        if dist > 1e-6:
+            assert sched.command_at(t).valves == valve_pattern(
+                t - start, s.period_s, s.shift_percent, s.direction, s.mode)
+
+
+@given(gait_settings)
+@settings(max_examples=40, deadline=None)
+def test_events_are_exactly_the_edges(s: GaitSettings) -> None:
+    sched = GaitScheduler(s, 0.0)
+    probe = GaitScheduler(s, 0.0)
+    states = _states(sched, 0.0, 4 * s.period_s)
+    for (t, v), (t_next, _) in itertools.pairwise(states):
+        # nothing changes strictly between two events
+        for u in np.linspace(t, t_next, 7)[1:-1]:
+            assert probe.command_at(float(u)).valves == v
+    for k in range(6):
+        pulses = _pulses(states, k)
+        # 50 % duty: every completed pulse and gap is half a period
+        assert pulses and np.allclose(pulses, s.period_s / 2, atol=1e-9)
+
+
+def test_antiphase_lags_and_direction() -> None:
+    s = GaitSettings(period_s=2.0, shift_percent=25.0)
+    sched = GaitScheduler(s, 0.0)
+    states = _states(sched, 0.0, 6.0)
+    opens = {k: [t for (_, p), (t, v) in itertools.pairwise(states) if v[k] and not p[k]]
+             for k in range(6)}
+    # head (valves 4, 5) leads; middle lags by 25 % of 2 s, tail by 50 %
+    assert opens[4][0] == pytest.approx(2.0)
+    assert opens[2][0] == pytest.approx(0.5)
+    assert opens[0][0] == pytest.approx(1.0)
+    for t, v in states:
+        assert all(v[2 * s_] != v[2 * s_ + 1] for s_ in range(3)), t  # antiphase
+    rev = GaitScheduler(s.with_(direction="reverse"), 0.0)
+    for t in np.arange(0.01, 6.0, 0.1):
+        f, r = sched.command_at(t).valves, rev.command_at(t).valves
+        assert r[0:2] == f[4:6] and r[4:6] == f[0:2] and r[2:4] == f[2:4]  # head <-> tail
+
+
+def test_peristaltic_moves_both_chambers_together() -> None:
+    sched = GaitScheduler(GaitSettings(mode="peristaltic"), 0.0)
+    for t in np.arange(0.0, 6.0, 0.05):
+        v = sched.command_at(t).valves
+        assert v[0::2] == v[1::2]
+    assert any(any(sched.command_at(t).valves) for t in np.arange(0, 2, 0.1))
+
+
+def test_setpoints_are_the_pressure_in_pascals() -> None:
+    sched = GaitScheduler(GaitSettings(pressure_pa=0.55e6), 0.0)
+    assert sched.command_at(0.3).pressures_pa == (0.55e6,) * 3
+    assert safe_command().is_safe
+
+
+def test_no_drift_far_from_the_start() -> None:
+    s = GaitSettings(period_s=2.0, shift_percent=33.0)
+    sched = GaitScheduler(s, 0.0)
+    t = 1e6  # 11.6 days of running: a multiple of the period, the head's left opens
+    assert sched.next_event_after(t - 1e-3) == pytest.approx(t, abs=1e-8)
+    assert sched.command_at(t).valves[4:6] == (1, 0)
+    assert sched.command_at(t - 1e-6).valves[4:6] == (0, 1)
+
+
+def test_change_takes_effect_at_the_next_boundary() -> None:
+    old = GaitSettings(period_s=2.0, shift_percent=33.0, pressure_pa=5e5)
+    new = old.with_(period_s=1.0, pressure_pa=6e5)
+    sched = GaitScheduler(old, 0.0)
+    reference = GaitScheduler(old, 0.0)
+    boundary = sched.request(new, now=3.1)
+    assert boundary == pytest.approx(4.0)
+    for t in np.arange(3.1, 4.0, 0.01):  # nothing changes before the boundary
+        assert sched.command_at(t) == reference.command_at(t)
+    end = sched.transition_end()
+    assert boundary <= end <= boundary + old.period_s + new.period_s
+    steady = GaitScheduler(new, boundary)
+    for t in np.arange(end, end + 3.0, 0.013):  # afterwards: the new pattern from the boundary
+        assert sched.command_at(t) == steady.command_at(t)
+    # the head leads: it switches at the boundary itself
+    assert sched.command_at(boundary).valves[4:6] == (1, 0)
+    assert sched.command_at(boundary).pressures_pa[2] == 6e5
+
+
+def test_a_second_request_before_the_boundary_replaces_the_first() -> None:
+    old = GaitSettings()
+    sched = GaitScheduler(old, 0.0)
+    sched.request(old.with_(period_s=1.0), now=0.5)
+    b = sched.request(old.with_(period_s=3.0), now=1.0)
+    assert b == pytest.approx(2.0)
+    assert sched.settings.period_s == 3.0
+    steady = GaitScheduler(old.with_(period_s=3.0), 2.0)
+    end = sched.transition_end()
+    for t in np.arange(end, end + 6.0, 0.05):
+        assert sched.command_at(t) == steady.command_at(t)
+
+
+@given(gait_settings, st.lists(st.tuples(gait_settings, st.floats(0.0, 3.0)), min_size=1,
+                               max_size=4))
+@settings(max_examples=80, deadline=None)
+def test_no_short_pulse_across_any_changes(first: GaitSettings,
+                                           changes: list[tuple[GaitSettings, float]]) -> None:
+    sched = GaitScheduler(first, 0.0)
+    now = 0.0
+    shortest = first.period_s
+    states: list[tuple[float, tuple[int, ...]]] = []
+    for s, wait in changes:
+        upto = now + wait
+        states += _states(sched, now, upto)
+        now = upto
+        sched.request(s, now)
+        shortest = min(shortest, s.period_s)
+    states += _states(sched, now, sched.transition_end() + 2 * sched.settings.period_s)
+    states.sort(key=lambda x: x[0])
+    for k in range(6):
+        for pulse in _pulses(states, k):
+            # pulses that span the start are complete only from the first change on
+            assert pulse >= shortest / 2 - 1e-6, (k, pulse, shortest)
+
+
+def test_settings_are_validated() -> None:
+    with pytest.raises(ValueError, match="period = 0"):
+        GaitSettings(period_s=0.0)
+    with pytest.raises(ValueError, match="direction = 'sideways'"):
+        GaitSettings(direction="sideways")
+    with pytest.raises(ValueError, match="mode"):
+        GaitSettings(mode="gallop")
+    with pytest.raises(ValueError, match="shift_percent"):
+        GaitSettings(shift_percent=math.nan)
