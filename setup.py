@@ -5,6 +5,7 @@ marker, package.xml and one launcher per executable under lib/snake_control/.
 """
 
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
@@ -15,7 +16,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     description="ROS 2 stack and simulator for a three-segment pneumatic soft snake robot",
-    long_description=open("README.md", encoding="utf-8").read(),
+    long_description=Path("README.md").read_text(encoding="utf-8"),
     long_description_content_type="text/markdown",
     license="Apache-2.0",
     maintainer="Soft snake maintainers",

@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
             probe: rosproc.Probe | None = None
             try:
                 bridge = group.executable(
-                    "bridge", "-p", f"port:={uno.link}",
+                    "bridge", "-p", f"port:={uno.link}", "-p", "boot_wait_s:=0.0",
                     "-p", f"hardware_profile:={CONFIG / 'hardware_itv2050.yaml'}")
                 probe = rosproc.Probe(env.domain_id, "bench")
                 pub = probe.publisher("valve_states", UInt8MultiArray, COMMAND_QOS)

@@ -33,6 +33,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--period", type=float, default=0.5, help="gait period, s")
     parser.add_argument("--shift", type=int, default=33, help="shift_percent")
     parser.add_argument("--rate", type=int, default=20, help="publish_rate_hz")
+    parser.add_argument("--events", action="store_true",
+                        help="receive with rclpy's EventsExecutor (less receive overhead)")
     args = parser.parse_args(argv)
 
     from std_msgs.msg import UInt8MultiArray
@@ -46,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
         rosproc.isolate_this_process(Path(tmp) / "log")
         with rosproc.ros_env(Path(tmp) / "ros_log") as env:
             group = rosproc.ProcessGroup(env)
-            probe = rosproc.Probe(env.domain_id)
+            probe = rosproc.Probe(env.domain_id, events_executor=args.events)
             try:
                 rec = probe.record(TOPIC_VALVE_STATES, UInt8MultiArray, COMMAND_QOS)
                 gait = group.executable("gait", "-p", "autostart:=false",
@@ -68,12 +70,13 @@ def main(argv: list[str] | None = None) -> int:
                 probe.close()
                 group.stop_all()
 
-    samples = [s for s in rec.snapshot() if s.wall >= anchor - 0.01]
+    # from the start message on (the change from the stopped state is not an edge)
+    samples = [s for s in rec.snapshot() if s.wall >= anchor]
     ideal = GaitScheduler(GaitSettings(period_s=args.period, shift_percent=float(args.shift)),
-                          anchor)
-    edges = []  # (ideal time, valve index) of every change in the ideal schedule
-    t = anchor - 1e-9
-    while t < end + 1.0:
+                          0.0)
+    edges = []  # (ideal time since the anchor, valve index) of every change
+    t = -1e-3
+    while t < args.duration + 1.0:
         before = ideal.command_at(t).valves
         t = ideal.next_event_after(t)
         after = ideal.command_at(t).valves
@@ -84,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
         cur = tuple(bytes(s.msg.data))
         for k in range(6):
             if cur[k] != prev[k]:
-                nearest = min((abs(s.wall - te), s.wall - te) for te, kk in edges if kk == k)
+                since = s.wall - anchor
+                nearest = min((abs(since - te), since - te) for te, kk in edges if kk == k)
                 errors.append(nearest[1])
         prev = cur
     e = np.array(errors) * 1e3

@@ -16,8 +16,9 @@ sim:
   ros__parameters:
     real_time_factor: 5.0   # simulated s per wall s; with use_sim_time the sim publishes /clock
     step_s: 0.005           # s of simulated time between commands and /clock ticks
-    publish_rate_hz: 50     # Hz of simulated time: odom, link_poses, joint_states, applied/*
-    marker_rate_hz: 10      # Hz of simulated time: markers
+    clock_rate_hz: 1000.0   # most ticks (and /clock messages) per wall second
+    publish_rate_hz: 50     # Hz of wall time: odom, link_poses, joint_states, applied/*
+    marker_rate_hz: 10      # Hz of wall time: markers
     max_pressure: 0.65      # MPa, setpoints above are refused
     command_timeout_s: 0.5  # s of simulated time without commands before the chambers vent
     robot_params: ""        # robot YAML for snake_sim (empty: the paper's Table 1)

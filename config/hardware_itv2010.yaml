@@ -7,10 +7,10 @@ serial:
   baud: 115200
   command_rate_hz: 50
 valves:
-  pins: [2, 3, 4, 5, 6, 7]
+  pins: [2, 3, 4, 5, 6, 7]  # read-only: fixed by the firmware (config.h)
 regulator:
   model: SMC ITV2010-312L
-  pins: [9, 10, 11]
+  pins: [9, 10, 11]         # read-only: fixed by the firmware (config.h)
   pressure_range_mpa: [0.005, 0.1]
   full_scale_mpa: 0.1
   signal_range_v: [0.0, 10.0]
@@ -19,4 +19,4 @@ regulator:
 output_stage:
   full_scale_v: 10.0
 limits:
-  max_pressure_mpa: 0.1
+  max_pressure_mpa: 0.1     # = the REGULATOR=itv2010 build's MAX_PRESSURE_KPA (Makefile)

@@ -10,11 +10,12 @@ serial:
   command_rate_hz: 50       # steady command stream, the firmware's heartbeat (watchdog 250 ms)
 valves:
   # Arduino pins in the contract's order: tail_left, tail_right, middle_left, middle_right,
-  # head_left, head_right. Must match firmware/snake_firmware/config.h (PORTD, D2-D7).
+  # head_left, head_right. Read-only documentation: the firmware fixes them at compile time
+  # (config.h, PORTD, D2-D7); editing this changes nothing on the board (a test checks they agree).
   pins: [2, 3, 4, 5, 6, 7]
 regulator:
   model: SMC ITV2050-312L
-  pins: [9, 10, 11]         # PWM pins, tail, middle, head (firmware config.h)
+  pins: [9, 10, 11]         # PWM pins tail, middle, head: read-only, fixed by firmware config.h
   pressure_range_mpa: [0.005, 0.9]   # settable range; 0 (vent) is always allowed
   full_scale_mpa: 0.9       # pressure at the top of the signal range
   signal_range_v: [0.0, 10.0]        # command input
@@ -25,5 +26,6 @@ output_stage:
   full_scale_v: 10.0
 limits:
   # The most any chamber may get; the bridge refuses more. The firmware clamps at its own
-  # compile-time SNAKE_MAX_PRESSURE_KPA (650) whatever this says.
+  # compile-time SNAKE_MAX_PRESSURE_KPA (650, Makefile) whatever this says; if its clamp is below
+  # this limit (READY max_signal), the bridge sends only the safe state (PROTOCOL.md).
   max_pressure_mpa: 0.65

@@ -5,7 +5,9 @@ sends) a malformed message or a setpoint outside the hardware profile's regulato
 streams the command to the Uno firmware through snake_control.serial_link. Publishes
 `applied/valve_states`, `applied/pressures` and /diagnostics through
 snake_control.actuator_status, exactly as the simulation node does. A lost port is reported and
-reconnected with backoff; on shutdown the last frame sent is the safe state.
+reconnected with backoff; on shutdown the last frame sent is the safe state. A firmware whose
+READY max_signal is below the highest signal the profile may command (a build for another
+regulator or limit, PROTOCOL.md) gets only the safe state, and /diagnostics says ERROR.
 
 Parameters (read at start):
 
@@ -16,14 +18,18 @@ Parameters (read at start):
   profile's `serial.command_rate_hz` (50).
 - `hardware_id` (string, default `snake_uno`): the DiagnosticStatus hardware_id.
 - `diagnostics_period_s` (double, default 1.0).
+- `boot_wait_s` (double, default 2.0): after opening the port, listen this long for the READY a
+  real Uno sends after its DTR reset and bootloader before the first HELLO; 0 for a board (or
+  the simulator) that does not reset on open.
 """
 
 from __future__ import annotations
 
 import queue
-import threading
 import time
 
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
@@ -31,7 +37,7 @@ from snake_control import hardware_profile
 from snake_control.actuator_status import LINK_CONNECTING, LINK_DOWN, LINK_UP, ActuatorStatus
 from snake_control.hardware_profile import HardwareProfile, ProfileError, SetpointOutOfRangeError
 from snake_control.node_main import StartupError, run_node
-from snake_control.protocol import PROTOCOL_VERSION, StatusFrame
+from snake_control.protocol import FLAG_CLAMPED, PROTOCOL_VERSION, ReadyFrame, StatusFrame
 from snake_control.serial_link import LinkConfig, LinkEvent, LinkState, SerialLink
 from snake_msgs_py.contract import (
     COMMAND_TIMEOUT_S,
@@ -50,6 +56,24 @@ from snake_msgs_py.messages import (
 NODE_NAME = "bridge"
 _LINK_STATES = {LinkState.UP: LINK_UP, LinkState.DOWN: LINK_DOWN,
                 LinkState.CONNECTING: LINK_CONNECTING}
+NO_FIRMWARE = "unknown (no READY yet)"
+LINK_DOWN_FIRMWARE = "unknown (link down)"
+
+
+class _BridgeStatus(ActuatorStatus):
+    """ActuatorStatus that reads the link's state at every report (not only on link events) and
+    reports a firmware/profile mismatch as ERROR."""
+
+    link_source: SerialLink | None = None
+    mismatch: str | None = None
+
+    def status(self) -> DiagnosticStatus:
+        if self.link_source is not None:
+            self.set_link(_LINK_STATES[self.link_source.state])
+        report = super().status()
+        if self.mismatch is not None and self.link == LINK_UP:
+            report.level, report.message = DiagnosticStatus.ERROR, self.mismatch
+        return report
 
 
 class BridgeNode(Node):
@@ -58,12 +82,20 @@ class BridgeNode(Node):
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
         self._log = self.get_logger()  # type: ignore[no-untyped-call]
-        path = self.declare_parameter("hardware_profile", "").value
-        port = self.declare_parameter("port", "").value
-        baud = self.declare_parameter("baud", 0).value
-        rate = self.declare_parameter("command_rate_hz", 0.0).value
-        hardware_id = self.declare_parameter("hardware_id", "snake_uno").value
-        diag_period = self.declare_parameter("diagnostics_period_s", 1.0).value
+        try:
+            path = self.declare_parameter("hardware_profile", "").value
+            port = self.declare_parameter("port", "").value
+            baud = self.declare_parameter("baud", 0).value
+            rate = self.declare_parameter("command_rate_hz", 0.0).value
+            hardware_id = self.declare_parameter("hardware_id", "snake_uno").value
+            diag_period = self.declare_parameter("diagnostics_period_s", 1.0).value
+            boot_wait = self.declare_parameter("boot_wait_s", 2.0).value
+        except ParameterException as exc:  # e.g. command_rate_hz:=50 (an integer): write 50.0
+            raise StartupError(f"{NODE_NAME}: {exc}") from None
+        if not 0.05 <= float(diag_period) <= 60.0:
+            raise StartupError(f"diagnostics_period_s = {diag_period:g}; allowed 0.05 to 60 s")
+        if not 0.0 <= float(boot_wait) <= 10.0:
+            raise StartupError(f"boot_wait_s = {boot_wait:g}; allowed 0 to 10 s")
         try:
             self.profile: HardwareProfile = hardware_profile.load(path or None)
         except ProfileError as exc:
@@ -78,10 +110,11 @@ class BridgeNode(Node):
                                f"{list(hardware_profile.STANDARD_BAUDS)} (the firmware's is "
                                "115200 unless built with make BAUD=...)")
         self.link_config = LinkConfig(port=str(port) or self.profile.port, baud=baud,
-                                      command_period_s=1.0 / rate)
-        self.status = ActuatorStatus(self, hardware_id=str(hardware_id),
-                                     firmware_version="unknown (no READY yet)",
-                                     diagnostics_period_s=float(diag_period))
+                                      command_period_s=1.0 / rate, boot_wait_s=float(boot_wait),
+                                      required_max_signal=self.profile.max_signal)
+        self.status = _BridgeStatus(self, hardware_id=str(hardware_id),
+                                    firmware_version=NO_FIRMWARE,
+                                    diagnostics_period_s=float(diag_period))
         self.status.extra_values.update({
             "port": self.link_config.port,
             "regulator": self.profile.regulator_model,
@@ -92,13 +125,16 @@ class BridgeNode(Node):
         # Link thread -> executor: statuses and events, delivered through a guard condition.
         self._inbox: queue.SimpleQueue[StatusFrame | LinkEvent] = queue.SimpleQueue()
         self._wake = self.create_guard_condition(self._drain_inbox)
-        self._lock = threading.Lock()
+        self._logged_mismatch: set[str] = set()
+        self._warned_loose_clamp = False
         self.create_subscription(UInt8MultiArray, TOPIC_VALVE_STATES, self._on_valves,
                                  COMMAND_QOS)
         self.create_subscription(Float64MultiArray, TOPIC_PRESSURE_SETPOINTS, self._on_pressures,
                                  COMMAND_QOS)
         self.link = SerialLink(self.link_config, on_status=self._from_link,
-                               on_event=self._from_link).start()
+                               on_event=self._from_link)
+        self.status.link_source = self.link
+        self.link.start()
         self._log.info(
             f"bridge to {self.link_config.port} at {self.link_config.baud} baud, "
             f"{rate:g} Hz, profile {self.profile.source} ({self.profile.regulator_model}, "
@@ -165,14 +201,48 @@ class BridgeNode(Node):
 
     def _on_event(self, event: LinkEvent) -> None:
         log = self._log
+        if event.kind == "mismatch":
+            if event.ready is not None:
+                self._mismatch(event.ready)
+            return
         if event.kind in ("opened", "ready"):
             log.info(event.message)
         else:
             log.warning(event.message)
-        if event.kind == "ready" and self.link.ready is not None:
-            self.status.firmware_version = (f"{self.link.ready.firmware_version_str} "
+        if event.kind in ("ready", "firmware_reset") and event.ready is not None:
+            ready = event.ready
+            self.status.firmware_version = (f"{ready.firmware_version_str} "
                                             f"(protocol {PROTOCOL_VERSION})")
-            self.status.extra_values["firmware max signal"] = str(self.link.ready.max_signal)
+            self.status.extra_values["firmware max signal"] = str(ready.max_signal)
+            self.status.extra_values["firmware clamp Pa"] = \
+                f"{self.profile.from_signal(ready.max_signal):.0f}"
+            self.status.mismatch = None
+            if ready.max_signal > self.profile.max_signal + 1 and not self._warned_loose_clamp:
+                # Not refused: a profile may lower its limit below the firmware's clamp. But the
+                # firmware's last line of defence is then looser than the profile says.
+                self._warned_loose_clamp = True
+                log.warning(
+                    f"the firmware clamps at {self.profile.from_signal(ready.max_signal):.0f} Pa "
+                    f"in this profile's scale, above the profile's limit of "
+                    f"{self.profile.max_setpoint_pa:g} Pa: the bridge keeps to the profile, but "
+                    "check the firmware build (make REGULATOR=...) matches the regulator")
+        if event.kind in ("lost", "no_ready"):
+            self.status.firmware_version = LINK_DOWN_FIRMWARE
+            self.status.extra_values.pop("firmware max signal", None)
+            self.status.extra_values.pop("firmware clamp Pa", None)
+
+    def _mismatch(self, ready: ReadyFrame) -> None:
+        """READY from a firmware that clamps below what this profile may command: stay safe."""
+        text = (f"firmware/profile mismatch: the firmware clamps at signal {ready.max_signal} "
+                f"({self.profile.from_signal(ready.max_signal):.0f} Pa in this profile's scale) "
+                f"but the {self.profile.regulator_model} profile ({self.profile.source}) may "
+                f"command up to {self.profile.max_setpoint_pa:g} Pa (signal "
+                f"{self.profile.max_signal}); build the firmware for this regulator "
+                "(make -C firmware REGULATOR=...) or fix the profile. Sending only the safe state")
+        self.status.mismatch = text
+        if text not in self._logged_mismatch:  # once, not at every reconnect
+            self._logged_mismatch.add(text)
+            self._log.error(text)
 
     def _on_status(self, frame: StatusFrame) -> None:
         self.status.set_watchdog(frame.watchdog_tripped)
@@ -185,7 +255,7 @@ class BridgeNode(Node):
             "firmware overruns": str(frame.overruns),
             "firmware rejected frames": str(frame.rejected),
             "firmware uptime s": f"{frame.uptime_ms / 1000:.3f}",
-            "firmware clamped": "yes" if frame.flags & 0x02 else "no",
+            "firmware clamped": "yes" if frame.flags & FLAG_CLAMPED else "no",
             "host crc errors": str(host.crc_errors),
             "host framing errors": str(host.framing_errors),
             "reconnects": str(self.link.counters.reconnects),

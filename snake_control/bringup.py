@@ -49,8 +49,12 @@ def default_params_file() -> Path:
         installed = Path(get_package_share_directory(PACKAGE)) / "config" / CONFIG_NAME
         if installed.exists():
             return installed
-    except Exception:  # no ament index (AMENT_PREFIX_PATH unset): use the source tree
+    except Exception:  # no ament index (AMENT_PREFIX_PATH unset): look beside it
         pass
+    for candidate in (Path(sys.prefix) / "share" / PACKAGE / "config" / CONFIG_NAME,
+                      Path(__file__).resolve().parents[1] / "config" / CONFIG_NAME):
+        if candidate.exists():
+            return candidate
     return Path(__file__).resolve().parents[1] / "config" / CONFIG_NAME
 
 
@@ -322,6 +326,8 @@ def main(argv: list[str] | None = None) -> int:
                               env))
         children.append(Child("gait", [*common, *time_args, *forwarded,
                                        "-p", "autostart:=false"], env))
+        print("started " + ", ".join(f"{c.name} (pid {c.popen.pid})" for c in children)
+              + f" with {params_file}", flush=True)
         rec = Recorder(forwarded and ["--ros-args", *forwarded])
         rec.wait_for_stack(args.startup_timeout, sim)
         period = rec.gait_period(args.startup_timeout)
@@ -340,7 +346,7 @@ def main(argv: list[str] | None = None) -> int:
                     or (not sim and time.time() >= t0 + args.duration)):
                 break
             time.sleep(0.05)
-        t1 = rec.latest_stamp() if sim else time.time()
+        t1 = t0 + args.duration if args.duration is not None else rec.latest_stamp()
         rec.enable(False, 10.0)
     except KeyboardInterrupt:
         print("snake-bringup: stopping", file=sys.stderr)

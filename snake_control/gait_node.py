@@ -28,6 +28,7 @@ repeated at publish_rate_hz. Ctrl-C/SIGTERM sends the same safe state last, befo
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 
 from rcl_interfaces.msg import (
@@ -56,6 +57,9 @@ PERIOD_RANGE_S = (0.2, 60.0)
 REGULATOR_LIMIT_MPA = 0.9
 #: A clock that goes back by more than this restarts the pattern (a restarted simulation).
 CLOCK_JUMP_BACK_S = 0.5
+#: On the system clock the edge timer is set this much early and the callback sleeps the rest:
+#: an executor wakes up about a millisecond late, a sleep overshoots by tens of microseconds.
+EDGE_LEAD_S = 0.002
 
 
 def _double(description: str, low: float, high: float, read_only: bool = False
@@ -123,6 +127,8 @@ class GaitNode(Node):
         self._pressures_pub = self.create_publisher(Float64MultiArray, TOPIC_PRESSURE_SETPOINTS,
                                                     COMMAND_QOS)
         self._sched: GaitScheduler | None = None
+        self._epoch_ns = int(self.get_clock().now().nanoseconds)
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self._last_t = -math.inf
         self._next_event = math.inf
         # One timer re-armed for each edge, one for the steady repeat.
@@ -190,7 +196,8 @@ class GaitNode(Node):
                 now = self._now()
                 boundary = self._sched.request(self._settings, now)
                 logger(self).info(
-                    f"new gait {self._describe(self._settings)} from t = {boundary:.3f} s "
+                    f"new gait {self._describe(self._settings)} from t = "
+                    f"{self._clock_text(boundary)} s "
                     f"(the next period boundary)")
                 self._arm(now)
         if "publish_rate_hz" in changed:
@@ -206,22 +213,29 @@ class GaitNode(Node):
     # --- running ------------------------------------------------------------------------------
 
     def _now(self) -> float:
-        return float(self.get_clock().now().nanoseconds) * 1e-9
+        """Node-clock seconds since the node's epoch (keeps the scheduler's times small)."""
+        return float(self.get_clock().now().nanoseconds - self._epoch_ns) * 1e-9
+
+    def _clock_text(self, t: float) -> str:
+        """Relative time t as seconds on the node clock, to the nanosecond."""
+        ns = self._epoch_ns + round(t * 1e9)
+        return f"{ns // 1_000_000_000}.{ns % 1_000_000_000:09d}"
 
     @property
     def running(self) -> bool:
         return self._sched is not None
 
-    def start(self) -> float:
-        """Start the pattern now (its anchor); returns the anchor on the node clock."""
+    def start(self) -> str:
+        """Start the pattern now (its anchor); returns the anchor on the node clock, in s."""
         now = self._now()
         self._sched = GaitScheduler(self._settings, now)
         self._last_t = now
         self._publish(self._sched.command_at(now))
         self._arm(now)
+        anchor = self._clock_text(now)
         logger(self).info(f"gait running: {self._describe(self._settings)}, "
-                               f"anchored at t = {now:.6f} s")
-        return now
+                          f"anchored at t = {anchor} s")
+        return anchor
 
     def stop(self) -> None:
         """Safe state at once: every valve vented, every setpoint zero."""
@@ -236,7 +250,7 @@ class GaitNode(Node):
         assert self._sched is not None
         self._next_event = self._sched.next_event_after(after)
         self._edge_timer.cancel()
-        delay = self._next_event - self._now()
+        delay = self._next_event - self._now() - self._lead_s()
         self._edge_timer.timer_period_ns = max(1000, round(delay * 1e9))
         self._edge_timer.reset()
 
@@ -252,11 +266,19 @@ class GaitNode(Node):
         self._last_t = max(self._last_t, t)
         return self._sched.command_at(self._last_t)
 
+    def _lead_s(self) -> float:
+        """How early the edge timer fires: only on the system clock, never in sim time."""
+        return 0.0 if self._sim_time else EDGE_LEAD_S
+
     def _on_edge(self) -> None:
         self._edge_timer.cancel()
         if self._sched is None:
             return
         now = self._now()
+        early = self._next_event - now
+        if 0.0 < early <= self._lead_s() + 0.001:
+            time.sleep(early)  # the last stretch, more precisely than the executor wakes up
+            now = self._now()
         # Woken for the edge at _next_event; within the clock's resolution counts as on time.
         t = max(now, self._next_event) if now >= self._next_event - 1e-6 else now
         self._publish(self._command_for(t))
@@ -276,7 +298,7 @@ class GaitNode(Node):
             if self.running:
                 response.message = "already running"
             else:
-                response.message = f"running, anchored at t = {self.start():.9f} s"
+                response.message = f"running, anchored at t = {self.start()} s"
         else:
             self.stop()
             response.message = "stopped: all valves vented, setpoints zero"

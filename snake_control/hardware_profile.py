@@ -94,10 +94,10 @@ class HardwareProfile:
         span = self.signal_max_v - self.signal_min_v
         return max(0.0, (volts - self.signal_min_v) / span * self.full_scale_pa)
 
-    @staticmethod
-    def duty_of_signal(signal: int) -> int:
-        """The 8-bit PWM duty the firmware writes for `signal` (PROTOCOL.md)."""
-        return (signal * 255 + 32767) // SIGNAL_FULL_SCALE
+    @property
+    def max_signal(self) -> int:
+        """The highest signal the bridge sends: to_signal(max_setpoint_pa)."""
+        return self.to_signal(self.max_setpoint_pa)
 
 
 def default_path() -> Path:

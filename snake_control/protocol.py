@@ -17,6 +17,9 @@ DELIMITER = 0x00
 SIGNAL_FULL_SCALE = 0xFFFF
 #: Largest decoded frame (header + body + CRC) either side accepts; longer ones are framing errors.
 MAX_FRAME = 48
+#: Largest encoded block (COBS adds one byte per 254, so one here); a longer block between two
+#: delimiters is one framing error. The firmware's MAX_ENCODED and PROTOCOL.md say the same.
+MAX_ENCODED = MAX_FRAME + 1
 N_VALVES = 6
 N_REGULATORS = 3
 
@@ -162,15 +165,21 @@ def _bits_to_valves(bits: int) -> tuple[int, ...]:
     return tuple((bits >> k) & 1 for k in range(N_VALVES))
 
 
+def duty_of_signal(signal: int) -> int:
+    """The 8-bit PWM duty the firmware writes for `signal`: round(signal * 255 / 65535)."""
+    return (signal * 255 + SIGNAL_FULL_SCALE // 2) // SIGNAL_FULL_SCALE
+
+
 def _valves_to_bits(valves: Sequence[int]) -> int:
-    if len(valves) != N_VALVES or any(v not in (0, 1) for v in valves):
+    # type() is int: True and 1.0 compare equal to 1 but are not valve states.
+    if len(valves) != N_VALVES or any(type(v) is not int or v not in (0, 1) for v in valves):
         raise ValueError(f"valves {list(valves)!r}: exactly {N_VALVES} values of 0 or 1 allowed")
     return sum(int(v) << k for k, v in enumerate(valves))
 
 
 def _check_signals(signals: Sequence[int]) -> tuple[int, ...]:
     if len(signals) != N_REGULATORS or any(
-            not isinstance(s, int) or not 0 <= s <= SIGNAL_FULL_SCALE for s in signals):
+            type(s) is not int or not 0 <= s <= SIGNAL_FULL_SCALE for s in signals):
         raise ValueError(f"signals {list(signals)!r}: exactly {N_REGULATORS} integers "
                          f"0..{SIGNAL_FULL_SCALE} allowed")
     return tuple(signals)
@@ -258,7 +267,7 @@ class StreamDecoder:
             piece, done = chunk_end
             if not self._overflow:
                 self._buf += piece
-                if len(self._buf) > MAX_FRAME + 2:  # COBS adds at most 1 byte per 254
+                if len(self._buf) > MAX_ENCODED:
                     self._overflow = True
                     self._buf.clear()
             if not done:

@@ -23,8 +23,10 @@ from dataclasses import dataclass, replace
 from snake_msgs_py.contract import N_SEGMENTS, PA_PER_MPA, VALVE_VENTED, Command
 from snake_sim.gait import DIRECTIONS, MODES, segment_lag_fractions, valve_pattern
 
-#: A time this close (s) before an edge or a switch counts as after it: the clocks' resolution.
-_TOL_S = 1e-9
+#: A time this close (s) before an edge or a switch counts as after it. Times are seconds
+#: since some epoch near the start (the node subtracts its own): at 1e6 s a double still
+#: resolves 1e-10 s, so 1 µs is far above rounding and far below any valve's response.
+_TOL_S = 1e-6
 
 
 @dataclass(frozen=True)
@@ -151,11 +153,16 @@ class GaitScheduler:
             old = pieces[-1].regime
             new = _Regime(boundary, settings, seg)
             end_old = old.first_cycle_start_at_or_after(max(boundary, pieces[-1].start))
+            if len(pieces) > 1 and end_old <= pieces[-1].start + _TOL_S:
+                # the newest regime would not run a single cycle: it never starts
+                pieces.pop()
             start_new = new.first_cycle_start_at_or_after(end_old)
             if start_new > end_old:
-                # the second half of the old cycle continues until the new one begins
-                last = old.valves(end_old - 0.25 * old.settings.period_s)
-                pieces.append(_Piece(end_old, old, hold=last))
+                # what the segment does just before end_old goes on until the new cycle begins
+                prev = pieces[-1]
+                held = prev.hold if prev.hold is not None else prev.regime.valves(
+                    end_old - 0.25 * prev.regime.settings.period_s)
+                pieces.append(_Piece(end_old, prev.regime, hold=held))
             pieces.append(_Piece(start_new, new))
         self._anchor, self._settings = boundary, settings
         self._pending_boundary = boundary
@@ -192,6 +199,9 @@ class GaitScheduler:
                 reg = piece.regime
                 edge = min(edge, reg.edge(reg.half_index(t) + 1))
             best = min(best, edge)
+        if not best > t:  # cannot happen with times of sane size; never return a stuck time
+            raise ValueError(f"t = {t!r} s is too large for the scheduler's resolution; "
+                             "pass times relative to a recent epoch")
         return best
 
 

@@ -5,11 +5,14 @@ steps snake_sim's valve drive with the commands it receives, and publishes the r
 (`odom`, `link_poses`, `joint_states`, `markers`) plus, through snake_control.actuator_status,
 the same `applied/*` topics and /diagnostics as the bridge.
 
-Time: the simulation advances in fixed steps of `step_s`, paced against the wall clock at
-`real_time_factor`. With `use_sim_time:=true` the node is the time source: it publishes /clock
-(the simulation's time, from 0) after every step and stamps everything with it, and the gait
-(run with use_sim_time too) follows. Without it, it runs at real time, stamped with the system
-clock, and `real_time_factor` must be 1.
+Time: the simulation advances in whole steps of `step_s`, paced against the wall clock at
+`real_time_factor`: one tick every step_s / real_time_factor wall seconds, but at most
+`clock_rate_hz` ticks a second (a tick then takes several steps). Commands received between
+ticks apply from the next tick. With `use_sim_time:=true` the node is the time source: it
+publishes /clock (the simulation's time, from 0) after every tick and stamps everything with it,
+and the gait (run with use_sim_time too) follows. Without it, it runs at real time, stamped
+with the system clock, and `real_time_factor` must be 1. State is published at rates in wall
+seconds, so a faster simulation costs no more per message.
 
 Safety, as the firmware does it: a command is applied only when both the valve states and the
 setpoints are fresh; if either is older than `command_timeout_s` (simulated time) every chamber
@@ -18,11 +21,12 @@ length, NaN, out of range) is refused, logged once per kind, counted in /diagnos
 applied.
 
 Parameters: `use_sim_time` (bool, false), `real_time_factor` (double, 1.0, 0.1 to 1000),
-`step_s` (double, s, 0.005, 0.001 to 0.05), `publish_rate_hz` (integer, Hz of simulated time,
-50, 1 to 1000, for odom, link_poses, joint_states and applied/*), `marker_rate_hz` (integer,
-10), `max_pressure` (double, MPa, 0.65: setpoints above are refused), `command_timeout_s`
-(double, s, 0.5, read-only), `robot_params` (string, a robot YAML for snake_sim.params, empty for
-Table 1), `hardware_id` (string, "snake_sim").
+`step_s` (double, s, 0.005, 0.001 to 0.05), `clock_rate_hz` (double, 1000, 10 to 5000),
+`publish_rate_hz` (integer, Hz of wall time, 50, 1 to 1000, for odom, link_poses, joint_states
+and applied/*), `marker_rate_hz` (integer, Hz of wall time, 10), `max_pressure` (double, MPa,
+0.65: setpoints above are refused), `command_timeout_s` (double, s, 0.5, read-only),
+`robot_params` (string, a robot YAML for snake_sim.params, empty for Table 1), `hardware_id`
+(string, "snake_sim").
 """
 
 from __future__ import annotations
@@ -77,7 +81,7 @@ from snake_msgs_py.messages import (
     valves_from_msg,
 )
 from snake_sim.params import ParameterError, load_params
-from snake_sim.valve_sim import ValveSimulation
+from snake_sim.snake import ValveSnake
 
 NODE_NAME = "sim"
 #: Behind the wall clock by more than this, the sim stops trying to catch up (it runs slower).
@@ -129,10 +133,16 @@ class SimNode(Node):
             params = load_params(path)
         except ParameterError as exc:
             raise StartupError(f"{self.get_name()}: robot_params: {exc}") from None
-        self.sim = ValveSimulation(params, max_pressure_pa=self.max_pa)
-        self._publish_every = max(1, round(1.0 / (int(gp("publish_rate_hz").value) * self.step_s)))
-        self._marker_every = max(1, round(1.0 / (int(gp("marker_rate_hz").value) * self.step_s)))
-        self._steps = 0
+        self.sim = ValveSnake(params, max_pressure_pa=self.max_pa)
+        # Wall-clock pacing: at most clock_rate_hz ticks a second, each one or more whole steps;
+        # state and markers at their rates in wall seconds, whatever the real-time factor.
+        self._tick_period = 1.0 / float(gp("clock_rate_hz").value)
+        self._max_steps = max(1, math.ceil(4 * self.rtf * self._tick_period / self.step_s))
+        self._state_period = 1.0 / int(gp("publish_rate_hz").value)
+        self._marker_period = 1.0 / int(gp("marker_rate_hz").value)
+        self._last_tick = -math.inf
+        self._next_state_wall = -math.inf
+        self._next_marker_wall = -math.inf
 
         self.status = ActuatorStatus(self, hardware_id=str(gp("hardware_id").value),
                                      firmware_version=f"snake_sim {_version()} (simulated)")
@@ -172,11 +182,13 @@ class SimNode(Node):
         self.declare_parameter("step_s", 0.005, _double(
             "Simulation step between commands and /clock ticks, s of simulated time",
             0.001, 0.05, read_only=True))
+        self.declare_parameter("clock_rate_hz", 1000.0, _double(
+            "Most simulation ticks (and /clock messages) per wall second; each tick is one or "
+            "more whole steps", 10.0, 5000.0, read_only=True))
         self.declare_parameter("publish_rate_hz", 50, _integer(
-            "Rate of odom, link_poses, joint_states and applied/*, Hz of simulated time",
-            1, 1000))
+            "Rate of odom, link_poses, joint_states and applied/*, Hz of wall time", 1, 1000))
         self.declare_parameter("marker_rate_hz", 10, _integer(
-            "Rate of the RViz markers, Hz of simulated time", 1, 1000))
+            "Rate of the RViz markers, Hz of wall time", 1, 1000))
         self.declare_parameter("max_pressure", 0.65, _double(
             "Highest setpoint accepted, MPa; higher ones are refused", 0.0, 0.9, read_only=True))
         self.declare_parameter("command_timeout_s", COMMAND_TIMEOUT_S, _double(
@@ -239,16 +251,20 @@ class SimNode(Node):
             stamp = self.get_clock().now().to_msg()
         return stamp
 
-    def step(self) -> None:
-        """One step of simulated time, then whatever is due on the topics."""
+    def tick(self, wall: float) -> None:
+        """Advance to where the wall clock says (whole steps), then publish what is due."""
         self._watchdog()
-        self.sim.advance(self.step_s)
-        self._steps += 1
+        target = self._sim0 + (wall - self._wall0) * self.rtf
+        steps = max(1, math.floor((target - self.sim.time) / self.step_s + 1e-9))
+        steps = min(steps, self._max_steps)
+        self.sim.advance(steps * self.step_s)
         if self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=self._stamp()))
-        if self._steps % self._publish_every == 0:
+        if wall >= self._next_state_wall:
+            self._next_state_wall = max(self._next_state_wall + self._state_period, wall)
             self._publish_state()
-        if self._steps % self._marker_every == 0:
+        if wall >= self._next_marker_wall:
+            self._next_marker_wall = max(self._next_marker_wall + self._marker_period, wall)
             self._markers_pub.publish(self._markers.build(
                 self._stamp(), self.sim.link_poses(), self.sim.com(), self.sim.chamber_drive()))
 
@@ -267,17 +283,19 @@ class SimNode(Node):
         self.status.applied(sim.valves, sim.applied_pressures_pa())
 
     def spin_forever(self, executor: Executor) -> None:
-        """Step at real_time_factor against the wall clock; serve callbacks in between."""
+        """Tick against the wall clock at the tick period; serve callbacks in between."""
         while executor.context.ok():
-            due = self._wall0 + (self.sim.time - self._sim0) / self.rtf
-            lag = time.monotonic() - due
-            if lag > MAX_LAG_S:  # cannot keep up: run slower rather than in bursts
-                self._wall0 += lag
-                due += lag
+            now = time.monotonic()
+            due = self._wall0 + (self.sim.time + self.step_s - self._sim0) / self.rtf
+            due = max(due, self._last_tick + self._tick_period)
+            if now - due > MAX_LAG_S:  # cannot keep up: run slower rather than in bursts
+                self._wall0 += now - due
+                due = now
             executor.spin_once(timeout_sec=max(0.0, due - time.monotonic()))
-            while time.monotonic() < due:
-                executor.spin_once(timeout_sec=max(0.0, due - time.monotonic()))
-            self.step()
+            while (now := time.monotonic()) < due:
+                executor.spin_once(timeout_sec=due - now)
+            self._last_tick = now
+            self.tick(now)
 
     def on_exit(self) -> None:
         """Nothing to vent in a simulation; the last diagnostics say where it stopped."""

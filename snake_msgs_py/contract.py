@@ -71,7 +71,7 @@ def check_valves(values: Sequence[int]) -> tuple[int, ...]:
     if len(values) != N_VALVES:
         raise CommandError(f"valve_states has {len(values)} values; exactly {N_VALVES} "
                            f"are allowed, in the order {', '.join(VALVE_NAMES)}")
-    for name, v in zip(VALVE_NAMES, values):
+    for name, v in zip(VALVE_NAMES, values, strict=True):
         if v not in (VALVE_VENTED, VALVE_OPEN):
             raise CommandError(f"valve {name} = {v!r}; allowed: 0 (vented) or 1 (open)")
     return tuple(int(v) for v in values)
@@ -82,7 +82,7 @@ def check_pressures(values: Sequence[float], max_pa: float) -> tuple[float, ...]
     if len(values) != N_SEGMENTS:
         raise CommandError(f"pressure_setpoints has {len(values)} values; exactly {N_SEGMENTS} "
                            f"are allowed, in the order {', '.join(REGULATOR_NAMES)}")
-    for name, p in zip(REGULATOR_NAMES, values):
+    for name, p in zip(REGULATOR_NAMES, values, strict=True):
         if not isinstance(p, (int, float)) or not math.isfinite(p) or not 0.0 <= p <= max_pa:
             raise CommandError(f"setpoint {name} = {p!r} Pa; allowed: 0 to {max_pa:g} Pa")
     return tuple(float(p) for p in values)

@@ -23,7 +23,6 @@ from rclpy.qos import (
     HistoryPolicy,
     QoSProfile,
     ReliabilityPolicy,
-    qos_profile_sensor_data,
 )
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, UInt8MultiArray
@@ -65,8 +64,14 @@ COMMAND_QOS = QoSProfile(
 STATE_QOS = COMMAND_QOS
 #: /diagnostics, as diagnostic_aggregator and rqt_robot_monitor expect it.
 DIAGNOSTICS_QOS = COMMAND_QOS
-#: /clock from the simulation node: best effort, newest only, like Gazebo's bridge.
-CLOCK_QOS = qos_profile_sensor_data
+#: /clock from the simulation node: best effort, newest only (rclcpp's ClockQoS; rclpy's own
+#: /clock subscription is best effort too).
+CLOCK_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+)
 
 VALVE_LABEL = "valve:" + ",".join(VALVE_NAMES)
 PRESSURE_LABEL = "regulator_pa:" + ",".join(REGULATOR_NAMES)
@@ -107,17 +112,17 @@ class TopicSpec:
 TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(TOPIC_VALVE_STATES, "std_msgs/UInt8MultiArray", "reliable, volatile, last 10",
               "6 × {0 vented, 1 open}, order " + ", ".join(VALVE_NAMES),
-              "gait", "sim | bridge"),
+              "gait", "sim or bridge"),
     TopicSpec(TOPIC_PRESSURE_SETPOINTS, "std_msgs/Float64MultiArray",
               "reliable, volatile, last 10",
-              "3 × gauge Pa, order " + ", ".join(REGULATOR_NAMES), "gait", "sim | bridge"),
+              "3 × gauge Pa, order " + ", ".join(REGULATOR_NAMES), "gait", "sim or bridge"),
     TopicSpec(TOPIC_APPLIED_VALVES, "std_msgs/UInt8MultiArray", "reliable, volatile, last 10",
-              "as valve_states: what the actuators do now", "sim | bridge", "users"),
+              "as valve_states: what the actuators do now", "sim or bridge", "users"),
     TopicSpec(TOPIC_APPLIED_PRESSURES, "std_msgs/Float64MultiArray",
               "reliable, volatile, last 10",
-              "3 × gauge Pa delivered by the regulators", "sim | bridge", "users"),
+              "3 × gauge Pa delivered by the regulators", "sim or bridge", "users"),
     TopicSpec(TOPIC_DIAGNOSTICS, "diagnostic_msgs/DiagnosticArray", "reliable, volatile, last 10",
-              "link, version, ages in s, command counters, watchdog", "sim | bridge", "users"),
+              "link, version, ages in s, command counters, watchdog", "sim or bridge", "users"),
     TopicSpec(TOPIC_ODOM, "nav_msgs/Odometry", "reliable, volatile, last 10",
               "m, rad, m/s; centre of mass in frame odom, child base_link", "sim", "users"),
     TopicSpec(TOPIC_LINK_POSES, "geometry_msgs/PoseArray", "reliable, volatile, last 10",

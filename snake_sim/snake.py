@@ -15,7 +15,7 @@ import numpy as np
 from snake_msgs_py.contract import PA_PER_MPA, check_pressures, check_valves
 from snake_sim import integrator as integ
 from snake_sim import model
-from snake_sim.params import N_ACTUATORS, N_LINKS, N_SEGMENTS, RobotParams
+from snake_sim.params import N_ACTUATORS, N_SEGMENTS, RobotParams
 
 #: Integrator step (s). The README gives its measured accuracy and cost.
 DEFAULT_DT = 1e-3
@@ -185,8 +185,3 @@ class ValveSnake(Snake):
     def chamber_drive(self) -> np.ndarray:
         """w_k of the six chambers, in [-1, 1]."""
         return np.array(self._w)
-
-
-# The names the ROS simulation node uses.
-ValveSimulation = ValveSnake
-__all__ = ["DEFAULT_DT", "N_LINKS", "Snake", "TanhSnake", "ValveSimulation", "ValveSnake"]

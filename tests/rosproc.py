@@ -264,7 +264,8 @@ class Probe:
     """A node in the test process: its own rclpy context in `domain_id`, spun in a thread."""
 
     def __init__(self, domain_id: int, name: str = "probe", *,
-                 parameter_overrides: Sequence[Any] = ()) -> None:
+                 parameter_overrides: Sequence[Any] = (), events_executor: bool = False) -> None:
+        """`events_executor`: rclpy's EventsExecutor, cheaper per message (for benchmarks)."""
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -276,7 +277,12 @@ class Probe:
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = Node(name, context=self.context, parameter_overrides=list(parameter_overrides),
                          start_parameter_services=False)
-        self._executor = SingleThreadedExecutor(context=self.context)
+        if events_executor:
+            from rclpy.experimental.events_executor import EventsExecutor
+
+            self._executor: Any = EventsExecutor(context=self.context)
+        else:
+            self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name=f"{name}-spin", daemon=True)
         self._thread.start()

@@ -14,6 +14,7 @@ from typing import Any
 import pytest
 
 from snake_control import hardware_profile
+from snake_control import protocol as P  # noqa: N812 - short name for a codec used everywhere
 from tests import firmware_harness as fh
 from tests import rosproc
 
@@ -49,7 +50,8 @@ def uno(built: tuple[Path, Path], tmp_path: Path) -> Iterator[fh.FirmwareHarness
 
 
 def _bridge(procs: rosproc.ProcessGroup, link: Path, *params: str) -> rosproc.NodeProcess:
-    args = ["-p", f"port:={link}", "-p", "diagnostics_period_s:=0.2",
+    # boot_wait_s 0: the simulated board does not reset when the port opens.
+    args = ["-p", f"port:={link}", "-p", "diagnostics_period_s:=0.2", "-p", "boot_wait_s:=0.0",
             "-p", f"hardware_profile:={CONFIG / 'hardware_itv2050.yaml'}"]
     for p in params:
         args += ["-p", p]
@@ -79,7 +81,11 @@ class Commander:
 
 def _diag(rec: rosproc.Recorder) -> dict[str, str]:
     msg = rec.last()
-    return {} if msg is None else {kv.key: kv.value for kv in msg.status[0].values}
+    return {} if msg is None else _values(msg)
+
+
+def _values(msg: Any) -> dict[str, str]:
+    return {kv.key: kv.value for kv in msg.status[0].values}
 
 
 def _has(valves: tuple[int, ...], duties: tuple[int, ...] | None = None
@@ -91,7 +97,7 @@ def _has(valves: tuple[int, ...], duties: tuple[int, ...] | None = None
 
 
 def _duty(p_pa: float) -> int:
-    return PROFILE.duty_of_signal(PROFILE.to_signal(p_pa))
+    return P.duty_of_signal(PROFILE.to_signal(p_pa))
 
 
 def _dedup(seq: list[tuple[int, ...]]) -> list[tuple[int, ...]]:
@@ -173,8 +179,19 @@ def test_unplug_and_replug_resumes(built: tuple[Path, Path], tmp_path: Path,
         cmd.set(valves_to_msg(pattern), pressures_to_msg([0.45e6] * 3))
         first.wait_until(_has(pattern), 15.0, "the pattern on the first board")
         assert first.stop() == 0
-        rosproc.wait_for(lambda: _diag(diag).get("link") in ("down", "connecting"), 5.0,
-                         "/diagnostics to report the link down")
+        stopped_at = len(diag)
+
+        def down_for_a_while() -> bool:
+            # Eight reports in a row (1.6 s, past the longest 1 s retry backoff) all say the
+            # link is down, at ERROR, with no firmware version: the report follows the link's
+            # state at every period, not only at link events.
+            after = diag.messages()[stopped_at:]
+            return len(after) >= 8 and all(
+                _values(m).get("link") == "down" and m.status[0].level == DiagnosticStatus.ERROR
+                and _values(m).get("firmware version") == "unknown (link down)"
+                for m in after[-8:])
+
+        rosproc.wait_for(down_for_a_while, 15.0, "/diagnostics to keep reporting the link down")
         assert bridge.alive()
         second = fh.FirmwareHarness(elf, harness, link, realtime=True).start()
         # Bound, not a measurement: the issue asks for a resume within 3 s of the replug.
@@ -198,9 +215,15 @@ def test_refused_setpoints_and_malformed_messages_never_reach_the_pins(
     good = (1, 0, 1, 0, 1, 0)
     cmd.set(valves_to_msg(good), pressures_to_msg([0.4e6] * 3))
     uno.wait_until(_has(good, (_duty(0.4e6),) * 3), 15.0, "the valid command")
-    bad_pressures: list[list[float]] = [[1000.0, 0.4e6, 0.4e6], [0.4e6, 0.7e6, 0.4e6],
-                                        [0.4e6, math.nan, 0.4e6], [0.4e6, 0.4e6],
-                                        [-5.0, 0.4e6, 0.4e6], [0.4e6, 0.4e6, 2.0e6]]
+    # Each refused message would show on the pins if it leaked: a value below the regulator's
+    # minimum that still maps to duty 1, values above the limit (duty 184 after the firmware's
+    # clamp), and in every message valid 0.3 MPa tracers (duty 85) on the other channels.
+    tracer = 0.3e6
+    assert P.duty_of_signal(PROFILE.to_signal(4900.0)) == 1
+    assert _duty(tracer) not in (0, _duty(0.4e6))
+    bad_pressures: list[list[float]] = [[4900.0, tracer, tracer], [tracer, 0.7e6, tracer],
+                                        [tracer, math.nan, tracer], [tracer, tracer],
+                                        [-5.0, tracer, tracer], [tracer, tracer, 2.0e6]]
     for values in bad_pressures:
         msg = Float64MultiArray()
         msg.data = values
@@ -220,20 +243,30 @@ def test_refused_setpoints_and_malformed_messages_never_reach_the_pins(
     for pin in REGS:
         assert {e.value for e in events if e.kind == "duty" and e.pin == pin} <= {0, _duty(0.4e6)}
     log = bridge.stderr()
-    assert "tail_regulator = 1000 Pa is outside the range of the SMC ITV2050-312L" in log
+    assert "tail_regulator = 4900 Pa is outside the range of the SMC ITV2050-312L" in log
     assert "allowed 0 (vent) or 5000 to 650000 Pa" in log
 
 
-def test_itv2010_profile_refuses_the_papers_pressure(uno: fh.FirmwareHarness,
+def test_itv2010_profile_refuses_the_papers_pressure(tmp_path: Path,
                                                      procs: rosproc.ProcessGroup,
                                                      probe: rosproc.Probe) -> None:
     itv2010 = hardware_profile.load(CONFIG / "hardware_itv2010.yaml")
+    elf, harness = fh.build(regulator="itv2010")  # the firmware built for this regulator
+    uno = fh.FirmwareHarness(elf, harness, tmp_path / "ttyUNO", realtime=True).start()
+    try:
+        _itv2010_refuses(uno, procs, probe, itv2010)
+    finally:
+        uno.stop()
+
+
+def _itv2010_refuses(uno: fh.FirmwareHarness, procs: rosproc.ProcessGroup, probe: rosproc.Probe,
+                     itv2010: hardware_profile.HardwareProfile) -> None:
     bridge = _bridge(procs, uno.link, f"hardware_profile:={CONFIG / 'hardware_itv2010.yaml'}")
     cmd = Commander(probe)
     pattern = (1, 0, 0, 0, 0, 1)
     cmd.set(valves_to_msg(pattern), pressures_to_msg([0.4e6] * 3))
     cmd.set(valves_to_msg(pattern), pressures_to_msg([0.05e6] * 3))
-    duty = itv2010.duty_of_signal(itv2010.to_signal(0.05e6))
+    duty = P.duty_of_signal(itv2010.to_signal(0.05e6))
     events = uno.wait_until(_has(pattern, (duty,) * 3), 15.0, "0.05 MPa through the ITV2010 map")
     for pin in REGS:
         assert {e.value for e in events if e.kind == "duty" and e.pin == pin} <= {0, duty}
@@ -263,3 +296,66 @@ def test_missing_port_keeps_running_and_reports(tmp_path: Path, procs: rosproc.P
     assert _diag(diag)["link"] in ("down", "connecting")
     assert bridge.alive()
     assert f"cannot open {missing}" in bridge.stderr()
+
+
+def test_wrongly_typed_parameter_is_a_clear_startup_error(procs: rosproc.ProcessGroup) -> None:
+    bridge = procs.executable("bridge", "-p", "command_rate_hz:=50")
+    assert bridge.wait(30) == 2, bridge.output()
+    assert "command_rate_hz" in bridge.stderr()
+
+
+def test_each_setpoint_reaches_its_own_regulator_and_is_reported(
+        uno: fh.FirmwareHarness, procs: rosproc.ProcessGroup, probe: rosproc.Probe) -> None:
+    """Three different setpoints through the bridge: each on its own pin (tail D9, middle D10,
+    head D11), reported back on applied/pressures in the same order, and in /diagnostics."""
+    diag = probe.record("/diagnostics", DiagnosticArray, COMMAND_QOS)
+    applied = probe.record("applied/pressures", Float64MultiArray, COMMAND_QOS)
+    _bridge(procs, uno.link)
+    cmd = Commander(probe)
+    pattern = (1, 0, 0, 1, 0, 1)
+    setpoints = [0.4e6, 0.5e6, 0.6e6]
+    duties = tuple(_duty(p) for p in setpoints)
+    assert len(set(duties)) == 3, duties  # a swap of any two channels would show
+    cmd.set(valves_to_msg(pattern), pressures_to_msg(setpoints))
+    uno.wait_until(_has(pattern, duties), 15.0, "each setpoint on its own pin")
+    # What the firmware applied, in pascals, channel by channel (one signal step of rounding).
+    want = [PROFILE.from_signal(PROFILE.to_signal(p)) for p in setpoints]
+    rosproc.wait_for(lambda: any(list(m.data) == pytest.approx(want, abs=1.0)
+                                 for m in applied.messages()), 10.0,
+                     "applied/pressures with the three setpoints")
+    rosproc.wait_for(lambda: _diag(diag).get("link") == "up"
+                     and _diag(diag).get("firmware clamped") == "no", 10.0,
+                     "/diagnostics with the link up and a firmware status")
+    d = _diag(diag)
+    assert d["firmware version"] == f"1.0.0 (protocol {P.PROTOCOL_VERSION})"
+    assert d["firmware max signal"] == str(PROFILE.max_signal)
+    assert 0.0 <= float(d["status age s"]) < 1.0, d["status age s"]
+    assert diag.last().status[0].level == DiagnosticStatus.OK, diag.last().status[0].message
+
+
+def test_a_firmware_that_clamps_below_the_profile_gets_only_the_safe_state(
+        uno: fh.FirmwareHarness, procs: rosproc.ProcessGroup, probe: rosproc.Probe) -> None:
+    """The ITV2050 build clamps at signal 47331; the ITV2010 profile may command up to 65535
+    (0.1 MPa of 0.1): a mismatch. The bridge streams only the safe state, reports ERROR and
+    logs it once."""
+    diag = probe.record("/diagnostics", DiagnosticArray, COMMAND_QOS)
+    itv2010 = hardware_profile.load(CONFIG / "hardware_itv2010.yaml")
+    assert itv2010.max_signal > PROFILE.max_signal + 1
+    bridge = _bridge(procs, uno.link, f"hardware_profile:={CONFIG / 'hardware_itv2010.yaml'}")
+    cmd = Commander(probe)
+    pattern = (1, 1, 0, 0, 1, 1)
+    cmd.set(valves_to_msg(pattern), pressures_to_msg([0.05e6] * 3))
+
+    def refused_for_a_while() -> bool:
+        msgs = [m for m in diag.messages() if "mismatch" in m.status[0].message]
+        return len(msgs) >= 5 and int(_values(msgs[-1]).get("commands accepted", "0")) >= 10
+
+    rosproc.wait_for(refused_for_a_while, 20.0, "5 mismatch reports while commands arrive")
+    last = diag.last().status[0]
+    assert last.level == DiagnosticStatus.ERROR, last.message
+    assert "firmware clamps at signal 47331" in last.message and "65535" in last.message
+    assert _values(diag.last())["link"] == "up"
+    events = uno.snapshot()
+    assert {s for _, s in fh.valve_timeline(events, VALVES)} <= {SAFE}
+    assert all(e.value == 0 for e in events if e.kind == "duty" and e.pin in REGS)
+    assert bridge.stderr().count("firmware/profile mismatch") == 1, bridge.stderr()

@@ -115,7 +115,7 @@ def test_corruption_never_moves_a_pin_and_is_counted(sim: fh.FirmwareHarness,
         n_good += 1
         commanded_valves.add(valves)
         for pin, s in zip(REG_PINS, signals, strict=True):
-            commanded_duties[pin].add(PROFILE.duty_of_signal(s))
+            commanded_duties[pin].add(P.duty_of_signal(s))
         for _ in range(5):
             chunk += _damaged(rng, seq)
             n_damaged += 1
@@ -153,17 +153,23 @@ def test_corruption_never_moves_a_pin_and_is_counted(sim: fh.FirmwareHarness,
 def test_setpoints_above_the_compile_time_maximum_are_clamped(sim: fh.FirmwareHarness,
                                                               client: fh.RawClient) -> None:
     ready = next(f for f in client.frames if isinstance(f, P.ReadyFrame))
-    assert ready.max_signal == 650 * 65535 // 900
-    client.write(P.encode(P.CommandFrame(9, (1, 1, 0, 0, 0, 0), (65535, 1000, 47330))))
-    status = _status_after(client, 9, 2)
-    assert status.signals == (ready.max_signal, 1000, 47330)
+    # Rounded as the host rounds: the profile's own maximum is exactly the clamp.
+    assert ready.max_signal == PROFILE.max_signal == PROFILE.to_signal(650e3) == 47331
+    top = PROFILE.max_signal
+    client.write(P.encode(P.CommandFrame(8, (1, 0, 0, 0, 0, 0), (top, top, top))))
+    status = _status_after(client, 8, 2)
+    assert status.signals == (top, top, top)
+    assert not status.flags & P.FLAG_CLAMPED, "a command at the profile's limit is not clamped"
+    client.write(P.encode(P.CommandFrame(9, (1, 1, 0, 0, 0, 0), (65535, 1000, top + 1))))
+    status = _status_after(client, 9, 3)
+    assert status.signals == (ready.max_signal, 1000, ready.max_signal)
     assert status.flags & P.FLAG_CLAMPED
     def duties(ev: list[fh.Event], pin: int) -> list[int]:
         return [e.value for e in ev if e.kind == "duty" and e.pin == pin]
 
     events = sim.wait_until(lambda ev: 184 in duties(ev, REG_PINS[0]), 5.0, "the clamped duty")
     assert max(max(duties(events, pin)) for pin in REG_PINS) == 184  # never above the clamp
-    assert PROFILE.duty_of_signal(1000) in duties(events, REG_PINS[1])
+    assert P.duty_of_signal(1000) in duties(events, REG_PINS[1])
 
 
 def test_watchdog_vents_within_250_ms_of_the_last_frame(sim: fh.FirmwareHarness,
@@ -196,7 +202,9 @@ def test_hardware_watchdog_resets_a_hung_loop(tmp_path: Path) -> None:
     with fh.FirmwareHarness(elf, harness, tmp_path / "uno", realtime=False) as sim:
         client = fh.RawClient(sim.link)
         try:
-            client.handshake()
+            first = client.handshake()
+            # simavr sets MCUSR as the chip does: PORF (0x01) at power-on, WDRF (0x08) below.
+            assert isinstance(first, P.ReadyFrame) and first.reset_cause == 0x01, first
             pattern = (1, 1, 0, 1, 0, 1)
             client.write(P.encode(P.CommandFrame(1, pattern, (30000, 30000, 30000))))
             sim.wait_until(lambda ev: fh.valves_now(ev, VALVE_PINS) == pattern, 5.0, "pattern")
@@ -213,5 +221,59 @@ def test_hardware_watchdog_resets_a_hung_loop(tmp_path: Path) -> None:
             client.wait_frame(
                 lambda f: sum(isinstance(g, P.ReadyFrame) for g in client.frames) > readies,
                 5.0, "READY after the watchdog reset")
+            ready = [f for f in client.frames if isinstance(f, P.ReadyFrame)][readies]
+            assert ready.reset_cause & 0x08, f"reset cause 0x{ready.reset_cause:02x}: no WDRF"
+        finally:
+            client.close()
+
+
+def test_a_hello_flood_gets_few_readies(sim: fh.FirmwareHarness, client: fh.RawClient) -> None:
+    """READY answers HELLO at most once per 20 ms of firmware time: 50 HELLOs (about 30 ms on
+    the wire) get at most 3 or 4 READYs, and every HELLO is still counted as a good frame."""
+    readies = sum(isinstance(f, P.ReadyFrame) for f in client.frames)
+    flood = b"".join(P.encode(P.HelloFrame(i)) for i in range(50))
+    client.write(flood)
+    client.write(P.encode(P.CommandFrame(42, (0, 0, 0, 0, 0, 1), (0, 0, 0))))
+    status = _status_after(client, 42, 52)  # 1 handshake HELLO + 50 + the command
+    assert status.good_frames == 52
+    # Every READY is out before the next status's timestamp; wait for one more status.
+    client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and f.uptime_ms
+                      >= status.uptime_ms + 60, 10.0, "a later status")
+    replies = sum(isinstance(f, P.ReadyFrame) for f in client.frames) - readies
+    assert 1 <= replies <= 5, replies
+
+
+def test_bytes_lost_in_an_overrun_drop_exactly_the_damaged_frame(tmp_path: Path) -> None:
+    """A test build busies its loop for 30 ms on frame type 0x7D while the host keeps sending:
+    the 128-byte receive ring overflows. The frame that lost bytes is dropped and counted once,
+    as an overrun; no other frame is damaged or counted as a CRC or framing error."""
+    elf, harness = fh.build(test_hooks=True)
+    # Real time: the 30 ms stall lasts 30 ms of wall time too, so the burst, written at once, is
+    # surely in simavr's UART queue by then, whatever else runs on this machine.
+    with fh.FirmwareHarness(elf, harness, tmp_path / "uno", realtime=True) as sim:
+        client = fh.RawClient(sim.link)
+        try:
+            client.handshake()
+            good = list(range(1, 64))
+            burst = bytearray(_raw(1, 0x7D, 1, b""))
+            sent = []
+            for i in range(60):  # 840 bytes, about 73 ms on the wire
+                seq = 2 + i
+                pattern = _bits(good[i % len(good)])
+                burst += P.encode(P.CommandFrame(seq, pattern, (0, 0, 0)))
+                sent.append(seq)
+            client.write(bytes(burst))
+            last = sent[-1]
+            status = client.wait_frame(
+                lambda f: isinstance(f, P.StatusFrame) and f.ack_seq == last, 10.0,
+                "a status acknowledging the last frame of the burst")
+            assert isinstance(status, P.StatusFrame)
+            lost = 60 - (status.good_frames - 2)  # good before: the HELLO and the stall frame
+            assert status.overruns == 1, status
+            assert (status.crc_errors, status.framing_errors, status.rejected) == (0, 0, 0), status
+            assert lost >= 2, f"{lost} frames lost: the ring did not overflow"
+            # The burst's last frame, after the loss, is the state on the pins.
+            sim.wait_until(lambda ev: fh.valves_now(ev, VALVE_PINS) == _bits(good[59]), 5.0,
+                           "the burst's last pattern on the pins")
         finally:
             client.close()

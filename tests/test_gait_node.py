@@ -123,10 +123,11 @@ def test_stop_and_start_by_service_and_safe_on_sigint(procs, probe) -> None:
     answered = len(gait.valves)
     gait.wait_periods(1.0)
     msgs = gait.valves.messages()
-    # the safe state was out by the time the service answered, and nothing else after it
-    first_safe = next(i for i in range(max(0, answered - 3), len(msgs))
-                      if not any(bytes(msgs[i].data)))
-    assert first_safe <= answered, (first_safe, answered)
+    # the safe state went out with the answer (the reply and the topic are separate DDS
+    # writers, so allow a message or two in flight), and nothing but it after
+    first_safe = next((i for i in range(max(0, answered - 3), len(msgs))
+                       if not any(bytes(msgs[i].data))), None)
+    assert first_safe is not None and first_safe <= answered + 2, (first_safe, answered)
     assert all(not any(bytes(m.data)) for m in msgs[first_safe:]), "a valve opened while stopped"
     assert len(msgs) - first_safe >= 10, "the safe state is not repeated while stopped"
     pressures = gait.pressures.messages()[-5:]

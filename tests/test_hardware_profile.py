@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import re
 from pathlib import Path
 from typing import Any
 
@@ -10,7 +11,7 @@ import pytest
 import yaml
 
 from snake_control import hardware_profile as hp
-from snake_control.protocol import SIGNAL_FULL_SCALE
+from snake_control.protocol import SIGNAL_FULL_SCALE, duty_of_signal
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 
@@ -51,8 +52,18 @@ def test_signal_mapping_is_linear_over_0_to_10_v() -> None:
     assert prof.to_signal(450e3) == round(SIGNAL_FULL_SCALE / 2)
     for p in (5e3, 123e3, 400e3, 650e3):
         assert prof.from_signal(prof.to_signal(p)) == pytest.approx(p, abs=900e3 / 65535)
-    assert prof.duty_of_signal(SIGNAL_FULL_SCALE) == 255
-    assert prof.duty_of_signal(prof.to_signal(400e3)) == 113
+    assert duty_of_signal(SIGNAL_FULL_SCALE) == 255
+    assert duty_of_signal(prof.to_signal(400e3)) == 113
+    assert duty_of_signal(128) == 0 and duty_of_signal(129) == 1  # rounds to nearest
+
+
+def test_the_profile_maximum_rounds_as_the_firmware_clamp() -> None:
+    """config.h rounds MAX_SIGNAL to nearest, as to_signal does: 650 of 900 kPa is 47331, so a
+    command at the profile's limit does not trip the firmware's CLAMPED flag."""
+    prof = hp.load()
+    assert prof.max_signal == prof.to_signal(650e3) == (650 * 65535 + 450) // 900 == 47331
+    itv2010 = hp.load(CONFIG / "hardware_itv2010.yaml")
+    assert itv2010.max_signal == (100 * 65535 + 50) // 100
 
 
 def _profile_dict() -> dict[str, Any]:
@@ -105,3 +116,24 @@ def test_profiles_match_the_firmware_pins() -> None:
         prof = hp.load(CONFIG / name)
         assert prof.regulator_pins == (9, 10, 11)
         assert prof.valve_pins == tuple(range(2, 8))
+
+
+def _makefile_kpa(regulator: str) -> dict[str, float]:
+    """FULL_SCALE_KPA and MAX_PRESSURE_KPA of one REGULATOR branch of firmware/Makefile."""
+    text = (CONFIG.parent / "firmware" / "Makefile").read_text()
+    branch = re.search(rf"ifeq \(\$\(REGULATOR\),{regulator}\)\n(.*?)\n(?:else|endif)", text,
+                       re.S)
+    assert branch is not None, f"no REGULATOR={regulator} branch in the Makefile"
+    values = dict(re.findall(r"^\s*(\w+_KPA) \?= (\d+)\s*$", branch.group(1), re.M))
+    assert set(values) == {"FULL_SCALE_KPA", "MAX_PRESSURE_KPA"}, values
+    return {k: float(v) for k, v in values.items()}
+
+
+@pytest.mark.parametrize(("regulator", "profile"), [("itv2050", "hardware_itv2050.yaml"),
+                                                    ("itv2010", "hardware_itv2010.yaml")])
+def test_profiles_match_the_firmware_limits(regulator: str, profile: str) -> None:
+    """The firmware build for a regulator clamps at the profile's limit, on its full scale."""
+    kpa = _makefile_kpa(regulator)
+    prof = hp.load(CONFIG / profile)
+    assert kpa["FULL_SCALE_KPA"] * 1e3 == pytest.approx(prof.full_scale_pa)
+    assert kpa["MAX_PRESSURE_KPA"] * 1e3 == pytest.approx(prof.limit_max_pa)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import random
 import struct
 
 import pytest
@@ -81,6 +82,38 @@ def test_garbage_between_frames_is_skipped(chunks: list[tuple[bytes, P.Frame]]) 
     assert [f for f in got if f in want] == want
 
 
+def test_garbage_without_a_delimiter_yields_no_frame() -> None:
+    """Garbage with no delimiter after it merges with the next frame: that frame is lost, never
+    replaced by a spurious one, and the merged block is counted once at its delimiter."""
+    rng = random.Random(7)
+    for _ in range(2000):
+        choices: list[P.Frame] = [
+            P.CommandFrame(rng.randrange(256), (1, 0, 1, 1, 0, 0), (1, 2, 3)),
+            P.HelloFrame(rng.randrange(256)), P.ReadyFrame(1, (1, 0, 0), 1, 47331, 250)]
+        frame = rng.choice(choices)
+        garbage = bytes(rng.randrange(1, 256) for _ in range(rng.randint(1, 60)))
+        dec = P.StreamDecoder()
+        assert list(dec.feed(garbage)) == []  # nothing before a delimiter, nothing counted
+        assert dec.counters == P.DecoderCounters()
+        assert list(dec.feed(P.encode(frame))) == []
+        c = dec.counters
+        assert c.good_frames == 0 and c.crc_errors + c.framing_errors + c.rejected == 1
+        # ...and the stream is in step again at once.
+        assert list(dec.feed(P.encode(frame))) == [frame]
+
+
+def test_block_limit_is_max_encoded() -> None:
+    """A block of MAX_ENCODED bytes is decoded (and then fails on its size or CRC); one byte
+    longer is dropped unread as one framing error."""
+    assert P.MAX_ENCODED == P.MAX_FRAME + 1
+    for length in (P.MAX_ENCODED, P.MAX_ENCODED + 1):
+        dec = P.StreamDecoder()
+        assert list(dec.feed(bytes([0xFF]) * length + b"\x00")) == []
+        assert dec.counters.framing_errors + dec.counters.crc_errors == 1
+        longer = "frame longer than" in dec.counters.last_error
+        assert longer == (length > P.MAX_ENCODED), dec.counters.last_error
+
+
 def test_truncated_frame_is_a_framing_or_crc_error() -> None:
     wire = P.encode(P.CommandFrame(1, (1,) * 6, (1, 2, 3)))
     dec = P.StreamDecoder()
@@ -119,6 +152,10 @@ def test_oversize_block_is_one_framing_error_then_resync() -> None:
     ((2, 0, 0, 0, 0, 0), (0, 0, 0)),
     ((0,) * 6, (0, 70000, 0)),
     ((0,) * 6, (0, -1, 0)),
+    ((True, 0, 0, 0, 0, 0), (0, 0, 0)),
+    ((1.0, 0, 0, 0, 0, 0), (0, 0, 0)),
+    ((0,) * 6, (True, 0, 0)),
+    ((0,) * 6, (0, 1.0, 0)),
 ])
 def test_encoder_refuses_out_of_range(valves_in: tuple[int, ...],
                                       signals_in: tuple[int, ...]) -> None:

@@ -148,3 +148,14 @@ def test_silence_vents_the_chambers(procs, probe) -> None:
     sim.wait_diag(lambda d: d["watchdog"] == "ok", "the watchdog released")
     feeding.cancel()
     assert d["commands refused"] == "0"
+
+
+def test_bad_start_values_are_refused_with_the_range(ros_env) -> None:
+    for args, words in ((["-p", "real_time_factor:=5.0"], ["real_time_factor = 5", "1.0"]),
+                        (["-p", "step_s:=0.5"], ["step_s", "0.05"]),
+                        (["-p", "robot_params:=/nonexistent.yaml"], ["/nonexistent.yaml"])):
+        proc = rosproc.NodeProcess.executable(ros_env, "sim", *args)
+        code = proc.wait(30)
+        assert code == 2, proc.output()
+        for word in words:
+            assert word in proc.stderr(), (word, proc.output())

@@ -73,4 +73,4 @@ def test_valve_run_moves_at_the_speed_model_md_describes():
     for pressure in (0.40, 0.65):
         result = run_valves(pressure, 20.0)
         assert 0.005 < result.speed_m_s < 0.03
-        assert 0.5 < result.summary()["max_joint_angle_rad"] < 1.2
+        assert 0.5 < np.abs(result.joint_angles).max() < 1.2

@@ -19,8 +19,10 @@
  *   --realtime  throttle simulated time to the wall clock (for anything paced by the host clock)
  *   --link PATH make PATH a symlink to the pty slave (a stable port name across restarts);
  *               removed on SIGTERM/SIGINT.
- * The simulation stalls (up to 200 ms at a time) while more than 256 bytes wait to go to the host,
- * so a busy host does not lose firmware output.
+ * The simulation stands still (no instruction runs, simulated time does not advance) for up to
+ * 200 ms at a time while more than 256 bytes wait to go to the host, so a busy host does not lose
+ * firmware output; after 200 ms it runs on (a host that stopped reading loses bytes, as it would
+ * with a real board).
  */
 #define _GNU_SOURCE
 #include <errno.h>
@@ -216,37 +218,41 @@ int main(int argc, char **argv) {
     uint64_t wall0 = wall_ns(), stall_since = 0;
     const char *reason = "stopped";
     for (unsigned long n = 0;; n++) {
+        if (n % 2048 == 0) {
+            if (stop_requested) break;
+            if (!avr_cycle_timer_status(avr, sample_pwm, NULL)) {
+                /* avr_reset (the AVR watchdog) drops every cycle timer: say so, sample on. */
+                printf("%llu reset\n", (unsigned long long)now_ns());
+                for (int i = 0; i < 6; i++) pwms[i].last = -1;
+                avr_cycle_timer_register_usec(avr, 50, sample_pwm, NULL);
+            }
+            if (uart_pty_fifo_get_read_size(&uart.pty.in) > 256) {
+                uint64_t w = wall_ns();
+                if (!stall_since) stall_since = w;
+                if (w - stall_since < 200000000ull) {
+                    /* Host busy: the simulation stands still (no avr_run) until it catches up. */
+                    usleep(200);
+                    wall0 += wall_ns() - w;  /* a stall is not simulated time */
+                    n--;                     /* check again before running any instruction */
+                    continue;
+                }
+            } else {
+                stall_since = 0;
+            }
+            if (realtime) {
+                uint64_t sim = now_ns(), wall = wall_ns() - wall0;
+                if (sim > wall + 200000) {
+                    uint64_t ahead = sim - wall;
+                    struct timespec ts = {(time_t)(ahead / 1000000000ull),
+                                          (long)(ahead % 1000000000ull)};
+                    nanosleep(&ts, NULL);
+                }
+            }
+        }
         int state = avr_run(avr);
         if (state == cpu_Done || state == cpu_Crashed) {
             reason = state == cpu_Done ? "done" : "crashed";
             break;
-        }
-        if (n % 2048) continue;
-        if (stop_requested) break;
-        if (!avr_cycle_timer_status(avr, sample_pwm, NULL)) {
-            /* avr_reset (the AVR watchdog) drops every cycle timer: say so, sample on. */
-            printf("%llu reset\n", (unsigned long long)now_ns());
-            for (int i = 0; i < 6; i++) pwms[i].last = -1;
-            avr_cycle_timer_register_usec(avr, 50, sample_pwm, NULL);
-        }
-        if (uart_pty_fifo_get_read_size(&uart.pty.in) > 256) {
-            uint64_t w = wall_ns();
-            if (!stall_since) stall_since = w;
-            if (w - stall_since < 200000000ull) {  /* host busy: wait for it */
-                usleep(200);
-                wall0 += wall_ns() - w;  /* a stall is not simulated time */
-                continue;
-            }
-        } else {
-            stall_since = 0;
-        }
-        if (realtime) {
-            uint64_t sim = now_ns(), wall = wall_ns() - wall0;
-            if (sim > wall + 200000) {
-                uint64_t ahead = sim - wall;
-                struct timespec ts = {(time_t)(ahead / 1000000000ull), (long)(ahead % 1000000000ull)};
-                nanosleep(&ts, NULL);
-            }
         }
     }
     if (link) remove_link(link, uart.pty.slavename);

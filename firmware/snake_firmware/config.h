@@ -37,8 +37,10 @@ static const uint8_t REGULATOR_PINS[3] = {9, 10, 11};
 #if SNAKE_MAX_PRESSURE_KPA > SNAKE_FULL_SCALE_KPA
 #error "SNAKE_MAX_PRESSURE_KPA must not exceed SNAKE_FULL_SCALE_KPA"
 #endif
-static const uint16_t MAX_SIGNAL =
-    (uint16_t)((SNAKE_MAX_PRESSURE_KPA * 65535UL) / SNAKE_FULL_SCALE_KPA);
+// Rounded to nearest, as the host's HardwareProfile.to_signal rounds: 650 of 900 kPa is 47331,
+// so a legitimate 0.65 MPa command is not reported CLAMPED.
+static const uint16_t MAX_SIGNAL = (uint16_t)(
+    (SNAKE_MAX_PRESSURE_KPA * 65535UL + SNAKE_FULL_SCALE_KPA / 2) / SNAKE_FULL_SCALE_KPA);
 
 // No valid command for COMMAND_TIMEOUT_MS: safe state. The check trips 5 ms early so millis()'s
 // 1-2 ms steps and one loop pass still land inside the promised 250 ms.

@@ -12,7 +12,6 @@
 #include <avr/io.h>
 #include <avr/wdt.h>
 #include <string.h>
-#include <util/atomic.h>
 #include <util/crc16.h>
 
 #include "config.h"
@@ -24,38 +23,56 @@ static const uint8_t TYPE_HELLO = 0x02;
 static const uint8_t TYPE_READY = 0x81;
 static const uint8_t TYPE_STATUS = 0x82;
 #ifdef SNAKE_TEST_HOOKS
-static const uint8_t TYPE_TEST_HANG = 0x7E;  // never in a flashed build (make TEST_HOOKS=1)
+static const uint8_t TYPE_TEST_HANG = 0x7E;   // never in a flashed build (make TEST_HOOKS=1)
+static const uint8_t TYPE_TEST_STALL = 0x7D;  // busy 30 ms (watchdog fed): fills the RX ring
 #endif
 static const uint8_t HEADER_LEN = 3;  // version, type, seq
 static const uint8_t CRC_LEN = 2;
 static const uint8_t MAX_FRAME = 48;  // decoded: header + body + crc
-static const uint8_t MAX_ENCODED = MAX_FRAME + 1;
+static const uint8_t MAX_ENCODED = MAX_FRAME + 1;  // COBS adds one byte per 254: PROTOCOL.md
 static const uint8_t COMMAND_BODY = 7;
 static const uint8_t FLAG_WATCHDOG = 0x01;
 static const uint8_t FLAG_CLAMPED = 0x02;
 
 // ---------------------------------------------------------------------------------------------
 // UART0 driver: interrupt-driven ring buffers, sizes powers of two.
+// Receive errors travel in-stream: two bit arrays parallel to rx_buf mark, per stored byte, "bytes
+// were lost just before this one" (hardware DOR, or the ring was full) and "this byte had a UART
+// stop-bit error". The frame that contains a marked byte is the damaged one, so exactly that
+// frame is dropped and counted once (PROTOCOL.md), however late the main loop reads it.
 static const uint8_t RX_SIZE = 128;
 static const uint8_t TX_SIZE = 64;
+static const int16_t RX_LOST_BEFORE = 0x100;  // uart_read flags above the byte
+static const int16_t RX_BAD_STOP_BIT = 0x200;
 static volatile uint8_t rx_buf[RX_SIZE];
+static volatile uint8_t rx_lost_mark[RX_SIZE / 8], rx_fe_mark[RX_SIZE / 8];
 static volatile uint8_t rx_head, rx_tail;
+static volatile bool rx_lost;  // ring was full: mark the next stored byte
 static volatile uint8_t tx_buf[TX_SIZE];
 static volatile uint8_t tx_head, tx_tail;
-static volatile uint16_t isr_overruns;  // bytes lost: hardware DOR or ring full
-static volatile uint16_t isr_uart_fe;   // UART stop-bit errors
 
 ISR(USART_RX_vect) {
   uint8_t status = UCSR0A;
   uint8_t c = UDR0;
-  if (status & _BV(DOR0)) isr_overruns++;
-  if (status & _BV(FE0)) isr_uart_fe++;
-  uint8_t next = (uint8_t)((rx_head + 1) & (RX_SIZE - 1));
+  uint8_t head = rx_head;
+  uint8_t next = (uint8_t)((head + 1) & (RX_SIZE - 1));
   if (next == rx_tail) {
-    isr_overruns++;
+    rx_lost = true;
     return;
   }
-  rx_buf[rx_head] = c;
+  uint8_t idx = (uint8_t)(head >> 3), bit = (uint8_t)_BV(head & 7);
+  if ((status & _BV(DOR0)) || rx_lost) {
+    rx_lost_mark[idx] |= bit;
+  } else {
+    rx_lost_mark[idx] &= (uint8_t)~bit;
+  }
+  if (status & _BV(FE0)) {
+    rx_fe_mark[idx] |= bit;
+  } else {
+    rx_fe_mark[idx] &= (uint8_t)~bit;
+  }
+  rx_lost = false;
+  rx_buf[head] = c;
   rx_head = next;
 }
 
@@ -77,20 +94,41 @@ static void uart_begin(uint32_t baud) {
   UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0);
 }
 
+// The next byte with its RX_LOST_BEFORE / RX_BAD_STOP_BIT marks, or -1 if none is waiting.
 static int16_t uart_read() {
-  if (rx_head == rx_tail) return -1;
-  uint8_t c = rx_buf[rx_tail];
-  rx_tail = (uint8_t)((rx_tail + 1) & (RX_SIZE - 1));
+  uint8_t tail = rx_tail;
+  if (rx_head == tail) return -1;
+  uint8_t idx = (uint8_t)(tail >> 3), bit = (uint8_t)_BV(tail & 7);
+  int16_t c = rx_buf[tail];
+  if (rx_lost_mark[idx] & bit) c |= RX_LOST_BEFORE;
+  if (rx_fe_mark[idx] & bit) c |= RX_BAD_STOP_BIT;
+  rx_tail = (uint8_t)((tail + 1) & (RX_SIZE - 1));
   return c;
 }
 
-static void uart_write(uint8_t c) {
-  uint8_t next = (uint8_t)((tx_head + 1) & (TX_SIZE - 1));
-  while (next == tx_tail) {
-    wdt_reset();  // a full queue drains at the baud rate; never long
+static uint8_t tx_free() {
+  return (uint8_t)((tx_tail - tx_head - 1) & (TX_SIZE - 1));
+}
+
+// Queues a whole encoded frame, or drops it if the queue does not drain within TX_WAIT_US. The
+// wait does not feed the hardware watchdog: a stuck transmitter must not keep a hung chip alive.
+static const uint16_t TX_WAIT_US = 10000;  // 115 bytes at 115200 baud; the queue holds 63
+static uint32_t tx_dropped;                 // frames dropped so (not reported: debugging only)
+
+static void uart_write_frame(const uint8_t* data, uint8_t len) {
+  uint32_t start = micros();
+  while (tx_free() < len) {
+    if ((uint32_t)(micros() - start) > TX_WAIT_US) {
+      tx_dropped++;
+      return;
+    }
   }
-  tx_buf[tx_head] = c;
-  tx_head = next;
+  uint8_t head = tx_head;
+  for (uint8_t i = 0; i < len; i++) {
+    tx_buf[head] = data[i];
+    head = (uint8_t)((head + 1) & (TX_SIZE - 1));
+  }
+  tx_head = head;
   UCSR0B |= _BV(UDRIE0);
 }
 
@@ -101,13 +139,21 @@ static uint8_t applied_valves;       // bit k = valve k
 static uint16_t applied_signal[3];   // after the clamp
 static uint8_t flags = FLAG_WATCHDOG;  // safe until the first valid command
 static uint8_t ack_seq, tx_seq;
-static uint32_t last_command_ms, last_status_ms;
-static uint8_t reset_cause;
+static uint32_t last_command_ms, last_status_ms, last_ready_ms;
+static bool ready_pending;  // a HELLO asked for READY; sent at most once per READY_GAP_MS
+static const uint8_t READY_GAP_MS = 20;
+// In .noinit: written in .init3, before __do_clear_bss (.init4) would zero a .bss variable.
+static uint8_t reset_cause __attribute__((section(".noinit")));
 
 // Saved before the Arduino core runs: a watchdog reset leaves the WDT on with a 15 ms period.
+// Optiboot (the Uno's bootloader) clears MCUSR before it starts the sketch; version 6 and later
+// leave the value in r2, which nothing before .init3 touches. An older Optiboot leaves MCUSR 0
+// and r2 undefined: then the field is unreliable (PROTOCOL.md).
 void early_init() __attribute__((naked, used, section(".init3")));
 void early_init() {
-  reset_cause = MCUSR;
+  uint8_t cause = MCUSR;
+  if (cause == 0) __asm__ __volatile__("mov %0, r2" : "=r"(cause));
+  reset_cause = (uint8_t)(cause & 0x0F);  // PORF EXTRF BORF WDRF
   MCUSR = 0;
   wdt_disable();
 }
@@ -158,6 +204,8 @@ static int16_t cobs_decode(const uint8_t* in, uint8_t len, uint8_t* out, uint8_t
 
 static void send_frame(uint8_t type, const uint8_t* body, uint8_t body_len) {
   uint8_t raw[MAX_FRAME];
+  uint8_t wire[MAX_ENCODED + 1];  // block + delimiter
+  uint8_t w = 0;
   raw[0] = PROTOCOL_VERSION;
   raw[1] = type;
   raw[2] = tx_seq++;
@@ -172,15 +220,16 @@ static void send_frame(uint8_t type, const uint8_t* body, uint8_t body_len) {
     uint8_t end = start;
     while (end < n && raw[end] != 0 && end - start < 254) end++;
     uint8_t run_len = (uint8_t)(end - start);
-    uart_write((uint8_t)(run_len + 1));
-    for (uint8_t i = start; i < end; i++) uart_write(raw[i]);
+    wire[w++] = (uint8_t)(run_len + 1);
+    for (uint8_t i = start; i < end; i++) wire[w++] = raw[i];
     if (end - start == 254 && end < n) {
       start = end;  // 0xFF block: no implied zero
     } else {
       start = (uint8_t)(end + 1);  // skip the zero this block stands for
     }
   }
-  uart_write(0x00);
+  wire[w++] = 0x00;
+  uart_write_frame(wire, w);
 }
 
 static void put_u16(uint8_t* p, uint16_t v) {
@@ -201,6 +250,8 @@ static void send_ready() {
   put_u16(body + 4, MAX_SIGNAL);
   put_u16(body + 6, COMMAND_TIMEOUT_MS);
   send_frame(TYPE_READY, body, sizeof body);
+  last_ready_ms = millis();
+  ready_pending = false;
 }
 
 static void send_status() {
@@ -256,12 +307,15 @@ static void handle_frame(const uint8_t* raw, uint8_t len) {
     if (old & FLAG_WATCHDOG) send_status();  // the host sees the recovery at once
   } else if (raw[1] == TYPE_HELLO && body_len == 0) {
     good_frames++;
-    send_ready();
+    ready_pending = true;  // loop() answers, at most once per READY_GAP_MS: a flood gets few
 #ifdef SNAKE_TEST_HOOKS
   } else if (raw[1] == TYPE_TEST_HANG && body_len == 0) {
     for (;;) {
       __asm__ __volatile__("nop");  // test builds only: a hung loop for the hardware watchdog
     }
+  } else if (raw[1] == TYPE_TEST_STALL && body_len == 0) {
+    uint32_t t0 = millis();  // test builds only: a slow loop, so the receive ring overflows
+    while (millis() - t0 < 30) wdt_reset();
 #endif
   } else {
     rejected++;  // unknown type, wrong body length or valve bits beyond the six
@@ -270,30 +324,25 @@ static void handle_frame(const uint8_t* raw, uint8_t len) {
 
 static uint8_t enc_buf[MAX_ENCODED];
 static uint8_t enc_len;
-static bool enc_bad;           // oversize or bytes lost: drop at the next delimiter
-static uint16_t seen_overruns, seen_uart_fe;
+// Why the frame being assembled will be dropped at its delimiter, counted there once. An overrun
+// outranks a framing error (PROTOCOL.md's order).
+static const uint8_t BAD_NONE = 0, BAD_FRAMING = 1, BAD_OVERRUN = 2;
+static uint8_t enc_bad;
 
 static void poll_uart() {
-  uint16_t ovr, fe;
-  ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-    ovr = isr_overruns;
-    fe = isr_uart_fe;
-  }
-  if (ovr != seen_overruns) {
-    overruns += (uint16_t)(ovr - seen_overruns);
-    seen_overruns = ovr;
-    enc_bad = true;  // counted as an overrun; the damaged frame is not counted again
-  }
-  if (fe != seen_uart_fe) {
-    framing_errors += (uint16_t)(fe - seen_uart_fe);
-    seen_uart_fe = fe;
-    enc_bad = true;
-  }
   for (uint8_t budget = 0; budget < 64; budget++) {
-    int16_t c = uart_read();
-    if (c < 0) return;
-    if (c == 0) {
-      if (!enc_bad && enc_len > 0) {
+    int16_t r = uart_read();
+    if (r < 0) return;
+    if (r & RX_LOST_BEFORE) enc_bad = BAD_OVERRUN;  // bytes of this frame are missing
+    if ((r & RX_BAD_STOP_BIT) && enc_bad == BAD_NONE) enc_bad = BAD_FRAMING;
+    uint8_t c = (uint8_t)r;
+    // A byte with a stop-bit error is not trusted as a delimiter; the next good 0x00 ends it.
+    if (c == 0 && !(r & RX_BAD_STOP_BIT)) {
+      if (enc_bad == BAD_OVERRUN) {
+        overruns++;
+      } else if (enc_bad == BAD_FRAMING) {
+        framing_errors++;
+      } else if (enc_len > 0) {
         uint8_t raw[MAX_FRAME];
         int16_t n = cobs_decode(enc_buf, enc_len, raw, sizeof raw);
         if (n < 0) {
@@ -303,13 +352,12 @@ static void poll_uart() {
         }
       }
       enc_len = 0;
-      enc_bad = false;
-    } else if (!enc_bad) {
+      enc_bad = BAD_NONE;
+    } else if (enc_bad == BAD_NONE) {
       if (enc_len >= sizeof enc_buf) {
-        framing_errors++;  // longer than any frame
-        enc_bad = true;
+        enc_bad = BAD_FRAMING;  // longer than any frame
       } else {
-        enc_buf[enc_len++] = (uint8_t)c;
+        enc_buf[enc_len++] = c;
       }
     }
   }
@@ -341,4 +389,5 @@ void loop() {
     send_status();
   }
   if (now - last_status_ms >= STATUS_PERIOD_MS) send_status();
+  if (ready_pending && now - last_ready_ms >= READY_GAP_MS) send_ready();
 }
