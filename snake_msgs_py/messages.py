@@ -191,7 +191,6 @@ def pressures_from_msg(msg: Float64MultiArray, max_pa: float) -> tuple[float, ..
 
 
 
-
 # --- robot state (simulation node; a future state estimator publishes the same) --------------
 
 

@@ -1,0 +1,53 @@
+"""The contract's conversions, refusal kinds, and the README's copy of the topic table."""
+
+import math
+from pathlib import Path
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy", reason="needs the ROS 2 message packages")
+
+from std_msgs.msg import Float64MultiArray, UInt8MultiArray  # noqa: E402
+
+from snake_msgs_py import messages  # noqa: E402
+from snake_msgs_py.contract import VALVE_NAMES  # noqa: E402
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def test_valves_and_pressures_round_trip_with_labelled_layouts():
+    msg = messages.valves_to_msg((1, 0, 0, 1, 1, 0))
+    assert messages.valves_from_msg(msg) == (1, 0, 0, 1, 1, 0)
+    assert msg.layout.dim[0].label.endswith(",".join(VALVE_NAMES))
+    p = messages.pressures_to_msg((4e5, 5e5, 6e5))
+    assert messages.pressures_from_msg(p, 6.5e5) == (4e5, 5e5, 6e5)
+
+
+@pytest.mark.parametrize(("data", "kind"), [
+    ([1, 0, 1], "valve_states wrong length"),
+    ([1, 0, 1, 0, 3, 0], "valve_states out of range"),
+])
+def test_malformed_valve_messages_are_refused_by_kind(data, kind):
+    msg = UInt8MultiArray()
+    msg.data = data
+    with pytest.raises(messages.MalformedCommand) as err:
+        messages.valves_from_msg(msg)
+    assert err.value.kind == kind
+
+
+@pytest.mark.parametrize(("data", "kind", "text"), [
+    ([5e5, 5e5], "pressure_setpoints wrong length", "has 2 values"),
+    ([5e5, math.nan, 5e5], "pressure_setpoints not finite", "middle_regulator = nan"),
+    ([5e5, 5e5, 7e5], "pressure_setpoints out of range", "0 to 650000 Pa"),
+])
+def test_malformed_pressure_messages_are_refused_by_kind(data, kind, text):
+    msg = Float64MultiArray()
+    msg.data = data
+    with pytest.raises(messages.MalformedCommand, match=text) as err:
+        messages.pressures_from_msg(msg, 6.5e5)
+    assert err.value.kind == kind
+    assert kind in messages.REFUSAL_KINDS
+
+
+def test_readme_topic_table_is_the_contracts():
+    assert messages.topic_table_markdown() in README.read_text(encoding="utf-8")
