@@ -190,7 +190,6 @@ def pressures_from_msg(msg: Float64MultiArray, max_pa: float) -> tuple[float, ..
         raise MalformedCommand(kind, str(exc)) from None
 
 
-
 # --- robot state (simulation node; a future state estimator publishes the same) --------------
 
 

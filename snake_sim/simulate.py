@@ -39,6 +39,11 @@ class Result:
         return np.stack([model.link_positions(q, par) for q in self.q])
 
     @property
+    def link_poses(self) -> np.ndarray:
+        """(n, 9, 3): x, y (m) and theta (rad) of each link, tail first."""
+        return np.concatenate([self.link_positions, self.q[:, 2:, None]], axis=2)
+
+    @property
     def com(self) -> np.ndarray:
         return np.asarray(self.link_positions.mean(axis=1))
 

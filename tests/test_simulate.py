@@ -44,6 +44,10 @@ def test_trajectory_starts_straight_at_rest_and_is_sampled_at_100_hz():
     assert r.t.shape == (101,) and np.allclose(np.diff(r.t), 0.01)
     np.testing.assert_array_equal(r.q[0], np.zeros(11))
     np.testing.assert_allclose(r.com[0], [0.144, 0.0])
+    poses = r.link_poses
+    assert poses.shape == (101, 9, 3)
+    np.testing.assert_allclose(poses[:, :, :2].mean(axis=1), r.com)
+    np.testing.assert_allclose(np.diff(poses[:, :, 2], axis=1), r.joint_angles)
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [
