@@ -12,19 +12,14 @@ gait's timer to a subscriber: timer wake-up + publish + DDS delivery on localhos
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from benchmarks.procstat import cpu_seconds
 from tests import rosproc
-
-
-def cpu_seconds(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -42,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from snake_control.scheduler import GaitScheduler, GaitSettings
     from snake_msgs_py.contract import TOPIC_VALVE_STATES
-    from snake_msgs_py.messages import COMMAND_QOS
+    from snake_msgs_py.messages import COMMAND_QOS, SERVICE_GAIT_ENABLE
 
     with tempfile.TemporaryDirectory(prefix="bench-gait-") as tmp:
         rosproc.isolate_this_process(Path(tmp) / "log")
@@ -57,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
                                         "-p", f"publish_rate_hz:={args.rate}")
                 probe.wait_for_publishers(TOPIC_VALVE_STATES)
                 probe.wait_for_messages(rec, 1)
-                res = probe.call("/gait/enable", SetBool, SetBool.Request(data=True))
+                res = probe.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=True))
                 match = re.search(r"anchored at t = ([0-9.]+) s", res.message)
                 assert match, res.message
                 anchor = float(match.group(1))

@@ -13,11 +13,11 @@ gait:
     publish_rate_hz: 20     # Hz, commands repeated between edges (feeds the 0.5 s watchdog)
     autostart: true         # bringup itself starts the gait through ~/enable once all is up
 sim:
-  ros__parameters:
+  ros__parameters:          # all read at start only (read-only at run time)
     real_time_factor: 5.0   # simulated s per wall s; with use_sim_time the sim publishes /clock
     step_s: 0.005           # s of simulated time between commands and /clock ticks
     clock_rate_hz: 1000.0   # most ticks (and /clock messages) per wall second
-    publish_rate_hz: 50     # Hz of wall time: odom, link_poses, joint_states, applied/*
+    state_rate_hz: 50       # Hz of wall time: odom, link_poses, joint_states, applied/*
     marker_rate_hz: 10      # Hz of wall time: markers
     max_pressure: 0.65      # MPa, setpoints above are refused
     command_timeout_s: 0.5  # s of simulated time without commands before the chambers vent

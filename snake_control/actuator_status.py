@@ -25,9 +25,10 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
+from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock
 from rclpy.clock_type import ClockType
@@ -54,8 +55,11 @@ class ActuatorStatus:
     """Publishes the applied actuator state and the diagnostics of one actuator back end."""
 
     def __init__(self, node: Node, *, hardware_id: str, firmware_version: str,
-                 diagnostics_period_s: float = 1.0, stale_after_s: float = 1.0) -> None:
+                 diagnostics_period_s: float = 1.0, stale_after_s: float = 1.0,
+                 stamp: Callable[[], TimeMsg] | None = None) -> None:
+        """`stamp`: the header stamp of /diagnostics (default: the node clock's now)."""
         self._node = node
+        self._stamp = stamp or (lambda: node.get_clock().now().to_msg())
         self.hardware_id = hardware_id
         self.firmware_version = firmware_version
         self.stale_after_s = stale_after_s
@@ -147,6 +151,6 @@ class ActuatorStatus:
 
     def publish_diagnostics(self) -> None:
         msg = DiagnosticArray()
-        msg.header.stamp = self._node.get_clock().now().to_msg()
+        msg.header.stamp = self._stamp()
         msg.status = [self.status()]
         self._diag_pub.publish(msg)

@@ -25,6 +25,7 @@ Parameters (read at start):
 
 from __future__ import annotations
 
+import math
 import queue
 import time
 
@@ -41,10 +42,9 @@ from snake_control.protocol import FLAG_CLAMPED, PROTOCOL_VERSION, ReadyFrame, S
 from snake_control.serial_link import LinkConfig, LinkEvent, LinkState, SerialLink
 from snake_msgs_py.contract import (
     COMMAND_TIMEOUT_S,
-    N_SEGMENTS,
-    N_VALVES,
     TOPIC_PRESSURE_SETPOINTS,
     TOPIC_VALVE_STATES,
+    command_to_apply,
 )
 from snake_msgs_py.messages import (
     COMMAND_QOS,
@@ -170,15 +170,14 @@ class BridgeNode(Node):
         return f"{reason} ({self.profile.regulator_model} profile {self.profile.source})"
 
     def _push(self) -> None:
-        """Send the newest valves and pressures; a half older than the contract's timeout is 0."""
+        """Send the newest valves and pressures, or the safe state (contract.command_to_apply)."""
         now = time.monotonic()
-        valves = (self._valves[0] if self._valves and now - self._valves[1] <= COMMAND_TIMEOUT_S
-                  else (0,) * N_VALVES)
-        pressures = (self._pressures[0]
-                     if self._pressures and now - self._pressures[1] <= COMMAND_TIMEOUT_S
-                     else (0.0,) * N_SEGMENTS)
-        signals = [self.profile.to_signal(p) for p in pressures]
-        self.link.set_command(valves, signals, valid_for_s=COMMAND_TIMEOUT_S)
+        cmd = command_to_apply(self._valves[0] if self._valves else None,
+                               now - self._valves[1] if self._valves else math.inf,
+                               self._pressures[0] if self._pressures else None,
+                               now - self._pressures[1] if self._pressures else math.inf)
+        signals = [self.profile.to_signal(p) for p in cmd.pressures_pa]
+        self.link.set_command(cmd.valves, signals, valid_for_s=COMMAND_TIMEOUT_S)
 
     # --- link -> topics -------------------------------------------------------------------------
 

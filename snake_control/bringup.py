@@ -5,13 +5,15 @@
 starts `sim` (with use_sim_time: it publishes /clock at its real_time_factor) and `gait` as
 separate processes from a parameter file (default: config/bringup.yaml, installed under
 share/snake_control/config), forwards everything from `--ros-args` on to both, waits until they
-have discovered each other, starts the gait through /gait/enable, and records odometry.
+have discovered each other (checking all the while that none has exited), starts the gait
+through its `gait/enable` service (relative: `-r __ns:=/snake` moves it), and records odometry.
 After `--duration` simulated seconds (or on Ctrl-C) it stops the gait, prints the undulation
 speed (snake_sim.metrics: after two periods of warm-up, over whole periods) and writes a plot
 of the path. With `--hardware` it starts `bridge` instead of `sim`, in real time.
 
 Ctrl-C (or SIGTERM) stops everything in order: the gait first (its safe state goes out), then
-the simulation or bridge, each by its own pid, SIGINT then SIGKILL. Children run in their own
+the simulation or bridge, each by its own pid, SIGINT then SIGKILL; further SIGINT/SIGTERM are
+ignored until that is done, and each child's exit code is printed. Children run in their own
 sessions so that a terminal's Ctrl-C reaches only this process, and get SIGTERM if it dies.
 """
 
@@ -28,9 +30,10 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections import deque
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from types import FrameType
+from typing import Any
 
 import numpy as np
 
@@ -39,6 +42,17 @@ CONFIG_NAME = "bringup.yaml"
 #: Samples of the recorded path per simulated second, for the speed metric.
 RESAMPLE_HZ = 100.0
 _PR_SET_PDEATHSIG = 1
+#: The gait's node name; its `enable` service and parameters are relative to the namespace.
+GAIT_NODE = "gait"
+#: Lines of a child's stderr kept for the report when it exits early.
+STDERR_TAIL_LINES = 20
+
+
+def say(text: str, err: bool = False) -> None:
+    """Print one line in a single write, so a Ctrl-C cannot split it from its newline."""
+    stream = sys.stderr if err else sys.stdout
+    stream.write(text + "\n")
+    stream.flush()
 
 
 def default_params_file() -> Path:
@@ -95,12 +109,33 @@ def _child_setup() -> None:
 
 
 class Child:
-    """One node process of the stack."""
+    """One node process of the stack; its stderr is passed through, the last lines kept."""
 
     def __init__(self, name: str, ros_args: list[str], env: dict[str, str]) -> None:
         self.name = name
         cmd = [sys.executable, "-m", "snake_control.executables", name, *ros_args]
-        self.popen = subprocess.Popen(cmd, env=env, preexec_fn=_child_setup)
+        self.popen = subprocess.Popen(cmd, env=env, preexec_fn=_child_setup,
+                                      stderr=subprocess.PIPE)
+        self.tail: deque[str] = deque(maxlen=STDERR_TAIL_LINES)
+        self._reader = threading.Thread(target=self._pass_stderr, daemon=True)
+        self._reader.start()
+
+    def _pass_stderr(self) -> None:
+        assert self.popen.stderr is not None
+        for raw in self.popen.stderr:
+            line = raw.decode(errors="replace")
+            self.tail.append(line.rstrip("\n"))
+            sys.stderr.write(line)
+            sys.stderr.flush()
+
+    def check_alive(self) -> None:
+        """RuntimeError with the exit code and the end of stderr if the child has exited."""
+        code = self.popen.poll()
+        if code is not None:
+            self._reader.join(timeout=2)
+            tail = "\n".join(f"  {line}" for line in self.tail) or "  (no output)"
+            raise RuntimeError(f"{self.name} (pid {self.popen.pid}) exited with code {code}; "
+                               f"the end of its stderr:\n{tail}")
 
     def stop(self, timeout: float = 10.0) -> int:
         if self.popen.poll() is None:
@@ -110,17 +145,15 @@ class Child:
             except subprocess.TimeoutExpired:
                 os.kill(self.popen.pid, signal.SIGKILL)
                 self.popen.wait()
+        self._reader.join(timeout=2)
         return int(self.popen.returncode)
-
-
-def _interrupt(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
 class Recorder:
     """The bringup's own node: discovery checks, the enable call, odometry and link poses."""
 
-    def __init__(self, ros_args: list[str]) -> None:
+    def __init__(self, ros_args: list[str], children: Sequence[Child] = ()) -> None:
+        """`children`: checked while waiting, so an early exit is reported at once."""
         import rclpy
         from geometry_msgs.msg import PoseArray
         from nav_msgs.msg import Odometry
@@ -136,6 +169,7 @@ class Recorder:
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("bringup", context=self.context,
                                       start_parameter_services=False)
+        self.children = list(children)
         self.lock = threading.Lock()
         self.odom: list[tuple[float, float, float]] = []
         self.poses: list[tuple[float, np.ndarray]] = []
@@ -169,12 +203,21 @@ class Recorder:
         with self.lock:
             return self.odom[-1][0] if self.odom else -math.inf
 
-    def wait_for(self, pred: object, timeout: float, what: str) -> None:
+    def wait_for(self, pred: Callable[[], bool], timeout: float, what: str) -> None:
+        """Poll `pred`; RuntimeError at once if a child exits, TimeoutError after `timeout`."""
         deadline = time.monotonic() + timeout
-        while not pred():  # type: ignore[operator]
+        while not pred():
+            for child in self.children:
+                child.check_alive()
             if time.monotonic() > deadline:
                 raise TimeoutError(f"{what} within {timeout:g} s")
             time.sleep(0.02)
+
+    def gait_follows_clock(self) -> bool:
+        """Whether the gait node (in our namespace) subscribes to /clock."""
+        ns = self.node.get_namespace()
+        return any(info.node_name == GAIT_NODE and info.node_namespace == ns
+                   for info in self.node.get_subscriptions_info_by_topic("/clock"))
 
     def wait_for_stack(self, timeout: float, sim: bool) -> None:
         from snake_msgs_py.contract import TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES
@@ -185,30 +228,44 @@ class Recorder:
                       and n.count_publishers(TOPIC_VALVE_STATES) >= 1, timeout,
                       "the gait and the actuator node did not discover each other")
         if sim:
-            # the gait follows /clock (the sim subscribes too, for its own stamps)
-            self.wait_for(lambda: n.count_subscribers("/clock") >= 2 and bool(self.odom),
+            self.wait_for(lambda: self.gait_follows_clock() and bool(self.odom),
                           timeout, "the gait did not subscribe to the simulation's /clock")
 
     def call(self, service: str, srv_type: object, request: object, timeout: float) -> object:
         client = self.node.create_client(srv_type, service)
         if not client.wait_for_service(timeout_sec=timeout):
             raise TimeoutError(f"service {service} did not appear within {timeout:g} s")
-        future = client.call_async(request)
-        self.wait_for(future.done, timeout, f"no answer from {service}")
-        return future.result()
+        try:
+            future = client.call_async(request)
+            self.wait_for(future.done, timeout, f"no answer from {service}")
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
 
     def enable(self, on: bool, timeout: float) -> str:
         from std_srvs.srv import SetBool
 
-        res = self.call("/gait/enable", SetBool, SetBool.Request(data=on), timeout)
-        return str(res.message)  # type: ignore[attr-defined]
+        from snake_msgs_py.messages import SERVICE_GAIT_ENABLE
 
-    def gait_period(self, timeout: float) -> float:
+        deadline = time.monotonic() + timeout
+        while True:  # in sim time the gait refuses to start until its first /clock: ask again
+            res: Any = self.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=on),
+                                 timeout)
+            if res.success or time.monotonic() > deadline:
+                return str(res.message)
+            for child in self.children:
+                child.check_alive()
+            time.sleep(0.05)  # poll interval
+
+    def gait_parameters(self, timeout: float) -> dict[str, float]:
+        """The gait's period (s) and pressure (MPa), as it runs them."""
         from rcl_interfaces.srv import GetParameters
 
-        res = self.call("/gait/get_parameters", GetParameters,
-                        GetParameters.Request(names=["period"]), timeout)
-        return float(res.values[0].double_value)  # type: ignore[attr-defined]
+        names = ["period", "pressure"]
+        res = self.call(f"{GAIT_NODE}/get_parameters", GetParameters,
+                        GetParameters.Request(names=names), timeout)
+        return {n: float(v.double_value)
+                for n, v in zip(names, res.values, strict=True)}  # type: ignore[attr-defined]
 
     def close(self) -> None:
         import rclpy
@@ -313,8 +370,9 @@ def main(argv: list[str] | None = None) -> int:
     common = ["--ros-args", "--params-file", str(params_file)]
     forwarded = ros_args[1:]
     time_args = ["-p", "use_sim_time:=true"] if sim else []
-    signal.signal(signal.SIGINT, _interrupt)
-    signal.signal(signal.SIGTERM, _interrupt)
+    from snake_control.node_main import catch_stop_signals, ignore_stop_signals
+
+    catch_stop_signals()
     children: list[Child] = []
     rec: Recorder | None = None
     t0: float | None = None
@@ -326,21 +384,21 @@ def main(argv: list[str] | None = None) -> int:
                               env))
         children.append(Child("gait", [*common, *time_args, *forwarded,
                                        "-p", "autostart:=false"], env))
-        print("started " + ", ".join(f"{c.name} (pid {c.popen.pid})" for c in children)
-              + f" with {params_file}", flush=True)
-        rec = Recorder(forwarded and ["--ros-args", *forwarded])
+        say("started " + ", ".join(f"{c.name} (pid {c.popen.pid})" for c in children)
+            + f" with {params_file}")
+        rec = Recorder(forwarded and ["--ros-args", *forwarded], children)
         rec.wait_for_stack(args.startup_timeout, sim)
-        period = rec.gait_period(args.startup_timeout)
+        gait_params = rec.gait_parameters(args.startup_timeout)
+        period = gait_params["period"]
+        say(f"gait parameters: pressure {gait_params['pressure']:g} MPa, period {period:g} s")
         message = rec.enable(True, args.startup_timeout)
         match = re.search(r"anchored at t = ([0-9.eE+-]+) s", message)
         t0 = float(match.group(1)) if match else rec.latest_stamp()
-        print(f"gait started at t = {t0:.3f} s; "
-              + (f"running {args.duration:g} s" if args.duration else "Ctrl-C to stop"),
-              flush=True)
+        say(f"gait started at t = {t0:.3f} s; "
+            + (f"running {args.duration:g} s" if args.duration else "Ctrl-C to stop"))
         while True:
             for child in children:
-                if child.popen.poll() is not None:
-                    raise RuntimeError(f"{child.name} exited with code {child.popen.returncode}")
+                child.check_alive()
             if args.duration is not None and (
                     (sim and rec.latest_stamp() >= t0 + args.duration)
                     or (not sim and time.time() >= t0 + args.duration)):
@@ -349,16 +407,20 @@ def main(argv: list[str] | None = None) -> int:
         t1 = t0 + args.duration if args.duration is not None else rec.latest_stamp()
         rec.enable(False, 10.0)
     except KeyboardInterrupt:
-        print("snake-bringup: stopping", file=sys.stderr)
+        say("snake-bringup: stopping", err=True)
         if rec is not None:
             t1 = rec.latest_stamp()
     except (TimeoutError, RuntimeError) as exc:
         print(f"snake-bringup: {exc}", file=sys.stderr)
         code = 1
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        ignore_stop_signals()  # a second Ctrl-C or a SIGTERM must not cut the stop short
         for child in reversed(children):  # the gait first: its safe state goes out
-            child.stop()
+            child_code = child.stop()
+            say(f"{child.name} (pid {child.popen.pid}) exited with code {child_code}")
+            if child_code != 0:
+                tail = "\n".join(f"  {line}" for line in child.tail) or "  (no output)"
+                say(f"snake-bringup: the end of {child.name}'s stderr:\n{tail}", err=True)
         if rec is not None:
             if sim and t0 is not None:
                 report(rec, t0, t1, period, args)

@@ -5,8 +5,11 @@ valve edge, on a timer of its own for that edge (the time comes from snake_contr
 computed from the node's clock, so edges do not drift and `use_sim_time` works), and at
 `publish_rate_hz` in between, which is what keeps the actuators' 0.5 s watchdog fed.
 
-Parameters (all but max_pressure can change at run time; a change takes effect at the next
-period boundary; a refused value leaves the old one running and the reason says why):
+Parameters (all but max_pressure and use_sim_time can change at run time; a change takes
+effect at the next period boundary; a refused value leaves the old one running, is logged as a
+warning, and the reason names the value, its unit and the allowed range). The checks are
+check_gait_values' (with the scheduler's GaitSettings), not rclpy's: the stored descriptors carry
+no ranges, and describe_parameters reports them for introspection.
 
 - `pressure` (double, MPa, default 0.55): every regulator's setpoint; above 0, at most
   max_pressure. Topics carry it in pascals.
@@ -18,10 +21,12 @@ period boundary; a refused value leaves the old one running and the reason says 
 - `mode` (string, default undulation): `undulation` (left/right in antiphase) or `peristaltic`
   (both chambers of a segment together, the paper's section 3.2 test).
 - `publish_rate_hz` (integer, Hz, default 20, 1 to 1000): repeat rate between edges.
-- `autostart` (bool, default true): run from the start, or wait for `~/enable`.
+- `autostart` (bool, default true): run from the start, or wait for `~/enable`. In sim time the
+  start waits for the first non-zero /clock, so the pattern is not anchored at t = 0.
 
 Service `~/enable` (std_srvs/SetBool): true starts (the response message gives the start time on
-the node clock), false stops: every valve vented and every setpoint zero, published at once and
+the node clock; in sim time before the first /clock it answers success = false, so the caller
+asks again), false stops: every valve vented and every setpoint zero, published at once and
 repeated at publish_rate_hz. Ctrl-C/SIGTERM sends the same safe state last, before exiting.
 """
 
@@ -29,7 +34,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -45,14 +49,26 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 from std_srvs.srv import SetBool
 
-from snake_control.node_main import StartupError, logger, run_node
-from snake_control.scheduler import GaitScheduler, GaitSettings, safe_command
+from snake_control.node_main import (
+    StartupError,
+    double_param,
+    integer_param,
+    logger,
+    run_node,
+    string_param,
+)
+from snake_control.scheduler import (
+    PERIOD_RANGE_S,
+    SHIFT_RANGE_PERCENT,
+    GaitScheduler,
+    GaitSettings,
+)
 from snake_msgs_py.contract import PA_PER_MPA, TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES, Command
 from snake_msgs_py.messages import COMMAND_QOS, pressures_to_msg, valves_to_msg
 from snake_sim.gait import DIRECTIONS, MODES
 
 NODE_NAME = "gait"
-PERIOD_RANGE_S = (0.2, 60.0)
+PUBLISH_RATE_RANGE_HZ = (1, 1000)
 #: The ITV regulators' limit; max_pressure itself may not be set above it.
 REGULATOR_LIMIT_MPA = 0.9
 #: A clock that goes back by more than this restarts the pattern (a restarted simulation).
@@ -62,49 +78,55 @@ CLOCK_JUMP_BACK_S = 0.5
 EDGE_LEAD_S = 0.002
 
 
-def _double(description: str, low: float, high: float, read_only: bool = False
-            ) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE, description=description, read_only=read_only,
-        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)])
-
-
-def _integer(description: str, low: int, high: int) -> ParameterDescriptor:
-    return ParameterDescriptor(type=ParameterType.PARAMETER_INTEGER, description=description,
-                               integer_range=[IntegerRange(from_value=low, to_value=high,
-                                                           step=1)])
-
-
-def _choice(description: str, choices: Sequence[str]) -> ParameterDescriptor:
-    return ParameterDescriptor(type=ParameterType.PARAMETER_STRING, description=description,
-                               additional_constraints="one of: " + ", ".join(choices))
+#: The parameters the gait checks itself (check_gait_values), and their documented ranges.
+GAIT_KEYS = ("pressure", "period", "shift_percent", "direction", "mode", "publish_rate_hz")
 
 
 def check_gait_values(values: dict[str, object], max_pressure_mpa: float) -> str | None:
-    """None if these parameter values are allowed, else the reason (value and range named)."""
-    pressure = values.get("pressure")
-    if pressure is not None and not (isinstance(pressure, float) and math.isfinite(pressure)
-                                     and 0.0 < pressure <= max_pressure_mpa):
-        return (f"pressure = {pressure!r} MPa refused: allowed is above 0 and at most "
+    """None if this full set of gait parameter values is allowed, else the reason.
+
+    The one check of the gait's values: the pressure in MPa against max_pressure and the repeat
+    rate here, the rest by the scheduler's GaitSettings. Every reason names the value, its unit
+    and the allowed range.
+    """
+    pressure = values["pressure"]
+    if not (isinstance(pressure, float) and math.isfinite(pressure)
+            and 0.0 < pressure <= max_pressure_mpa):
+        return (f"pressure = {pressure!r} MPa refused: allowed is above 0 MPa and at most "
                 f"max_pressure = {max_pressure_mpa:g} MPa")
-    period = values.get("period")
-    low, high = PERIOD_RANGE_S
-    if period is not None and not (isinstance(period, float) and low <= period <= high):
-        return f"period = {period!r} s refused: allowed is {low:g} to {high:g} s"
-    shift = values.get("shift_percent")
-    if shift is not None and not (isinstance(shift, int) and 0 <= shift <= 100):
-        return f"shift_percent = {shift!r} refused: allowed is an integer 0 to 100 (%)"
-    direction = values.get("direction")
-    if direction is not None and direction not in DIRECTIONS:
-        return (f"direction = {direction!r} refused: allowed is "
-                + " or ".join(repr(d) for d in DIRECTIONS))
-    mode = values.get("mode")
-    if mode is not None and mode not in MODES:
-        return f"mode = {mode!r} refused: allowed is " + " or ".join(repr(m) for m in MODES)
-    rate = values.get("publish_rate_hz")
-    if rate is not None and not (isinstance(rate, int) and 1 <= rate <= 1000):
-        return f"publish_rate_hz = {rate!r} refused: allowed is an integer 1 to 1000 Hz"
+    rate = values["publish_rate_hz"]
+    low, high = PUBLISH_RATE_RANGE_HZ
+    if not (isinstance(rate, int) and low <= rate <= high):
+        return f"publish_rate_hz = {rate!r} Hz refused: allowed is an integer {low} to {high} Hz"
+    shift = values["shift_percent"]
+    if not isinstance(shift, int):
+        return f"shift_percent = {shift!r} % refused: allowed is an integer 0 to 100 %"
+    try:
+        settings_from(values)
+    except (TypeError, ValueError) as exc:
+        return str(exc)
     return None
+
+
+def settings_from(values: dict[str, object]) -> GaitSettings:
+    """GaitSettings from parameter values (pressure in MPa); ValueError names a bad one."""
+    return GaitSettings(period_s=float(values["period"]),  # type: ignore[arg-type]
+                        shift_percent=float(values["shift_percent"]),  # type: ignore[arg-type]
+                        direction=str(values["direction"]), mode=str(values["mode"]),
+                        pressure_pa=float(values["pressure"]) * PA_PER_MPA)  # type: ignore[arg-type]
+
+
+def _with_range(descriptor: ParameterDescriptor, low: float, high: float) -> ParameterDescriptor:
+    """A copy of `descriptor` that states the range [low, high] for introspection."""
+    out = ParameterDescriptor(type=descriptor.type, description=descriptor.description,
+                              read_only=descriptor.read_only,
+                              additional_constraints=descriptor.additional_constraints)
+    if descriptor.type == ParameterType.PARAMETER_DOUBLE:
+        out.floating_point_range = [FloatingPointRange(from_value=float(low),
+                                                       to_value=float(high), step=0.0)]
+    else:
+        out.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+    return out
 
 
 class GaitNode(Node):
@@ -116,12 +138,15 @@ class GaitNode(Node):
             self._declare()
         except (InvalidParameterValueException, ParameterException) as exc:
             raise StartupError(f"{self.get_name()}: {exc}") from None
-        values = {n: self.get_parameter(n).value for n in
-                  ("pressure", "period", "shift_percent", "direction", "mode", "publish_rate_hz")}
+        if not 0.0 < self._max_pressure_mpa <= REGULATOR_LIMIT_MPA:
+            raise StartupError(f"{self.get_name()}: max_pressure = {self._max_pressure_mpa!r} "
+                               f"MPa refused: allowed is above 0 MPa and at most "
+                               f"{REGULATOR_LIMIT_MPA:g} MPa (the regulators' limit)")
+        values = {n: self.get_parameter(n).value for n in GAIT_KEYS}
         reason = check_gait_values(values, self._max_pressure_mpa)
         if reason is not None:
             raise StartupError(f"{self.get_name()}: {reason}")
-        self._settings = self._settings_from(values)
+        self._settings = settings_from(values)
         self._valves_pub = self.create_publisher(UInt8MultiArray, TOPIC_VALVE_STATES,
                                                  COMMAND_QOS)
         self._pressures_pub = self.create_publisher(Float64MultiArray, TOPIC_PRESSURE_SETPOINTS,
@@ -129,6 +154,7 @@ class GaitNode(Node):
         self._sched: GaitScheduler | None = None
         self._epoch_ns = int(self.get_clock().now().nanoseconds)
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._start_pending = False  # start at the first non-zero clock (sim time)
         self._last_t = -math.inf
         self._next_event = math.inf
         # One timer re-armed for each edge, one for the steady repeat.
@@ -138,60 +164,81 @@ class GaitNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_service(SetBool, "~/enable", self._on_enable)
         if self.get_parameter("autostart").value:
-            self.start()
+            self.start_when_clock_runs()
         else:
-            self._publish(safe_command())
+            self._publish(Command.safe())
 
     # --- parameters ---------------------------------------------------------------------------
 
     def _declare(self) -> None:
+        """Declare the parameters. The ranges are not in the stored descriptors, so that a
+        refusal comes from check_gait_values (a reason with value, unit and range, and a
+        warning) rather than from rclpy's own range check; describe_parameters reports them."""
         max_p = self.declare_parameter(
             "max_pressure", 0.65,
-            _double("Highest pressure setpoint allowed, MPa (read-only; set at start only)",
-                    0.0, REGULATOR_LIMIT_MPA, read_only=True)).value
+            double_param("Highest pressure setpoint allowed, MPa (read-only; set at start "
+                         f"only); above 0, at most {REGULATOR_LIMIT_MPA:g}",
+                         read_only=True)).value
         self._max_pressure_mpa = float(max_p)
         self.declare_parameter(
             "pressure", 0.55,
-            _double("Setpoint of every regulator, MPa gauge (topics carry pascals); "
-                    "above 0, at most max_pressure", 0.0, self._max_pressure_mpa))
+            double_param("Setpoint of every regulator, MPa gauge (topics carry pascals); "
+                         "above 0, at most max_pressure"))
         self.declare_parameter(
-            "period", 2.0, _double("Gait period T, s", *PERIOD_RANGE_S))
+            "period", 2.0, double_param(f"Gait period T, s, {PERIOD_RANGE_S[0]:g} to "
+                                        f"{PERIOD_RANGE_S[1]:g}"))
         self.declare_parameter(
             "shift_percent", 33,
-            _integer("Lag of each segment behind the one ahead, % of the period", 0, 100))
+            integer_param("Lag of each segment behind the one ahead, % of the period, 0 to 100"))
         self.declare_parameter(
             "direction", "forward",
-            _choice("forward: the head leads; reverse: head and tail signals swapped",
-                    DIRECTIONS))
+            string_param("forward: the head leads; reverse: head and tail signals swapped",
+                         constraints="one of: " + ", ".join(DIRECTIONS)))
         self.declare_parameter(
             "mode", "undulation",
-            _choice("undulation: left/right in antiphase; peristaltic: both chambers of a "
-                    "segment together (paper section 3.2)", MODES))
+            string_param("undulation: left/right in antiphase; peristaltic: both chambers of a "
+                         "segment together (paper section 3.2)",
+                         constraints="one of: " + ", ".join(MODES)))
         self.declare_parameter(
             "publish_rate_hz", 20,
-            _integer("Commands are repeated at this rate between edges, Hz", 1, 1000))
+            integer_param("Commands are repeated at this rate between edges, Hz, "
+                          f"{PUBLISH_RATE_RANGE_HZ[0]} to {PUBLISH_RATE_RANGE_HZ[1]}"))
         self.declare_parameter(
             "autostart", True,
             ParameterDescriptor(type=ParameterType.PARAMETER_BOOL,
                                 description="Start the gait at once (else wait for ~/enable)"))
 
-    @staticmethod
-    def _settings_from(values: dict[str, object]) -> GaitSettings:
-        return GaitSettings(period_s=float(values["period"]),  # type: ignore[arg-type]
-                            shift_percent=float(values["shift_percent"]),  # type: ignore[arg-type]
-                            direction=str(values["direction"]), mode=str(values["mode"]),
-                            pressure_pa=float(values["pressure"]) * PA_PER_MPA)  # type: ignore[arg-type]
+    def _ranges(self) -> dict[str, tuple[float, float]]:
+        return {"max_pressure": (0.0, REGULATOR_LIMIT_MPA),
+                "pressure": (0.0, self._max_pressure_mpa),
+                "period": PERIOD_RANGE_S,
+                "shift_percent": SHIFT_RANGE_PERCENT,
+                "publish_rate_hz": PUBLISH_RATE_RANGE_HZ}
+
+    def describe_parameter(self, name: str) -> ParameterDescriptor:
+        """The descriptor, with the range check_gait_values enforces (for introspection)."""
+        descriptor = super().describe_parameter(name)
+        limits = self._ranges().get(name)
+        return descriptor if limits is None else _with_range(descriptor, *limits)
+
+    def describe_parameters(self, names: list[str]) -> list[ParameterDescriptor]:
+        return [self.describe_parameter(n) for n in names]
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         changed = {p.name: p.value for p in params}
-        reason = check_gait_values(changed, self._max_pressure_mpa)
+        if "use_sim_time" in changed:
+            why = (f"use_sim_time = {changed['use_sim_time']!r} refused: it is read at start "
+                   "only (the pattern's times are on that clock); restart the node")
+            logger(self).warn(f"{why}; keeping use_sim_time = {self._sim_time}")
+            return SetParametersResult(successful=False, reason=why)
+        merged = {**{n: self.get_parameter(n).value for n in GAIT_KEYS}, **changed}
+        reason = check_gait_values(merged, self._max_pressure_mpa)
         if reason is not None:
             logger(self).warn(f"{reason}; keeping the running values")
             return SetParametersResult(successful=False, reason=reason)
         gait_keys = {"pressure", "period", "shift_percent", "direction", "mode"}
         if gait_keys & changed.keys():
-            current = {n: self.get_parameter(n).value for n in gait_keys}
-            self._settings = self._settings_from({**current, **changed})
+            self._settings = settings_from(merged)
             if self._sched is not None:
                 now = self._now()
                 boundary = self._sched.request(self._settings, now)
@@ -225,8 +272,18 @@ class GaitNode(Node):
     def running(self) -> bool:
         return self._sched is not None
 
+    def start_when_clock_runs(self) -> None:
+        """Start now, or in sim time at the first non-zero /clock (not anchored at t = 0)."""
+        if self._sim_time and self.get_clock().now().nanoseconds == 0:
+            self._start_pending = True
+            self._publish(Command.safe())
+            logger(self).info("waiting for /clock to start the gait")
+        else:
+            self.start()
+
     def start(self) -> str:
         """Start the pattern now (its anchor); returns the anchor on the node clock, in s."""
+        self._start_pending = False
         now = self._now()
         self._sched = GaitScheduler(self._settings, now)
         self._last_t = now
@@ -240,9 +297,10 @@ class GaitNode(Node):
     def stop(self) -> None:
         """Safe state at once: every valve vented, every setpoint zero."""
         self._sched = None
+        self._start_pending = False
         self._edge_timer.cancel()
         self._next_event = math.inf
-        self._publish(safe_command())
+        self._publish(Command.safe())
         logger(self).info("gait stopped: all valves vented, setpoints zero")
 
     def _arm(self, after: float) -> None:
@@ -257,12 +315,13 @@ class GaitNode(Node):
     def _command_for(self, t: float) -> Command:
         """The command at node-clock time t; restarts the pattern if the clock went back."""
         if self._sched is None:
-            return safe_command()
+            return Command.safe()
         if t < self._last_t - CLOCK_JUMP_BACK_S:
             logger(self).warn(f"clock jumped back from {self._last_t:.3f} s to {t:.3f} s;"
-                                   " restarting the pattern")
+                              " restarting the pattern")
             self._sched = GaitScheduler(self._settings, t)
             self._last_t = t
+            self._arm(t)  # the edge timer was set for the old timeline
         self._last_t = max(self._last_t, t)
         return self._sched.command_at(self._last_t)
 
@@ -285,6 +344,9 @@ class GaitNode(Node):
         self._arm(self._last_t)
 
     def _on_repeat(self) -> None:
+        if self._start_pending and self.get_clock().now().nanoseconds > 0:
+            self.start()
+            return
         self._publish(self._command_for(self._now()))
 
     def _publish(self, cmd: Command) -> None:
@@ -297,6 +359,11 @@ class GaitNode(Node):
         if request.data:
             if self.running:
                 response.message = "already running"
+            elif self._sim_time and self.get_clock().now().nanoseconds == 0:
+                # no anchor to give before the clock runs: refused, the caller asks again
+                response.success = False
+                response.message = "no /clock received yet (use_sim_time); not started, retry"
+                return response
             else:
                 response.message = f"running, anchored at t = {self.start()} s"
         else:
@@ -308,8 +375,9 @@ class GaitNode(Node):
     def on_exit(self) -> None:
         """The last messages out are the safe state, delivered before the process ends."""
         self._sched = None
+        self._start_pending = False
         self._edge_timer.cancel()
-        self._publish(safe_command())
+        self._publish(Command.safe())
         for pub in (self._valves_pub, self._pressures_pub):
             pub.wait_for_all_acked(Duration(seconds=1.0))
 

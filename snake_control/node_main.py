@@ -13,9 +13,15 @@ import signal
 import sys
 from collections.abc import Callable
 from types import FrameType
-from typing import Any, Protocol
+from typing import Any
 
 import rclpy
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -24,10 +30,6 @@ from rclpy.utilities import ok, try_shutdown
 #: Longest the executor blocks, so that a signal is seen even when no timer fires
 #: (a sim-time node whose /clock has stopped).
 SPIN_TIMEOUT_S = 0.1
-
-
-class StackNode(Protocol):
-    def on_exit(self) -> None: ...
 
 
 class StartupError(Exception):
@@ -39,8 +41,48 @@ def logger(node: Node) -> Any:
     return node.get_logger()
 
 
-def _interrupt(signum: int, frame: FrameType | None) -> None:
+def interrupt(signum: int, frame: FrameType | None) -> None:
+    """A SIGINT/SIGTERM handler that raises KeyboardInterrupt (shared with bringup)."""
     raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def catch_stop_signals() -> None:
+    """SIGINT and SIGTERM raise KeyboardInterrupt from now on."""
+    signal.signal(signal.SIGINT, interrupt)
+    signal.signal(signal.SIGTERM, interrupt)
+
+
+def ignore_stop_signals() -> None:
+    """SIGINT and SIGTERM are ignored from now on: an ordered stop must not be cut short."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
+# --- parameter descriptors, shared by the nodes --------------------------------------------------
+
+
+def double_param(description: str, low: float | None = None, high: float | None = None, *,
+                 read_only: bool = False) -> ParameterDescriptor:
+    """A double parameter; with `low`/`high`, rclpy enforces that closed range itself."""
+    ranges = ([] if low is None or high is None
+              else [FloatingPointRange(from_value=low, to_value=high, step=0.0)])
+    return ParameterDescriptor(type=ParameterType.PARAMETER_DOUBLE, description=description,
+                               read_only=read_only, floating_point_range=ranges)
+
+
+def integer_param(description: str, low: int | None = None, high: int | None = None, *,
+                  read_only: bool = False) -> ParameterDescriptor:
+    """An integer parameter; with `low`/`high`, rclpy enforces that closed range itself."""
+    ranges = ([] if low is None or high is None
+              else [IntegerRange(from_value=low, to_value=high, step=1)])
+    return ParameterDescriptor(type=ParameterType.PARAMETER_INTEGER, description=description,
+                               read_only=read_only, integer_range=ranges)
+
+
+def string_param(description: str, *, read_only: bool = False,
+                 constraints: str = "") -> ParameterDescriptor:
+    return ParameterDescriptor(type=ParameterType.PARAMETER_STRING, description=description,
+                               read_only=read_only, additional_constraints=constraints)
 
 
 def run_node(argv: list[str] | None, make: Callable[[], Node]) -> int:
@@ -50,8 +92,7 @@ def run_node(argv: list[str] | None, make: Callable[[], Node]) -> int:
     """
     rclpy.init(args=argv if argv is not None else sys.argv,
                signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _interrupt)
-    signal.signal(signal.SIGTERM, _interrupt)
+    catch_stop_signals()
     node: Node | None = None
     try:
         try:
@@ -71,8 +112,7 @@ def run_node(argv: list[str] | None, make: Callable[[], Node]) -> int:
         pass
     finally:
         # A second Ctrl-C during the safe stop must not cut it short.
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        ignore_stop_signals()
         if node is not None:
             on_exit = getattr(node, "on_exit", None)
             if on_exit is not None and ok():

@@ -19,14 +19,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import cached_property
 
-from snake_msgs_py.contract import N_SEGMENTS, PA_PER_MPA, VALVE_VENTED, Command
+from snake_msgs_py.contract import N_SEGMENTS, PA_PER_MPA, Command
 from snake_sim.gait import DIRECTIONS, MODES, segment_lag_fractions, valve_pattern
 
 #: A time this close (s) before an edge or a switch counts as after it. Times are seconds
 #: since some epoch near the start (the node subtracts its own): at 1e6 s a double still
 #: resolves 1e-10 s, so 1 µs is far above rounding and far below any valve's response.
 _TOL_S = 1e-6
+
+#: The allowed gait period (s) and shift (% of the period): the one place these ranges live
+#: (the gait node's parameter checks and descriptors use them).
+PERIOD_RANGE_S = (0.2, 60.0)
+SHIFT_RANGE_PERCENT = (0.0, 100.0)
 
 
 @dataclass(frozen=True)
@@ -40,16 +46,23 @@ class GaitSettings:
     pressure_pa: float = 0.55 * PA_PER_MPA
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.period_s) and self.period_s > 0.0):
-            raise ValueError(f"period = {self.period_s!r} s; allowed: > 0 s")
-        if not (math.isfinite(self.shift_percent) and 0.0 <= self.shift_percent <= 100.0):
-            raise ValueError(f"shift_percent = {self.shift_percent!r}; allowed: 0 to 100 %")
+        """The checks of the gait's values; ValueError names the value, its unit and the range."""
+        low, high = PERIOD_RANGE_S
+        if not (math.isfinite(self.period_s) and low <= self.period_s <= high):
+            raise ValueError(f"period = {self.period_s!r} s refused: allowed is {low:g} to "
+                             f"{high:g} s")
+        low, high = SHIFT_RANGE_PERCENT
+        if not (math.isfinite(self.shift_percent) and low <= self.shift_percent <= high):
+            raise ValueError(f"shift_percent = {self.shift_percent!r} % refused: allowed is "
+                             f"{low:g} to {high:g} %")
         if self.direction not in DIRECTIONS:
-            raise ValueError(f"direction = {self.direction!r}; allowed: {', '.join(DIRECTIONS)}")
+            raise ValueError(f"direction = {self.direction!r} refused: allowed is "
+                             + " or ".join(repr(d) for d in DIRECTIONS))
         if self.mode not in MODES:
-            raise ValueError(f"mode = {self.mode!r}; allowed: {', '.join(MODES)}")
+            raise ValueError(f"mode = {self.mode!r} refused: allowed is "
+                             + " or ".join(repr(m) for m in MODES))
         if not (math.isfinite(self.pressure_pa) and self.pressure_pa >= 0.0):
-            raise ValueError(f"pressure = {self.pressure_pa!r} Pa; allowed: >= 0 Pa")
+            raise ValueError(f"pressure = {self.pressure_pa!r} Pa refused: allowed is >= 0 Pa")
 
     def lags(self) -> tuple[float, ...]:
         """Each segment's lag behind the leader, in periods (tail, middle, head), in [0, 1)."""
@@ -68,7 +81,7 @@ class _Regime:
     settings: GaitSettings
     segment: int
 
-    @property
+    @cached_property
     def _lag(self) -> float:
         return self.settings.lags()[self.segment]
 
@@ -204,7 +217,3 @@ class GaitScheduler:
                              "pass times relative to a recent epoch")
         return best
 
-
-def safe_command() -> Command:
-    """What a stopped gait sends: every valve vented, every setpoint zero."""
-    return Command((VALVE_VENTED,) * (2 * N_SEGMENTS), (0.0,) * N_SEGMENTS)

@@ -14,17 +14,22 @@ and the gait (run with use_sim_time too) follows. Without it, it runs at real ti
 with the system clock, and `real_time_factor` must be 1. State is published at rates in wall
 seconds, so a faster simulation costs no more per message.
 
-Safety, as the firmware does it: a command is applied only when both the valve states and the
-setpoints are fresh; if either is older than `command_timeout_s` (simulated time) every chamber
-vents and every regulator goes to zero until both arrive again. A malformed message (wrong
-length, NaN, out of range) is refused, logged once per kind, counted in /diagnostics and never
-applied.
+Safety, as the firmware does it, by the stack's one freshness rule
+(snake_msgs_py.contract.command_to_apply, which the bridge uses too): a command is applied only
+while both the valve states and the setpoints are fresh; if either is older than
+`command_timeout_s` (simulated time) every chamber vents and every regulator goes to zero until
+both arrive again. A malformed message (wrong length, NaN, out of range) is refused, logged once
+per kind, counted in /diagnostics and never applied.
 
-Parameters: `use_sim_time` (bool, false), `real_time_factor` (double, 1.0, 0.1 to 1000),
-`step_s` (double, s, 0.005, 0.001 to 0.05), `clock_rate_hz` (double, 1000, 10 to 5000),
-`publish_rate_hz` (integer, Hz of wall time, 50, 1 to 1000, for odom, link_poses, joint_states
+The node does not follow /clock itself (it is the clock): with use_sim_time it drops rclpy's
+/clock subscription and stamps everything, /diagnostics included, from the simulation's time.
+
+Parameters, all read at start only (every one is read-only; so is `use_sim_time`, which is
+refused at run time): `use_sim_time` (bool, false), `real_time_factor` (double, 1.0, 0.1 to
+1000), `step_s` (double, s, 0.005, 0.001 to 0.05), `clock_rate_hz` (double, 1000, 10 to 5000),
+`state_rate_hz` (integer, Hz of wall time, 50, 1 to 1000, for odom, link_poses, joint_states
 and applied/*), `marker_rate_hz` (integer, Hz of wall time, 10), `max_pressure` (double, MPa,
-0.65: setpoints above are refused), `command_timeout_s` (double, s, 0.5, read-only),
+0.65: setpoints above are refused), `command_timeout_s` (double, s, 0.5),
 `robot_params` (string, a robot YAML for snake_sim.params, empty for Table 1), `hardware_id`
 (string, "snake_sim").
 """
@@ -38,15 +43,11 @@ from importlib import metadata
 from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.executors import Executor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -54,7 +55,14 @@ from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from snake_control.actuator_status import LINK_UP, ActuatorStatus
-from snake_control.node_main import StartupError, logger, run_node
+from snake_control.node_main import (
+    StartupError,
+    double_param,
+    integer_param,
+    logger,
+    run_node,
+    string_param,
+)
 from snake_control.sim_markers import MarkerBuilder
 from snake_msgs_py.contract import (
     COMMAND_TIMEOUT_S,
@@ -68,6 +76,8 @@ from snake_msgs_py.contract import (
     TOPIC_PRESSURE_SETPOINTS,
     TOPIC_VALVE_STATES,
     VALVE_VENTED,
+    command_to_apply,
+    commands_fresh,
 )
 from snake_msgs_py.messages import (
     CLOCK_QOS,
@@ -93,20 +103,6 @@ def _version() -> str:
         return metadata.version("snake_control")
     except metadata.PackageNotFoundError:
         return "source"
-
-
-def _double(description: str, low: float, high: float, read_only: bool = False
-            ) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE, description=description, read_only=read_only,
-        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)])
-
-
-def _integer(description: str, low: int, high: int) -> ParameterDescriptor:
-    return ParameterDescriptor(type=ParameterType.PARAMETER_INTEGER, description=description,
-                               read_only=True,
-                               integer_range=[IntegerRange(from_value=low, to_value=high,
-                                                           step=1)])
 
 
 class SimNode(Node):
@@ -138,14 +134,21 @@ class SimNode(Node):
         # state and markers at their rates in wall seconds, whatever the real-time factor.
         self._tick_period = 1.0 / float(gp("clock_rate_hz").value)
         self._max_steps = max(1, math.ceil(4 * self.rtf * self._tick_period / self.step_s))
-        self._state_period = 1.0 / int(gp("publish_rate_hz").value)
+        self._state_period = 1.0 / int(gp("state_rate_hz").value)
         self._marker_period = 1.0 / int(gp("marker_rate_hz").value)
         self._last_tick = -math.inf
         self._next_state_wall = -math.inf
         self._next_marker_wall = -math.inf
 
+        if self.sim_time:
+            # The sim is the clock: rclpy's own /clock subscription (made for use_sim_time)
+            # would only feed its messages back to it at clock_rate_hz. Everything is stamped
+            # from the simulation's time instead (_stamp).
+            self._time_source.ros_time_is_active = False
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.status = ActuatorStatus(self, hardware_id=str(gp("hardware_id").value),
-                                     firmware_version=f"snake_sim {_version()} (simulated)")
+                                     firmware_version=f"snake_sim {_version()} (simulated)",
+                                     stamp=self._stamp)
         self.status.set_link(LINK_UP)
         self._odom_pub = self.create_publisher(Odometry, TOPIC_ODOM, STATE_QOS)
         self._poses_pub = self.create_publisher(PoseArray, TOPIC_LINK_POSES, STATE_QOS)
@@ -175,31 +178,39 @@ class SimNode(Node):
         if self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=self._stamp()))
 
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            if p.name == "use_sim_time":
+                reason = ("use_sim_time is read-only: it is read at start only (restart the "
+                          "node to change it)")
+                logger(self).warn(f"{reason}; keeping use_sim_time = {self.sim_time}")
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
     def _declare(self) -> None:
-        self.declare_parameter("real_time_factor", 1.0, _double(
+        self.declare_parameter("real_time_factor", 1.0, double_param(
             "Simulated seconds per wall second, with use_sim_time (the sim publishes /clock)",
             0.1, 1000.0, read_only=True))
-        self.declare_parameter("step_s", 0.005, _double(
+        self.declare_parameter("step_s", 0.005, double_param(
             "Simulation step between commands and /clock ticks, s of simulated time",
             0.001, 0.05, read_only=True))
-        self.declare_parameter("clock_rate_hz", 1000.0, _double(
+        self.declare_parameter("clock_rate_hz", 1000.0, double_param(
             "Most simulation ticks (and /clock messages) per wall second; each tick is one or "
             "more whole steps", 10.0, 5000.0, read_only=True))
-        self.declare_parameter("publish_rate_hz", 50, _integer(
-            "Rate of odom, link_poses, joint_states and applied/*, Hz of wall time", 1, 1000))
-        self.declare_parameter("marker_rate_hz", 10, _integer(
-            "Rate of the RViz markers, Hz of wall time", 1, 1000))
-        self.declare_parameter("max_pressure", 0.65, _double(
+        self.declare_parameter("state_rate_hz", 50, integer_param(
+            "Rate of odom, link_poses, joint_states and applied/*, Hz of wall time", 1, 1000,
+            read_only=True))
+        self.declare_parameter("marker_rate_hz", 10, integer_param(
+            "Rate of the RViz markers, Hz of wall time", 1, 1000, read_only=True))
+        self.declare_parameter("max_pressure", 0.65, double_param(
             "Highest setpoint accepted, MPa; higher ones are refused", 0.0, 0.9, read_only=True))
-        self.declare_parameter("command_timeout_s", COMMAND_TIMEOUT_S, _double(
+        self.declare_parameter("command_timeout_s", COMMAND_TIMEOUT_S, double_param(
             "Commands older than this (simulated time) vent the chambers, s", 0.01, 10.0,
             read_only=True))
-        self.declare_parameter("robot_params", "", ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING, read_only=True,
-            description="Robot parameter YAML for snake_sim (empty: Table 1 defaults)"))
-        self.declare_parameter("hardware_id", "snake_sim", ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING, read_only=True,
-            description="hardware_id in /diagnostics"))
+        self.declare_parameter("robot_params", "", string_param(
+            "Robot parameter YAML for snake_sim (empty: Table 1 defaults)", read_only=True))
+        self.declare_parameter("hardware_id", "snake_sim", string_param(
+            "hardware_id in /diagnostics", read_only=True))
 
     # --- commands -----------------------------------------------------------------------------
 
@@ -224,12 +235,16 @@ class SimNode(Node):
         self._apply()
 
     def _fresh(self) -> bool:
-        oldest = min(self._valves_at, self._pressures_at)
-        return self.sim.time - oldest <= self.timeout_s
+        """Both halves fresh, in simulated time (the contract's rule, as the bridge's)."""
+        return commands_fresh(self.sim.time - self._valves_at,
+                              self.sim.time - self._pressures_at, self.timeout_s)
 
     def _apply(self) -> None:
+        cmd = command_to_apply(self._valves, self.sim.time - self._valves_at,
+                               self._pressures, self.sim.time - self._pressures_at,
+                               self.timeout_s)
         if self._fresh():
-            self.sim.command(self._valves, self._pressures)
+            self.sim.command(cmd.valves, cmd.pressures_pa)
             self._ever_commanded = True
             if self.status.watchdog_tripped:
                 self.status.set_watchdog(False)

@@ -41,7 +41,8 @@ TOPIC_MARKERS = "markers"                      # sim -> users
 FRAME_ODOM = "odom"        # world-fixed, the robot starts with its tail centroid at the origin
 FRAME_BASE = "base_link"   # at the centre of mass, x along the mean body axis (tail to head)
 
-#: Commands older than this are treated as lost: chambers vent, setpoints go to zero.
+#: Commands older than this are treated as lost: chambers vent, setpoints go to zero
+#: (the freshness rule, `command_to_apply`).
 COMMAND_TIMEOUT_S = 0.5
 
 
@@ -64,6 +65,27 @@ class Command:
     @property
     def is_safe(self) -> bool:
         return not any(self.valves) and not any(self.pressures_pa)
+
+
+def command_to_apply(valves: Sequence[int] | None, valves_age_s: float,
+                     pressures_pa: Sequence[float] | None, pressures_age_s: float,
+                     timeout_s: float = COMMAND_TIMEOUT_S) -> Command:
+    """The freshness rule of every actuator back end (simulation and bridge alike).
+
+    The newest valve states and setpoints are applied together only while both are fresh (each
+    received at most `timeout_s` ago, ages in the back end's own clock); if either is missing
+    or stale, the whole command is the safe state: every valve vented, every setpoint zero.
+    """
+    if valves is None or pressures_pa is None \
+            or not commands_fresh(valves_age_s, pressures_age_s, timeout_s):
+        return Command.safe()
+    return Command(tuple(valves), tuple(pressures_pa))
+
+
+def commands_fresh(valves_age_s: float, pressures_age_s: float,
+                   timeout_s: float = COMMAND_TIMEOUT_S) -> bool:
+    """Whether both halves of the command are fresh (see command_to_apply)."""
+    return valves_age_s <= timeout_s and pressures_age_s <= timeout_s
 
 
 def check_valves(values: Sequence[int]) -> tuple[int, ...]:

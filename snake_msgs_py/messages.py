@@ -15,6 +15,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+import numpy.typing as npt
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose, PoseArray, Quaternion
 from nav_msgs.msg import Odometry
@@ -199,7 +201,7 @@ def yaw_quaternion(yaw: float) -> Quaternion:
 
 
 #: A sequence of numbers or a numpy array of them.
-Numbers = Sequence[float] | Any
+Numbers = Sequence[float] | npt.NDArray[np.floating[Any]]
 
 
 def odometry_msg(stamp: Time, com_xy: Numbers, heading: float,
@@ -223,7 +225,9 @@ def odometry_msg(stamp: Time, com_xy: Numbers, heading: float,
     return msg
 
 
-def link_poses_msg(stamp: Time, poses: Sequence[Sequence[float]] | Any) -> PoseArray:
+def link_poses_msg(stamp: Time,
+                   poses: Sequence[Sequence[float]] | npt.NDArray[np.floating[Any]]
+                   ) -> PoseArray:
     """The nine link centroids (x, y, theta), tail first, in `odom`."""
     if len(poses) != N_LINKS:
         raise ValueError(f"link poses has {len(poses)} rows; exactly {N_LINKS} allowed")

@@ -54,8 +54,14 @@ def isolated_environ(domain_id: int, log_dir: Path,
     env["ROS_LOG_DIR"] = str(log_dir)
     env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(PROFILE)
     env["PYTHONUNBUFFERED"] = "1"
-    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    env["AMENT_PREFIX_PATH"] = with_this_prefix(env.get("AMENT_PREFIX_PATH", ""))
     return env
+
+
+def with_this_prefix(ament_prefix_path: str) -> str:
+    """AMENT_PREFIX_PATH with this interpreter's prefix first (the venv's ament index)."""
+    rest = [p for p in ament_prefix_path.split(os.pathsep) if p and p != sys.prefix]
+    return os.pathsep.join([sys.prefix, *rest])
 
 
 def isolate_this_process(log_dir: Path) -> None:
@@ -140,7 +146,12 @@ def shm_clean() -> None:
 
 
 def executable_argv(name: str) -> list[str]:
-    """How to start executable `name` of snake_control without depending on PATH."""
+    """How to start executable `name` of snake_control without depending on PATH.
+
+    This interpreter with `-m`, started in SOURCE_ROOT: the children run the same source tree
+    as the tests themselves (also after `pip install .`). tests/test_ros2_run.py runs the
+    installed copy on purpose, through its launchers and console scripts.
+    """
     return [sys.executable, "-m", "snake_control.executables", name]
 
 
@@ -311,6 +322,16 @@ class Probe:
     def wait_for_subscribers(self, topic: str, count: int = 1, timeout: float = 15.0) -> None:
         wait_for(lambda: self.node.count_subscribers(topic) >= count, timeout,
                  f"{count} subscriber(s) on {topic}")
+
+    def subscriber_nodes(self, topic: str) -> set[str]:
+        """Fully qualified names of the nodes that subscribe to `topic`."""
+        return {f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                for i in self.node.get_subscriptions_info_by_topic(topic)}
+
+    def wait_for_node_subscribed(self, topic: str, node: str, timeout: float = 15.0) -> None:
+        """Until node `node` (fully qualified, e.g. /gait) subscribes to `topic`."""
+        wait_for(lambda: node in self.subscriber_nodes(topic), timeout,
+                 f"{node} subscribed to {topic}")
 
     def wait_for_matched(self, publisher: Any, count: int = 1, timeout: float = 15.0) -> None:
         """Until `publisher` (ours) is matched with `count` subscriptions: then nothing is lost."""

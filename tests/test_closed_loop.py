@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from snake_msgs_py.contract import TOPIC_ODOM, TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES
+from snake_sim.params import RobotParams
 from snake_sim.simulate import run_valves
 from tests import rosproc
 
@@ -17,28 +18,44 @@ DURATION_S = 20.0
 PRESSURE_MPA = 0.55
 #: Simulated seconds per wall second in these tests (the benchmark measures how far it goes).
 RTF = 4.0
+#: The offline run's gait, passed to the node explicitly (not left to the node's defaults).
+ROBOT = RobotParams()
 
 
 def start_closed_loop(procs: rosproc.ProcessGroup, probe: rosproc.Probe,
                       *gait_args: str) -> float:
-    """Sim (the clock) and a stopped gait, both discovered; start the gait; its anchor time."""
+    """Sim (the clock) and a stopped gait, both discovered; start the gait; its anchor time.
+
+    The gait runs the offline run's period and shift (RobotParams), passed explicitly.
+    """
     from nav_msgs.msg import Odometry
     from std_srvs.srv import SetBool
 
-    from snake_msgs_py.messages import STATE_QOS
+    from snake_msgs_py.messages import SERVICE_GAIT_ENABLE, STATE_QOS
 
     procs.executable("sim", "-p", "use_sim_time:=true", "-p", f"real_time_factor:={RTF}")
+    shift = round(ROBOT.shift_percent)
+    assert shift == ROBOT.shift_percent, "the gait's shift_percent is an integer parameter"
     procs.executable("gait", "-p", "use_sim_time:=true", "-p", "autostart:=false",
-                     "-p", f"pressure:={PRESSURE_MPA}", *gait_args)
+                     "-p", f"pressure:={PRESSURE_MPA}", "-p", f"period:={float(ROBOT.period)}",
+                     "-p", f"shift_percent:={shift}", *gait_args)
     probe.odom = probe.record(TOPIC_ODOM, Odometry, STATE_QOS)  # type: ignore[attr-defined]
-    probe.wait_for_subscribers("/clock", 2)          # the gait and the sim follow /clock
+    probe.wait_for_node_subscribed("/clock", "/gait")  # the gait follows the sim's /clock
     probe.wait_for_subscribers(TOPIC_VALVE_STATES, 1)
     probe.wait_for_subscribers(TOPIC_PRESSURE_SETPOINTS, 1)
     probe.wait_for_publishers(TOPIC_VALVE_STATES, 1)
     probe.wait_for_messages(probe.odom, 1)  # type: ignore[attr-defined]
-    res = probe.call("/gait/enable", SetBool, SetBool.Request(data=True))
-    match = re.search(r"anchored at t = ([0-9.]+) s", res.message)
-    assert res.success and match, res.message
+    # the sim is discovered (it subscribes to the commands): it is the clock, not a follower
+    assert "/sim" not in probe.subscriber_nodes("/clock"), "the sim follows its own /clock"
+    answers = []
+
+    def started() -> bool:  # refused (success false) until the gait has received /clock
+        answers.append(probe.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=True)))
+        return bool(answers[-1].success)
+
+    rosproc.wait_for(started, 30, "the gait to start on the sim's clock", poll_s=0.05)
+    match = re.search(r"anchored at t = ([0-9.]+) s", answers[-1].message)
+    assert match, answers[-1].message
     return float(match.group(1))
 
 
@@ -76,3 +93,62 @@ def test_gait_and_sim_move_as_the_offline_run(procs, probe, direction, offline) 
     # and in the direction the offline run says: head first forward, tail first reverse
     heading = expected.link_positions[0, -1] - expected.link_positions[0, 0]
     assert np.sign(com_loop[-1] @ heading) == np.sign(com_offline[-1] @ heading)
+
+
+def test_sigkill_of_the_gait_vents_within_the_watchdog_in_sim_time(procs, probe) -> None:
+    """The gait dies without a word: the sim's watchdog vents within 0.5 s of sim time."""
+    import os
+    import signal
+
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64MultiArray, UInt8MultiArray
+
+    from snake_msgs_py.contract import (
+        TOPIC_APPLIED_PRESSURES,
+        TOPIC_APPLIED_VALVES,
+        TOPIC_DIAGNOSTICS,
+    )
+    from snake_msgs_py.messages import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS
+
+    clock = probe.record("/clock", Clock, CLOCK_QOS)
+    applied = probe.record(TOPIC_APPLIED_VALVES, UInt8MultiArray, COMMAND_QOS)
+    diag = probe.record(TOPIC_DIAGNOSTICS, DiagnosticArray, DIAGNOSTICS_QOS)
+    applied_pressures = probe.record(TOPIC_APPLIED_PRESSURES, Float64MultiArray, COMMAND_QOS)
+
+    def now() -> float:
+        last = clock.last()
+        return -1.0 if last is None else last.clock.sec + 1e-9 * last.clock.nanosec
+
+    # sim time (as the probe sees /clock) at each gait command: the last is the watchdog's start
+    cmd_at: list[float] = []
+    probe.node.create_subscription(UInt8MultiArray, TOPIC_VALVE_STATES,
+                                   lambda _msg: cmd_at.append(now()), COMMAND_QOS)
+    anchor = start_closed_loop(procs, probe)
+    rosproc.wait_for(lambda: now() >= anchor + 1.0 and any(bytes(applied.last().data)), 60,
+                     "the gait driving the sim")
+    gait = next(p for p in procs.procs if p.label == "gait")
+    os.kill(gait.pid, signal.SIGKILL)
+    assert gait.wait(30) == -signal.SIGKILL
+    vented_at: list[float] = []
+
+    def vented() -> bool:
+        if not any(bytes(applied.last().data)):
+            vented_at.append(now())
+            return True
+        return False
+
+    rosproc.wait_for(vented, 30, "every applied valve vented")
+    silence = vented_at[0] - cmd_at[-1]
+    # 0.5 s after the last command, as the probe sees it: the applied state comes at 50 wall
+    # Hz (0.08 s of sim time at 4x), /clock and commands with their delivery
+    assert 0.4 <= silence <= 0.5 + 0.25, (cmd_at[-1], vented_at[0])
+    rosproc.wait_for(lambda: max(applied_pressures.last().data) < 1e3, 10, "setpoints at zero")
+
+    def tripped() -> bool:
+        last = diag.last()
+        return last is not None and {kv.key: kv.value for kv in last.status[0].values}.get(
+            "watchdog", "").startswith("tripped")
+
+    rosproc.wait_for(tripped, 10, "/diagnostics to show the watchdog tripped")
+    assert not any(bytes(applied.last().data))

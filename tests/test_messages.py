@@ -51,3 +51,18 @@ def test_malformed_pressure_messages_are_refused_by_kind(data, kind, text):
 
 def test_readme_topic_table_is_the_contracts():
     assert messages.topic_table_markdown() in README.read_text(encoding="utf-8")
+
+
+def test_one_freshness_rule_for_every_back_end() -> None:
+    """Both halves fresh: applied together; either missing or stale: the whole safe state."""
+    from snake_msgs_py.contract import COMMAND_TIMEOUT_S, Command, command_to_apply
+
+    valves, pressures = (1, 0, 1, 0, 1, 0), (2e5, 3e5, 4e5)
+    fresh = COMMAND_TIMEOUT_S
+    stale = COMMAND_TIMEOUT_S + 1e-3
+    assert command_to_apply(valves, 0.0, pressures, fresh) == Command(valves, pressures)
+    for v_age, p_age in ((stale, 0.0), (0.0, stale), (stale, stale)):
+        assert command_to_apply(valves, v_age, pressures, p_age).is_safe, (v_age, p_age)
+    assert command_to_apply(None, 0.0, pressures, 0.0).is_safe
+    assert command_to_apply(valves, 0.0, None, 0.0).is_safe
+    assert command_to_apply(valves, 0.2, pressures, 0.2, timeout_s=0.1).is_safe

@@ -22,10 +22,15 @@ MARKER = Path(sys.prefix) / "share/ament_index/resource_index/packages/snake_con
 
 
 def installed_prefix() -> Path:
+    """sys.prefix, where the package must be installed; skipped if it is not, unless in CI."""
     if not MARKER.exists():
-        pytest.skip(f"snake_control is not installed in {sys.prefix} (no {MARKER}); "
-                    "install it non-editably first: pip install '.[ros,test]'")
-    os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+        why = (f"snake_control is not installed in {sys.prefix} (no {MARKER}); "
+               "install it non-editably first: pip install '.[ros,test]'")
+        if os.environ.get("CI"):
+            pytest.fail(why)  # CI installs it: a missing install is a broken CI, not a skip
+        pytest.skip(why)
+    os.environ["AMENT_PREFIX_PATH"] = rosproc.with_this_prefix(
+        os.environ.get("AMENT_PREFIX_PATH", ""))
     from ament_index_python.packages import get_package_prefix
 
     return Path(get_package_prefix("snake_control"))
@@ -48,7 +53,11 @@ def run_and_watch(procs: rosproc.ProcessGroup, probe: rosproc.Probe, argv: list[
     probe.wait_for_messages(pressures, 1)
     assert list(pressures.last().data) == [0.55e6] * 3
     assert proc.stop() == 0, proc.output()
-    assert not any(bytes(valves.last().data)), "the last valve message is not the safe state"
+    # the process has exited: nothing more comes, so the newest messages must become the safe
+    # state (all vented, all zero) once the last ones in flight are delivered
+    rosproc.wait_for(lambda: not any(bytes(valves.last().data))
+                     and not any(pressures.last().data), 5,
+                     "the last valve and pressure messages to be the safe state")
 
 
 def test_ros2_run_finds_and_runs_the_gait(procs, probe) -> None:

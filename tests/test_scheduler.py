@@ -10,7 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from snake_control.scheduler import GaitScheduler, GaitSettings, safe_command
+from snake_control.scheduler import GaitScheduler, GaitSettings
+from snake_msgs_py.contract import Command
 from snake_sim.gait import valve_pattern
 
 periods = st.floats(0.2, 5.0)
@@ -98,7 +99,7 @@ def test_peristaltic_moves_both_chambers_together() -> None:
 def test_setpoints_are_the_pressure_in_pascals() -> None:
     sched = GaitScheduler(GaitSettings(pressure_pa=0.55e6), 0.0)
     assert sched.command_at(0.3).pressures_pa == (0.55e6,) * 3
-    assert safe_command().is_safe
+    assert Command.safe().is_safe
 
 
 def test_no_drift_far_from_the_start() -> None:

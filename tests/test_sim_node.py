@@ -31,7 +31,7 @@ GOOD_PA = [0.2e6] * 3
 class SimWatch:
     """A simulation node, the probe's recorders of its outputs, and a commander."""
 
-    def __init__(self, procs: rosproc.ProcessGroup, probe: rosproc.Probe) -> None:
+    def __init__(self, procs: rosproc.ProcessGroup, probe: rosproc.Probe, *args: str) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
@@ -43,7 +43,7 @@ class SimWatch:
         self.diag = probe.record(TOPIC_DIAGNOSTICS, DiagnosticArray, COMMAND_QOS)
         self.valves_pub = probe.publisher(TOPIC_VALVE_STATES, UInt8MultiArray, COMMAND_QOS)
         self.pa_pub = probe.publisher(TOPIC_PRESSURE_SETPOINTS, Float64MultiArray, COMMAND_QOS)
-        self.proc = procs.executable("sim")
+        self.proc = procs.executable("sim", *args)
         probe.wait_for_matched(self.valves_pub)
         probe.wait_for_matched(self.pa_pub)
         probe.wait_for_messages(self.applied_valves)
@@ -93,6 +93,11 @@ def test_publishes_state_and_diagnostics(procs, probe) -> None:
                 "commands accepted", "commands refused", "watchdog"):
         assert key in d, key
     assert d["link"] == "up" and d["firmware version"].startswith("snake_sim")
+    # every parameter is read at start only, use_sim_time included
+    for name, value in (("use_sim_time", True), ("state_rate_hz", 10),
+                        ("command_timeout_s", 5.0)):
+        (res,) = probe.set_parameters("/sim", {name: value})
+        assert not res.successful and "read-only" in res.reason.lower(), (name, res.reason)
 
 
 def test_malformed_commands_are_refused_counted_and_logged_once(procs, probe) -> None:
@@ -137,7 +142,9 @@ def test_silence_vents_the_chambers(procs, probe) -> None:
     silent_from = time.monotonic()
     rosproc.wait_for(lambda: not any(sim.applied_valves.last().data), 10, "the chambers vented")
     vented_after = time.monotonic() - silent_from
-    assert vented_after >= 0.4, f"vented {vented_after:.2f} s into the silence, before 0.5 s"
+    # 0.5 s of silence, seen through 50 Hz applied state and a 10 ms poll: a watchdog of
+    # another length (or none) fails one bound or the other
+    assert 0.4 <= vented_after <= 0.75, f"vented {vented_after:.3f} s into the silence, not 0.5 s"
     rosproc.wait_for(lambda: max(sim.applied_pa.last().data) < 1e3, 10, "pressures at zero")
     d = sim.wait_diag(lambda d: d["watchdog"].startswith("tripped"), "the watchdog reported")
     assert sim.diag.last().status[0].level == b"\x01"  # WARN
@@ -147,6 +154,52 @@ def test_silence_vents_the_chambers(procs, probe) -> None:
                      "the command applied after the silence")
     sim.wait_diag(lambda d: d["watchdog"] == "ok", "the watchdog released")
     feeding.cancel()
+    assert d["commands refused"] == "0"
+
+
+def _clock_s(msg) -> float:
+    return float(msg.clock.sec) + 1e-9 * float(msg.clock.nanosec)
+
+
+def test_silence_vents_after_half_a_second_of_sim_time(procs, probe) -> None:
+    """At 10x real time the watchdog counts simulated seconds, measured here on /clock."""
+    from rosgraph_msgs.msg import Clock
+
+    from snake_msgs_py.messages import CLOCK_QOS
+
+    clock = probe.record("/clock", Clock, CLOCK_QOS)
+    # applied/* at up to 500 wall Hz: at 10x one message per 0.02 s of sim time at most
+    sim = SimWatch(procs, probe, "-p", "use_sim_time:=true", "-p", "real_time_factor:=10.0",
+                   "-p", "state_rate_hz:=500")
+    probe.wait_for_messages(clock, 1)
+    last_send = {"clock": -1.0, "on": True}
+
+    def feed() -> None:
+        if last_send["on"]:
+            sim.send(OPEN_LEFT, GOOD_PA)
+            last_send["clock"] = _clock_s(clock.last())
+
+    # every 10 ms of wall time is 0.1 s of sim time: well inside the 0.5 s timeout
+    feeding = probe.node.create_timer(0.01, feed)
+    rosproc.wait_for(lambda: list(sim.applied_valves.last().data) == OPEN_LEFT
+                     and min(sim.applied_pa.last().data) > 0.1e6, 10, "the command applied")
+    sim.wait_diag(lambda d: d["watchdog"] == "ok" and d["commands accepted"] != "0",
+                  "a report while commands flow")
+    last_send["on"] = False
+    feeding.cancel()
+    vented_at: list[float] = []
+
+    def vented() -> bool:
+        if not any(sim.applied_valves.last().data):
+            vented_at.append(_clock_s(clock.last()))
+            return True
+        return False
+
+    rosproc.wait_for(vented, 10, "the chambers vented")
+    silence = vented_at[0] - last_send["clock"]
+    # the probe's /clock lags the sim's by its delivery only; state comes every <= 0.02 s
+    assert 0.45 <= silence <= 0.5 + 0.25, f"vented {silence:.3f} s of sim time into the silence"
+    d = sim.wait_diag(lambda d: d["watchdog"].startswith("tripped"), "the watchdog reported")
     assert d["commands refused"] == "0"
 
 
