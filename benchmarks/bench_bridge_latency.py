@@ -43,10 +43,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cannot run: {missing}", file=sys.stderr)
         return 2
 
-    from std_msgs.msg import UInt8MultiArray
+    from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
     from snake_control import hardware_profile
-    from snake_msgs_py.messages import COMMAND_QOS, valves_to_msg
+    from snake_msgs_py.messages import COMMAND_QOS, pressures_to_msg, valves_to_msg
 
     valve_pins = hardware_profile.load(CONFIG / "hardware_itv2050.yaml").valve_pins
     elf, harness = fh.build()
@@ -63,13 +63,19 @@ def main(argv: list[str] | None = None) -> int:
                     "-p", f"hardware_profile:={CONFIG / 'hardware_itv2050.yaml'}")
                 probe = rosproc.Probe(env.domain_id, "bench")
                 pub = probe.publisher("valve_states", UInt8MultiArray, COMMAND_QOS)
+                # Both halves of a command must be fresh, or the bridge sends the safe state.
+                pressure_pub = probe.publisher("pressure_setpoints", Float64MultiArray,
+                                               COMMAND_QOS)
+                setpoints = pressures_to_msg((4e5,) * 3)
                 probe.wait_for_matched(pub)
+                probe.wait_for_matched(pressure_pub)
                 rng = random.Random(1)
                 patterns = [tuple((p >> k) & 1 for k in range(6)) for p in range(1, 64)]
                 # Warm up: until the link is up and a pattern reaches the pins.
                 first = patterns[0]
                 deadline = time.monotonic() + 20
                 while fh.valves_now(uno.snapshot(), valve_pins) != first:
+                    pressure_pub.publish(setpoints)
                     pub.publish(valves_to_msg(first))
                     time.sleep(0.05)
                     if time.monotonic() > deadline:
@@ -80,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
                 sim_cpu0 = cpu_seconds(uno.pid)
                 for _ in range(args.count):
                     pattern = rng.choice([p for p in patterns if p != prev])
+                    pressure_pub.publish(setpoints)
                     t = time.monotonic_ns()
                     pub.publish(valves_to_msg(pattern))
                     sent.append((t, pattern))
