@@ -54,53 +54,55 @@ def main(argv: list[str] | None = None) -> int:
         rosproc.isolate_this_process(Path(tmp) / "log")
         uno = fh.FirmwareHarness(elf, harness, Path(tmp) / "ttyUNO", realtime=True,
                                  wall=True).start()
-        with rosproc.ros_env(Path(tmp) / "ros_log") as env:
-            group = rosproc.ProcessGroup(env)
-            probe: rosproc.Probe | None = None
-            try:
-                bridge = group.executable(
-                    "bridge", "-p", f"port:={uno.link}", "-p", "boot_wait_s:=0.0",
-                    "-p", f"hardware_profile:={CONFIG / 'hardware_itv2050.yaml'}")
-                probe = rosproc.Probe(env.domain_id, "bench")
-                pub = probe.publisher("valve_states", UInt8MultiArray, COMMAND_QOS)
-                # Both halves of a command must be fresh, or the bridge sends the safe state.
-                pressure_pub = probe.publisher("pressure_setpoints", Float64MultiArray,
-                                               COMMAND_QOS)
-                setpoints = pressures_to_msg((4e5,) * 3)
-                probe.wait_for_matched(pub)
-                probe.wait_for_matched(pressure_pub)
-                rng = random.Random(1)
-                patterns = [tuple((p >> k) & 1 for k in range(6)) for p in range(1, 64)]
-                # Warm up: until the link is up and a pattern reaches the pins.
-                first = patterns[0]
-                deadline = time.monotonic() + 20
-                while fh.valves_now(uno.snapshot(), valve_pins) != first:
-                    pressure_pub.publish(setpoints)
-                    pub.publish(valves_to_msg(first))
-                    time.sleep(0.05)
-                    if time.monotonic() > deadline:
-                        raise TimeoutError("the bridge never brought the first pattern up")
-                sent: list[tuple[int, tuple[int, ...]]] = []
-                prev = first
-                cpu0, wall0 = cpu_seconds(bridge.pid), time.monotonic()
-                sim_cpu0 = cpu_seconds(uno.pid)
-                for _ in range(args.count):
-                    pattern = rng.choice([p for p in patterns if p != prev])
-                    pressure_pub.publish(setpoints)
-                    t = time.monotonic_ns()
-                    pub.publish(valves_to_msg(pattern))
-                    sent.append((t, pattern))
-                    prev = pattern
-                    time.sleep(args.interval * rng.uniform(0.75, 1.25))
-                time.sleep(0.2)
-                cpu = (cpu_seconds(bridge.pid) - cpu0) / (time.monotonic() - wall0)
-                sim_cpu = (cpu_seconds(uno.pid) - sim_cpu0) / (time.monotonic() - wall0)
-            finally:
-                if probe is not None:
-                    probe.close()
-                group.stop_all()
-        events = uno.snapshot()
-        uno.stop()
+        try:
+            with rosproc.ros_env(Path(tmp) / "ros_log") as env:
+                group = rosproc.ProcessGroup(env)
+                probe: rosproc.Probe | None = None
+                try:
+                    bridge = group.executable(
+                        "bridge", "-p", f"port:={uno.link}", "-p", "boot_wait_s:=0.0",
+                        "-p", f"hardware_profile:={CONFIG / 'hardware_itv2050.yaml'}")
+                    probe = rosproc.Probe(env.domain_id, "bench")
+                    pub = probe.publisher("valve_states", UInt8MultiArray, COMMAND_QOS)
+                    # Both halves of a command must be fresh, or the bridge sends the safe state.
+                    pressure_pub = probe.publisher("pressure_setpoints", Float64MultiArray,
+                                                   COMMAND_QOS)
+                    setpoints = pressures_to_msg((4e5,) * 3)
+                    probe.wait_for_matched(pub)
+                    probe.wait_for_matched(pressure_pub)
+                    rng = random.Random(1)
+                    patterns = [tuple((p >> k) & 1 for k in range(6)) for p in range(1, 64)]
+                    # Warm up: until the link is up and a pattern reaches the pins.
+                    first = patterns[0]
+                    deadline = time.monotonic() + 20
+                    while fh.valves_now(uno.snapshot(), valve_pins) != first:
+                        pressure_pub.publish(setpoints)
+                        pub.publish(valves_to_msg(first))
+                        time.sleep(0.05)
+                        if time.monotonic() > deadline:
+                            raise TimeoutError("the bridge never brought the first pattern up")
+                    sent: list[tuple[int, tuple[int, ...]]] = []
+                    prev = first
+                    cpu0, wall0 = cpu_seconds(bridge.pid), time.monotonic()
+                    sim_cpu0 = cpu_seconds(uno.pid)
+                    for _ in range(args.count):
+                        pattern = rng.choice([p for p in patterns if p != prev])
+                        pressure_pub.publish(setpoints)
+                        t = time.monotonic_ns()
+                        pub.publish(valves_to_msg(pattern))
+                        sent.append((t, pattern))
+                        prev = pattern
+                        time.sleep(args.interval * rng.uniform(0.75, 1.25))
+                    time.sleep(0.2)
+                    cpu = (cpu_seconds(bridge.pid) - cpu0) / (time.monotonic() - wall0)
+                    sim_cpu = (cpu_seconds(uno.pid) - sim_cpu0) / (time.monotonic() - wall0)
+                finally:
+                    if probe is not None:
+                        probe.close()
+                    group.stop_all()
+            events = uno.snapshot()
+        finally:
+            uno.stop()  # also when the run fails: no harness left behind
 
     # Each pin line is followed by its wall stamp; pair the valve state with it.
     changes: list[tuple[int, tuple[int, ...]]] = []
