@@ -15,8 +15,8 @@ with the system clock, and `real_time_factor` must be 1. State is published at r
 seconds, so a faster simulation costs no more per message.
 
 Safety, as the firmware does it, by the stack's one freshness rule
-(snake_msgs_py.contract.command_to_apply, which the bridge uses too): a command is applied only
-while both the valve states and the setpoints are fresh; if either is older than
+(snake_msgs_py.contract.commands_fresh, behind the bridge's command_to_apply too): a command
+is applied only while both the valve states and the setpoints are fresh; if either is older than
 `command_timeout_s` (simulated time) every chamber vents and every regulator goes to zero until
 both arrive again. A malformed message (wrong length, NaN, out of range) is refused, logged once
 per kind, counted in /diagnostics and never applied.
@@ -76,7 +76,6 @@ from snake_msgs_py.contract import (
     TOPIC_PRESSURE_SETPOINTS,
     TOPIC_VALVE_STATES,
     VALVE_VENTED,
-    command_to_apply,
     commands_fresh,
 )
 from snake_msgs_py.messages import (
@@ -240,15 +239,14 @@ class SimNode(Node):
                               self.sim.time - self._pressures_at, self.timeout_s)
 
     def _apply(self) -> None:
-        cmd = command_to_apply(self._valves, self.sim.time - self._valves_at,
-                               self._pressures, self.sim.time - self._pressures_at,
-                               self.timeout_s)
-        if self._fresh():
-            self.sim.command(cmd.valves, cmd.pressures_pa)
-            self._ever_commanded = True
-            if self.status.watchdog_tripped:
-                self.status.set_watchdog(False)
-                logger(self).info("commands are back: watchdog released")
+        """Apply the newest command once both halves are fresh; _watchdog vents otherwise."""
+        if not self._fresh():
+            return
+        self.sim.command(self._valves, self._pressures)
+        self._ever_commanded = True
+        if self.status.watchdog_tripped:
+            self.status.set_watchdog(False)
+            logger(self).info("commands are back: watchdog released")
 
     def _watchdog(self) -> None:
         if self._ever_commanded and not self.status.watchdog_tripped and not self._fresh():
