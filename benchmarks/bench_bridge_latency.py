@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
-    from snake_control import hardware_profile
+    from snake_control.hardware import profile as hardware_profile
     from snake_msgs_py.messages import COMMAND_QOS, pressures_to_msg, valves_to_msg
 
     valve_pins = hardware_profile.load(CONFIG / "hardware_itv2050.yaml").valve_pins

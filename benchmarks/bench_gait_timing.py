@@ -4,7 +4,7 @@
 
 The gait runs in its own process on the system clock. It is started through /gait/enable,
 whose answer gives the anchor (the pattern's t = 0 on the node clock); the ideal time of every
-edge follows from it (snake_control.scheduler, the same pure code). A probe in this process
+edge follows from it (snake_control.gait.scheduler, the same pure code). A probe in this process
 records valve_states with the system clock at receipt, so each figure is the whole way from the
 gait's timer to a subscriber: timer wake-up + publish + DDS delivery on localhost.
 """
@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     from std_msgs.msg import UInt8MultiArray
     from std_srvs.srv import SetBool
 
-    from snake_control.scheduler import GaitScheduler, GaitSettings
+    from snake_control.gait.scheduler import GaitScheduler, GaitSettings
     from snake_msgs_py.contract import TOPIC_VALVE_STATES
     from snake_msgs_py.messages import COMMAND_QOS, SERVICE_GAIT_ENABLE
 

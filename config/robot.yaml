@@ -1,4 +1,4 @@
-# Model parameters of the soft snake (docs: ../shared/docs/model.md; paper Table 1).
+# Model parameters of the soft snake (docs: docs/model.md; paper Table 1).
 # Every value is in SI units unless the comment says otherwise. Load with
 # snake_sim.params.load_params("config/robot.yaml"); unknown keys are refused.
 robot:

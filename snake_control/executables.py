@@ -11,10 +11,10 @@ import sys
 
 #: executable name -> module whose main() runs it
 MODULES = {
-    "gait": "snake_control.gait_node",
-    "bridge": "snake_control.bridge_node",
-    "sim": "snake_control.sim_node",
-    "bringup": "snake_control.bringup",
+    "gait": "snake_control.nodes.gait",
+    "bridge": "snake_control.nodes.bridge",
+    "sim": "snake_control.nodes.sim",
+    "bringup": "snake_control.bringup.main",
 }
 
 

@@ -11,10 +11,13 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-N_SEGMENTS = 3
-N_VALVES = 2 * N_SEGMENTS
-N_JOINTS = 8
-N_LINKS = 9
+from snake_sim.params import N_ACTUATORS
+from snake_sim.params import N_JOINTS as N_JOINTS
+from snake_sim.params import N_LINKS as N_LINKS
+from snake_sim.params import N_SEGMENTS as N_SEGMENTS
+
+N_VALVES = N_ACTUATORS   # one valve per chamber
+N_REGULATORS = N_SEGMENTS  # one regulator per segment
 
 SEGMENT_NAMES = ("tail", "middle", "head")
 VALVE_NAMES = tuple(f"{seg}_{side}" for seg in SEGMENT_NAMES for side in ("left", "right"))

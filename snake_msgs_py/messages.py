@@ -1,5 +1,5 @@
 """Conversions between contract values and standard ROS messages, the QoS of each topic, and the
-table of topics itself (`TOPICS`, which the README's table mirrors).
+table of topics itself (`TOPICS`, which docs/ros.md's table mirrors).
 
 Only common_interfaces types are used, so the stack runs alike on an apt-installed ROS 2 and on
 the PyPI wheels:
@@ -139,7 +139,7 @@ TOPICS: tuple[TopicSpec, ...] = (
 
 
 def topic_table_markdown() -> str:
-    """The README's topic table, generated from TOPICS so it cannot drift."""
+    """The topic table of docs/ros.md, generated from TOPICS so it cannot drift."""
     rows = ["| topic | type | QoS | units | publisher | subscribers |",
             "|---|---|---|---|---|---|"]
     rows += [f"| `{t.name}` | {t.msg_type} | {t.qos} | {t.units} | {t.publisher} | "

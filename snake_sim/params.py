@@ -16,10 +16,14 @@ from typing import Any
 
 import yaml
 
-N_LINKS = 9
-N_JOINTS = 8
-N_ACTUATORS = 6
+# The robot's structure, defined here once for the whole project (the topic contract, the serial
+# protocol and the firmware's pin tables follow it): three segments of three links, one chamber
+# (valve) on each side of each segment, one regulator per segment.
 N_SEGMENTS = 3
+LINKS_PER_SEGMENT = 3
+N_LINKS = N_SEGMENTS * LINKS_PER_SEGMENT
+N_JOINTS = N_LINKS - 1
+N_ACTUATORS = 2 * N_SEGMENTS
 
 
 class ParameterError(ValueError):

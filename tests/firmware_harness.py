@@ -203,7 +203,7 @@ class RawClient:
     def __init__(self, port: str | Path, baud: int = 115200) -> None:
         import serial
 
-        from snake_control import protocol
+        from snake_control.hardware import protocol
 
         self._protocol = protocol
         self.port = serial.Serial(str(port), baud, timeout=0.05)

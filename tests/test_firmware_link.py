@@ -1,4 +1,4 @@
-"""snake_control.serial_link against the firmware in simavr, without ROS: a missing port,
+"""snake_control.hardware.serial_link against the firmware in simavr, without ROS: a missing port,
 READY, streaming, losing the port, reconnecting, command expiry and the safe close."""
 
 from __future__ import annotations
@@ -15,10 +15,10 @@ from typing import Any
 import pytest
 import serial
 
-from snake_control import hardware_profile
-from snake_control import protocol as P  # noqa: N812 - short name for a codec used everywhere
-from snake_control.protocol import StatusFrame
-from snake_control.serial_link import LinkConfig, LinkEvent, LinkState, SerialLink
+from snake_control.hardware import profile as hardware_profile
+from snake_control.hardware import protocol as P  # noqa: N812 - short name for a codec used everywhere
+from snake_control.hardware.protocol import StatusFrame
+from snake_control.hardware.serial_link import LinkConfig, LinkEvent, LinkState, SerialLink
 from tests import firmware_harness as fh
 from tests.rosproc import wait_for
 

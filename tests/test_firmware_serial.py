@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from snake_control import hardware_profile
-from snake_control import protocol as P  # noqa: N812 - short name for a codec used everywhere
+from snake_control.hardware import profile as hardware_profile
+from snake_control.hardware import protocol as P  # noqa: N812 - short name for a codec used everywhere
 from tests import firmware_harness as fh
 
 pytestmark = pytest.mark.firmware

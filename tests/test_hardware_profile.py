@@ -10,8 +10,8 @@ from typing import Any
 import pytest
 import yaml
 
-from snake_control import hardware_profile as hp
-from snake_control.protocol import SIGNAL_FULL_SCALE, duty_of_signal
+from snake_control.hardware import profile as hp
+from snake_control.hardware.protocol import SIGNAL_FULL_SCALE, duty_of_signal
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 

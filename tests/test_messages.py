@@ -1,4 +1,4 @@
-"""The contract's conversions, refusal kinds, and the README's copy of the topic table."""
+"""The contract's conversions, refusal kinds, and the copy of the topic table in docs/ros.md."""
 
 import math
 from pathlib import Path
@@ -12,7 +12,7 @@ from std_msgs.msg import Float64MultiArray, UInt8MultiArray  # noqa: E402
 from snake_msgs_py import messages  # noqa: E402
 from snake_msgs_py.contract import VALVE_NAMES  # noqa: E402
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+DOC = Path(__file__).resolve().parents[1] / "docs" / "ros.md"
 
 
 def test_valves_and_pressures_round_trip_with_labelled_layouts():
@@ -50,7 +50,7 @@ def test_malformed_pressure_messages_are_refused_by_kind(data, kind, text):
 
 
 def test_readme_topic_table_is_the_contracts():
-    assert messages.topic_table_markdown() in README.read_text(encoding="utf-8")
+    assert messages.topic_table_markdown() in DOC.read_text(encoding="utf-8")
 
 
 def test_one_freshness_rule_for_every_back_end() -> None:

@@ -1,4 +1,4 @@
-"""The host codec (snake_control.protocol): round trips, error detection, resynchronisation."""
+"""The host codec (snake_control.hardware.protocol): round trips, errors, resynchronisation."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from snake_control import protocol as P  # noqa: N812 - short name for a codec used everywhere
+from snake_control.hardware import protocol as P  # noqa: N812 - short name for a codec used everywhere
 
 valves = st.tuples(*[st.integers(0, 1)] * P.N_VALVES)
 signals = st.tuples(*[st.integers(0, P.SIGNAL_FULL_SCALE)] * P.N_REGULATORS)

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from snake_control.scheduler import GaitScheduler, GaitSettings
+from snake_control.gait.scheduler import GaitScheduler, GaitSettings
 from snake_msgs_py.contract import Command
 from snake_sim.gait import valve_pattern
 

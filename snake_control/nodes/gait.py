@@ -1,7 +1,7 @@
 """The gait scheduler node: `ros2 run snake_control gait --ros-args -p pressure:=0.55`.
 
 Publishes `valve_states` and `pressure_setpoints` (snake_msgs_py.messages.TOPICS): at every
-valve edge, on a timer of its own for that edge (the time comes from snake_control.scheduler,
+valve edge, on a timer of its own for that edge (the time comes from snake_control.gait.scheduler,
 computed from the node's clock, so edges do not drift and `use_sim_time` works), and at
 `publish_rate_hz` in between, which is what keeps the actuators' 0.5 s watchdog fed.
 
@@ -44,24 +44,24 @@ from rcl_interfaces.msg import (
 )
 from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterValueException, ParameterException
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 from std_srvs.srv import SetBool
 
-from snake_control.node_main import (
+from snake_control.gait.scheduler import (
+    PERIOD_RANGE_S,
+    SHIFT_RANGE_PERCENT,
+    GaitScheduler,
+    GaitSettings,
+)
+from snake_control.nodes.runtime import (
+    StackNode,
     StartupError,
     double_param,
     integer_param,
     logger,
     run_node,
     string_param,
-)
-from snake_control.scheduler import (
-    PERIOD_RANGE_S,
-    SHIFT_RANGE_PERCENT,
-    GaitScheduler,
-    GaitSettings,
 )
 from snake_msgs_py.contract import PA_PER_MPA, TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES, Command
 from snake_msgs_py.messages import COMMAND_QOS, pressures_to_msg, valves_to_msg
@@ -129,7 +129,7 @@ def _with_range(descriptor: ParameterDescriptor, low: float, high: float) -> Par
     return out
 
 
-class GaitNode(Node):
+class GaitNode(StackNode):
     """Wires the scheduler to the command topics, the parameters and the enable service."""
 
     def __init__(self) -> None:

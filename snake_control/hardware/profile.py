@@ -15,10 +15,10 @@ from typing import Any
 
 import yaml
 
-from snake_control.protocol import SIGNAL_FULL_SCALE
+from snake_control.hardware.protocol import SIGNAL_FULL_SCALE
 from snake_msgs_py.contract import N_SEGMENTS, N_VALVES, PA_PER_MPA, REGULATOR_NAMES, CommandError
 
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
+CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
 DEFAULT_PROFILE = "hardware_itv2050.yaml"
 #: Uno pins that can carry a valve or a regulator: D2..D13 and A0..A5 (D14..D19); D0/D1 are UART.
 USABLE_PINS = range(2, 20)

@@ -66,10 +66,10 @@ def default_params_file() -> Path:
     except Exception:  # no ament index (AMENT_PREFIX_PATH unset): look beside it
         pass
     for candidate in (Path(sys.prefix) / "share" / PACKAGE / "config" / CONFIG_NAME,
-                      Path(__file__).resolve().parents[1] / "config" / CONFIG_NAME):
+                      Path(__file__).resolve().parents[2] / "config" / CONFIG_NAME):
         if candidate.exists():
             return candidate
-    return Path(__file__).resolve().parents[1] / "config" / CONFIG_NAME
+    return Path(__file__).resolve().parents[2] / "config" / CONFIG_NAME
 
 
 def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
@@ -370,7 +370,7 @@ def main(argv: list[str] | None = None) -> int:
     common = ["--ros-args", "--params-file", str(params_file)]
     forwarded = ros_args[1:]
     time_args = ["-p", "use_sim_time:=true"] if sim else []
-    from snake_control.node_main import catch_stop_signals, ignore_stop_signals
+    from snake_control.nodes.runtime import catch_stop_signals, ignore_stop_signals
 
     catch_stop_signals()
     children: list[Child] = []

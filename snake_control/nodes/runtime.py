@@ -22,7 +22,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     ParameterType,
 )
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import ok, try_shutdown
@@ -85,7 +85,23 @@ def string_param(description: str, *, read_only: bool = False,
                                read_only=read_only, additional_constraints=constraints)
 
 
-def run_node(argv: list[str] | None, make: Callable[[], Node]) -> int:
+class StackNode(Node):
+    """A node of this stack: how `run_node` spins it and ends it.
+
+    Subclasses override `spin` to pace themselves (the simulation does) and `on_exit` to leave
+    the robot safe while the context is still up (the gait publishes its safe state).
+    """
+
+    def spin(self, executor: Executor) -> None:
+        """Run until rclpy shuts down or a signal raises KeyboardInterrupt."""
+        while ok():
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+
+    def on_exit(self) -> None:
+        """Called once on the way out, before destroy_node, with rclpy still up."""
+
+
+def run_node(argv: list[str] | None, make: Callable[[], StackNode]) -> int:
     """Init rclpy with `argv` (its --ros-args), build the node, spin until a signal, end safely.
 
     Returns 0 after a signal, 2 if the node refused to start.
@@ -93,7 +109,7 @@ def run_node(argv: list[str] | None, make: Callable[[], Node]) -> int:
     rclpy.init(args=argv if argv is not None else sys.argv,
                signal_handler_options=SignalHandlerOptions.NO)
     catch_stop_signals()
-    node: Node | None = None
+    node: StackNode | None = None
     try:
         try:
             node = make()
@@ -102,21 +118,15 @@ def run_node(argv: list[str] | None, make: Callable[[], Node]) -> int:
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        spin_forever = getattr(node, "spin_forever", None)
-        if spin_forever is not None:
-            spin_forever(executor)  # a node that paces itself (the simulation)
-        else:
-            while ok():
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        node.spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         # A second Ctrl-C during the safe stop must not cut it short.
         ignore_stop_signals()
         if node is not None:
-            on_exit = getattr(node, "on_exit", None)
-            if on_exit is not None and ok():
-                on_exit()
-            node.destroy_node()
+            if ok():
+                node.on_exit()
+            node.destroy_node()  # type: ignore[no-untyped-call]  # rclpy's, untyped
         try_shutdown()
     return 0

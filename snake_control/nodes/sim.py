@@ -2,7 +2,7 @@
 
 Subscribes to exactly what the bridge subscribes to (`valve_states`, `pressure_setpoints`),
 steps snake_sim's valve drive with the commands it receives, and publishes the robot's state
-(`odom`, `link_poses`, `joint_states`, `markers`) plus, through snake_control.actuator_status,
+(`odom`, `link_poses`, `joint_states`, `markers`) plus, through snake_control.nodes.actuator_status,
 the same `applied/*` topics and /diagnostics as the bridge.
 
 Time: the simulation advances in whole steps of `step_s`, paced against the wall clock at
@@ -46,7 +46,6 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.executors import Executor
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
@@ -54,8 +53,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 from visualization_msgs.msg import MarkerArray
 
-from snake_control.actuator_status import LINK_UP, ActuatorStatus
-from snake_control.node_main import (
+from snake_control.nodes.actuator_status import LINK_UP, ActuatorStatus
+from snake_control.nodes.markers import MarkerBuilder
+from snake_control.nodes.runtime import (
+    StackNode,
     StartupError,
     double_param,
     integer_param,
@@ -63,7 +64,6 @@ from snake_control.node_main import (
     run_node,
     string_param,
 )
-from snake_control.sim_markers import MarkerBuilder
 from snake_msgs_py.contract import (
     COMMAND_TIMEOUT_S,
     N_SEGMENTS,
@@ -104,7 +104,7 @@ def _version() -> str:
         return "source"
 
 
-class SimNode(Node):
+class SimNode(StackNode):
     """Steps the simulation with the received commands; publishes state, status, /clock."""
 
     def __init__(self) -> None:
@@ -295,7 +295,7 @@ class SimNode(Node):
                                                  sim.joint_velocities()))
         self.status.applied(sim.valves, sim.applied_pressures_pa())
 
-    def spin_forever(self, executor: Executor) -> None:
+    def spin(self, executor: Executor) -> None:
         """Tick against the wall clock at the tick period; serve callbacks in between."""
         while executor.context.ok():
             now = time.monotonic()

@@ -24,8 +24,8 @@ from typing import Any
 
 import serial
 
-from snake_control import protocol
-from snake_control.protocol import CommandFrame, HelloFrame, ReadyFrame, StatusFrame
+from snake_control.hardware import protocol
+from snake_control.hardware.protocol import CommandFrame, HelloFrame, ReadyFrame, StatusFrame
 
 
 class LinkState(enum.Enum):

@@ -2,12 +2,12 @@
 
 Subscribes to the gait's `valve_states` and `pressure_setpoints`, refuses (logs, counts, never
 sends) a malformed message or a setpoint outside the hardware profile's regulator range, and
-streams the command to the Uno firmware through snake_control.serial_link. Publishes
+streams the command to the Uno firmware through snake_control.hardware.serial_link. Publishes
 `applied/valve_states`, `applied/pressures` and /diagnostics through
-snake_control.actuator_status, exactly as the simulation node does. A lost port is reported and
-reconnected with backoff; on shutdown the last frame sent is the safe state. A firmware whose
-READY max_signal is below the highest signal the profile may command (a build for another
-regulator or limit, PROTOCOL.md) gets only the safe state, and /diagnostics says ERROR.
+snake_control.nodes.actuator_status, exactly as the simulation node does. A lost port is
+reported and reconnected with backoff; on shutdown the last frame sent is the safe state. A
+firmware whose READY max_signal is below the highest signal the profile may command (a build for
+another regulator or limit, PROTOCOL.md) gets only the safe state, and /diagnostics says ERROR.
 
 Parameters (read at start):
 
@@ -31,15 +31,14 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.exceptions import ParameterException
-from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
-from snake_control import hardware_profile
-from snake_control.actuator_status import LINK_CONNECTING, LINK_DOWN, LINK_UP, ActuatorStatus
-from snake_control.hardware_profile import HardwareProfile, ProfileError, SetpointOutOfRangeError
-from snake_control.node_main import StartupError, run_node
-from snake_control.protocol import FLAG_CLAMPED, PROTOCOL_VERSION, ReadyFrame, StatusFrame
-from snake_control.serial_link import LinkConfig, LinkEvent, LinkState, SerialLink
+from snake_control.hardware import profile as hardware_profile
+from snake_control.hardware.profile import HardwareProfile, ProfileError, SetpointOutOfRangeError
+from snake_control.hardware.protocol import FLAG_CLAMPED, PROTOCOL_VERSION, ReadyFrame, StatusFrame
+from snake_control.hardware.serial_link import LinkConfig, LinkEvent, LinkState, SerialLink
+from snake_control.nodes.actuator_status import LINK_CONNECTING, LINK_DOWN, LINK_UP, ActuatorStatus
+from snake_control.nodes.runtime import StackNode, StartupError, run_node
 from snake_msgs_py.contract import (
     COMMAND_TIMEOUT_S,
     TOPIC_PRESSURE_SETPOINTS,
@@ -76,7 +75,7 @@ class _BridgeStatus(ActuatorStatus):
         return report
 
 
-class BridgeNode(Node):
+class BridgeNode(StackNode):
     """Wires topics and parameters to a SerialLink; the logic lives in the pure modules."""
 
     def __init__(self) -> None:

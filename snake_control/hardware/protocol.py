@@ -12,6 +12,9 @@ import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
+from snake_msgs_py.contract import N_REGULATORS as N_REGULATORS
+from snake_msgs_py.contract import N_VALVES as N_VALVES
+
 PROTOCOL_VERSION = 1
 DELIMITER = 0x00
 SIGNAL_FULL_SCALE = 0xFFFF
@@ -20,8 +23,6 @@ MAX_FRAME = 48
 #: Largest encoded block (COBS adds one byte per 254, so one here); a longer block between two
 #: delimiters is one framing error. The firmware's MAX_ENCODED and PROTOCOL.md say the same.
 MAX_ENCODED = MAX_FRAME + 1
-N_VALVES = 6
-N_REGULATORS = 3
 
 TYPE_COMMAND = 0x01
 TYPE_HELLO = 0x02
