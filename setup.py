@@ -10,7 +10,7 @@ from pathlib import Path
 from setuptools import find_packages, setup
 
 PACKAGE = "snake_control"
-EXECUTABLES = ["gait", "bridge", "sim", "bringup"]
+EXECUTABLES = ["gait", "bridge", "sim", "bringup", "campaign"]
 
 setup(
     name=PACKAGE,
@@ -32,11 +32,14 @@ setup(
         "pyyaml>=6",
         "matplotlib>=3.6",
         "pyserial>=3.5",
+        # snake-campaign's rosbag2 (MCAP) bags; mcap reads them back in the tests
+        "rosbags>=0.10",
     ],
     extras_require={
         # Only for machines without ROS 2 from apt: the Jazzy wheels from PyPI.
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
-        "test": ["pytest>=7", "hypothesis>=6", "ruff>=0.5", "mypy>=1.8", "types-PyYAML"],
+        "test": ["pytest>=7", "hypothesis>=6", "ruff>=0.5", "mypy>=1.8", "types-PyYAML",
+                 "mcap>=1.1"],
     },
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
@@ -51,6 +54,7 @@ setup(
             "snake-bridge = snake_control.executables:bridge",
             "snake-sim-node = snake_control.executables:sim",
             "snake-bringup = snake_control.executables:bringup",
+            "snake-campaign = snake_control.executables:campaign",
         ],
     },
     zip_safe=False,

@@ -15,6 +15,7 @@ MODULES = {
     "bridge": "snake_control.nodes.bridge",
     "sim": "snake_control.nodes.sim",
     "bringup": "snake_control.bringup.main",
+    "campaign": "snake_control.campaign.runner",
 }
 
 
@@ -42,6 +43,10 @@ def sim() -> int:
 
 def bringup() -> int:
     return run("bringup")
+
+
+def campaign() -> int:
+    return run("campaign")
 
 
 if __name__ == "__main__":

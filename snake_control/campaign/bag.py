@@ -11,13 +11,13 @@ import shutil
 import threading
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Literal
 
-from rosbags.rosbag2 import Writer
-from rosbags.rosbag2.writer import StoragePlugin
+from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 #: rosbag2 version written (metadata.yaml `version`); rosbags writes 8 or 9, Jazzy reads 9.
-BAG_VERSION = 9
+BAG_VERSION: Literal[9] = 9
 _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 

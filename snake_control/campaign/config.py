@@ -15,7 +15,7 @@ from typing import Any
 
 import yaml
 
-from snake_control.scheduler import PERIOD_RANGE_S
+from snake_control.gait.scheduler import PERIOD_RANGE_S
 from snake_sim.metrics import WARMUP_PERIODS
 from snake_sim.simulate import SAMPLE_DT
 
@@ -64,6 +64,21 @@ class CampaignConfig:
 
 
 KEYS = tuple(CampaignConfig().as_dict())
+
+
+#: Simulation steps the campaign picks from: the largest whose grid holds every gait edge.
+SIM_STEPS_S = (0.02, 0.01, 0.005, 0.004, 0.002, 0.001)
+
+
+def sim_step_s(period: float, shift_percent: int) -> float:
+    """The simulation's step_s for this gait: the largest of SIM_STEPS_S that divides the half
+    period and the segments' lag (shift_percent of the period), so that every valve edge falls
+    on a tick and the commands for it are applied at the exact time (0.001 s otherwise)."""
+    spans = (period / 2.0, period * shift_percent / 100.0)
+    for step in SIM_STEPS_S:
+        if all(abs(x / step - round(x / step)) < 1e-6 for x in spans):
+            return step
+    return SIM_STEPS_S[-1]
 
 
 def _number(key: str, value: Any, low: float, high: float, allowed: str) -> float:

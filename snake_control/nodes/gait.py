@@ -28,6 +28,9 @@ Service `~/enable` (std_srvs/SetBool): true starts (the response message gives t
 the node clock; in sim time before the first /clock it answers success = false, so the caller
 asks again), false stops: every valve vented and every setpoint zero, published at once and
 repeated at publish_rate_hz. Ctrl-C/SIGTERM sends the same safe state last, before exiting.
+
+In sim time it also publishes `gait/next_event` (rosgraph_msgs/Clock: the time of its next
+edge, 0 when stopped) each time it arms its edge timer, for the simulation's `lockstep`.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from __future__ import annotations
 import math
 import time
 
+from builtin_interfaces.msg import Time as TimeMsg
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -45,6 +49,7 @@ from rcl_interfaces.msg import (
 from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 from std_srvs.srv import SetBool
 
@@ -63,7 +68,13 @@ from snake_control.nodes.runtime import (
     run_node,
     string_param,
 )
-from snake_msgs_py.contract import PA_PER_MPA, TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES, Command
+from snake_msgs_py.contract import (
+    PA_PER_MPA,
+    TOPIC_GAIT_NEXT_EVENT,
+    TOPIC_PRESSURE_SETPOINTS,
+    TOPIC_VALVE_STATES,
+    Command,
+)
 from snake_msgs_py.messages import COMMAND_QOS, pressures_to_msg, valves_to_msg
 from snake_sim.gait import DIRECTIONS, MODES
 
@@ -151,6 +162,10 @@ class GaitNode(StackNode):
                                                  COMMAND_QOS)
         self._pressures_pub = self.create_publisher(Float64MultiArray, TOPIC_PRESSURE_SETPOINTS,
                                                     COMMAND_QOS)
+        # In sim time: when the command changes next, for the simulation's lockstep (the
+        # simulation holds its clock there until this node's command for that time arrives).
+        self._next_event_pub = (self.create_publisher(Clock, TOPIC_GAIT_NEXT_EVENT, COMMAND_QOS)
+                                if self.get_parameter("use_sim_time").value else None)
         self._sched: GaitScheduler | None = None
         self._epoch_ns = int(self.get_clock().now().nanoseconds)
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
@@ -301,6 +316,7 @@ class GaitNode(StackNode):
         self._edge_timer.cancel()
         self._next_event = math.inf
         self._publish(Command.safe())
+        self._publish_next_event()
         logger(self).info("gait stopped: all valves vented, setpoints zero")
 
     def _arm(self, after: float) -> None:
@@ -311,6 +327,16 @@ class GaitNode(StackNode):
         delay = self._next_event - self._now() - self._lead_s()
         self._edge_timer.timer_period_ns = max(1000, round(delay * 1e9))
         self._edge_timer.reset()
+        self._publish_next_event()
+
+    def _publish_next_event(self) -> None:
+        """gait/next_event (sim time only): the next edge on the node clock, 0 when stopped."""
+        if self._next_event_pub is None:
+            return
+        ns = (0 if not math.isfinite(self._next_event)
+              else self._epoch_ns + round(self._next_event * 1e9))
+        self._next_event_pub.publish(Clock(clock=TimeMsg(sec=ns // 1_000_000_000,
+                                                         nanosec=ns % 1_000_000_000)))
 
     def _command_for(self, t: float) -> Command:
         """The command at node-clock time t; restarts the pattern if the clock went back."""
@@ -377,7 +403,9 @@ class GaitNode(StackNode):
         self._sched = None
         self._start_pending = False
         self._edge_timer.cancel()
+        self._next_event = math.inf
         self._publish(Command.safe())
+        self._publish_next_event()
         for pub in (self._valves_pub, self._pressures_pub):
             pub.wait_for_all_acked(Duration(seconds=1.0))
 

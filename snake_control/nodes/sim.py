@@ -21,6 +21,20 @@ is applied only while both the valve states and the setpoints are fresh; if eith
 both arrive again. A malformed message (wrong length, NaN, out of range) is refused, logged once
 per kind, counted in /diagnostics and never applied.
 
+Service `~/reset` (std_srvs/Trigger): the model's start state again (straight along +x, tail
+centroid at the origin, at rest, every chamber vented, every regulator at zero), without a
+restart and with the clock running on (no jump back). Refused (success false) while a command
+that is not the safe state is fresh, that is while a gait drives the robot: stop it first.
+
+Lockstep (`lockstep:=true`, sim time only, off by default): the gait's commands reach the
+simulation one wall latency late, and at a high real-time factor that is a large and uneven
+delay in simulated time. In lockstep the clock stops at the gait's next edge (announced on
+`gait/next_event`, plus 1 µs) until the gait's valve states and setpoints for that time and its
+next announcement have arrived, so every edge is applied at its own time whatever the factor
+or the machine's load. If nothing comes within `lockstep_timeout_s` wall seconds (the gait is
+gone), the clock runs on and the watchdog vents as usual. After a reset the clock waits the
+same way for the gait to start.
+
 The node does not follow /clock itself (it is the clock): with use_sim_time it drops rclpy's
 /clock subscription and stamps everything, /diagnostics included, from the simulation's time.
 
@@ -31,7 +45,8 @@ refused at run time): `use_sim_time` (bool, false), `real_time_factor` (double, 
 and applied/*), `marker_rate_hz` (integer, Hz of wall time, 10), `max_pressure` (double, MPa,
 0.65: setpoints above are refused), `command_timeout_s` (double, s, 0.5),
 `robot_params` (string, a robot YAML for snake_sim.params, empty for Table 1), `hardware_id`
-(string, "snake_sim").
+(string, "snake_sim"), `lockstep` (bool, false), `lockstep_timeout_s` (double, wall s, 5.0,
+0.01 to 600).
 """
 
 from __future__ import annotations
@@ -43,7 +58,7 @@ from importlib import metadata
 from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.executors import Executor
 from rclpy.parameter import Parameter
@@ -51,6 +66,7 @@ from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
+from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from snake_control.nodes.actuator_status import LINK_UP, ActuatorStatus
@@ -69,6 +85,7 @@ from snake_msgs_py.contract import (
     N_SEGMENTS,
     N_VALVES,
     PA_PER_MPA,
+    TOPIC_GAIT_NEXT_EVENT,
     TOPIC_JOINT_STATES,
     TOPIC_LINK_POSES,
     TOPIC_MARKERS,
@@ -95,6 +112,9 @@ from snake_sim.snake import ValveSnake
 NODE_NAME = "sim"
 #: Behind the wall clock by more than this, the sim stops trying to catch up (it runs slower).
 MAX_LAG_S = 0.1
+#: In lockstep the clock stops this long after the gait's announced edge, so that the gait's
+#: timer (set to the nanosecond on its own clock) has certainly fired there.
+LOCKSTEP_AFTER_S = 1e-6
 
 
 def _version() -> str:
@@ -121,6 +141,11 @@ class SimNode(StackNode):
                                "without use_sim_time only 1.0 is allowed (the wall clock is "
                                "the time); set use_sim_time:=true to run faster")
         self.step_s = float(gp("step_s").value)
+        self.lockstep = bool(gp("lockstep").value)
+        self.lockstep_timeout_s = float(gp("lockstep_timeout_s").value)
+        if self.lockstep and not self.sim_time:
+            raise StartupError(f"{self.get_name()}: lockstep = true refused: it holds the "
+                               "simulated clock, so it needs use_sim_time:=true")
         self.timeout_s = float(gp("command_timeout_s").value)
         self.max_pa = float(gp("max_pressure").value) * PA_PER_MPA
         path = str(gp("robot_params").value) or None
@@ -160,6 +185,20 @@ class SimNode(StackNode):
                                  COMMAND_QOS)
         self.create_subscription(Float64MultiArray, TOPIC_PRESSURE_SETPOINTS,
                                  self._on_pressures, COMMAND_QOS)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        # lockstep: the clock may not pass _hold, the gait's announced next edge; there it
+        # waits until the gait announces a later one (_pending), which it does right after
+        # publishing that edge's command (after a reset: until the gait starts)
+        self._hold = math.inf
+        self._pending = math.inf
+        self._at_hold = False
+        self._wait_for_start = False
+        self._hold_wall = 0.0
+        self._stale_since: float | None = None  # wall time the clock began waiting for a repeat
+        self._stale_given_up = False
+        if self.lockstep:
+            self.create_subscription(Clock, TOPIC_GAIT_NEXT_EVENT, self._on_next_event,
+                                     COMMAND_QOS)
 
         self._valves: tuple[int, ...] = (VALVE_VENTED,) * N_VALVES
         self._pressures: tuple[float, ...] = (0.0,) * N_SEGMENTS
@@ -210,6 +249,13 @@ class SimNode(StackNode):
             "Robot parameter YAML for snake_sim (empty: Table 1 defaults)", read_only=True))
         self.declare_parameter("hardware_id", "snake_sim", string_param(
             "hardware_id in /diagnostics", read_only=True))
+        self.declare_parameter("lockstep", False, ParameterDescriptor(
+            type=ParameterType.PARAMETER_BOOL, read_only=True,
+            description="Hold the clock at each edge the gait announces on gait/next_event "
+                        "until its command for that time has arrived (needs use_sim_time)"))
+        self.declare_parameter("lockstep_timeout_s", 5.0, double_param(
+            "In lockstep, wall seconds to wait for the gait at an edge before running on",
+            0.01, 600.0, read_only=True))
 
     # --- commands -----------------------------------------------------------------------------
 
@@ -220,6 +266,7 @@ class SimNode(StackNode):
             self.status.command_refused(exc.kind, str(exc))
             return
         self._valves_at = self.sim.time
+        self._stale_given_up = False
         self.status.command_accepted()
         self._apply()
 
@@ -255,6 +302,80 @@ class SimNode(StackNode):
             logger(self).warn(f"no command for {self.timeout_s:g} s: watchdog vented every "
                                    "chamber and zeroed every setpoint")
 
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        """The start state again, unless a gait is driving (a fresh command that is not safe)."""
+        if self._fresh() and (any(self._valves) or any(self._pressures)):
+            response.success = False
+            response.message = ("reset refused: a command that is not the safe state is fresh "
+                                f"(received within {self.timeout_s:g} s); stop the gait first")
+            return response
+        old = self.sim
+        self.sim = ValveSnake(old.params, old.dt, max_pressure_pa=self.max_pa)
+        self.sim.time = old.time  # the clock runs on: no jump back for the nodes following it
+        self._prev_heading, self._prev_pub_t = self.sim.heading(), self.sim.time
+        self._markers.path.clear()
+        if self.lockstep:  # the clock waits here for the gait to start
+            self._arrive(time.monotonic())
+            self._pending, self._wait_for_start = math.inf, True
+        else:
+            self._publish_state()
+        response.success = True
+        response.message = (f"reset at t = {self.sim.time:.9f} s: straight at the origin, at "
+                            "rest, chambers vented")
+        logger(self).info(response.message)
+        return response
+
+    # --- lockstep --------------------------------------------------------------------------
+
+    def _on_next_event(self, msg: Clock) -> None:
+        t = msg.clock.sec + 1e-9 * msg.clock.nanosec
+        self._pending = math.inf if t == 0.0 else t + LOCKSTEP_AFTER_S
+        if not self._at_hold:
+            self._hold = self._pending
+
+    def _arrive(self, wall: float) -> None:
+        """At the hold: publish the state of this exact time, wait for the gait's answer."""
+        self._hold = self.sim.time
+        self._at_hold = True
+        self._hold_wall = wall
+        self._publish_state()
+
+    def _fresh_limit(self) -> float:
+        """In lockstep, how far the clock may run ahead of the gait's last commands: half the
+        watchdog's timeout, so a gait slowed down by a loaded machine slows the clock down
+        instead of tripping the watchdog (a gait that is gone still trips it)."""
+        if not self.lockstep or not self._ever_commanded or self._stale_given_up:
+            return math.inf
+        return min(self._valves_at, self._pressures_at) + 0.5 * self.timeout_s
+
+    def _held(self, wall: float) -> bool:
+        """Whether the clock must wait (lockstep); releases it once the gait has answered."""
+        if not self._at_hold:
+            if self.sim.time < self._fresh_limit() - 1e-9:
+                self._stale_since = None
+                return False
+            if self._stale_since is None:
+                self._stale_since = wall
+            if wall - self._stale_since <= self.lockstep_timeout_s:
+                return True
+            logger(self).warn(f"lockstep: no command from the gait since t = "
+                              f"{self.sim.time - 0.5 * self.timeout_s:.3f} s for "
+                              f"{self.lockstep_timeout_s:g} s; the clock runs on")
+            self._stale_given_up, self._stale_since = True, None
+            return False
+        answered = self._pending > self.sim.time + 1e-9
+        if answered and not (self._wait_for_start and math.isinf(self._pending)):
+            self._hold, self._at_hold, self._wait_for_start = self._pending, False, False
+            return False
+        if wall - self._hold_wall > self.lockstep_timeout_s:
+            logger(self).warn(f"lockstep: no command from the gait for t = {self.sim.time:.6f} s "
+                              f"within {self.lockstep_timeout_s:g} s; the clock runs on")
+            self._hold = self._pending = math.inf
+            self._at_hold = self._wait_for_start = False
+            return False
+        return True
+
     # --- stepping -----------------------------------------------------------------------------
 
     def _stamp(self) -> TimeMsg:
@@ -267,10 +388,17 @@ class SimNode(StackNode):
     def tick(self, wall: float) -> None:
         """Advance to where the wall clock says (whole steps), then publish what is due."""
         self._watchdog()
+        if self._held(wall):
+            return
         target = self._sim0 + (wall - self._wall0) * self.rtf
         steps = max(1, math.floor((target - self.sim.time) / self.step_s + 1e-9))
         steps = min(steps, self._max_steps)
-        self.sim.advance(steps * self.step_s)
+        span = min(steps * self.step_s, self._hold - self.sim.time,
+                   self._fresh_limit() - self.sim.time)
+        if span > 0.0:
+            self.sim.advance(span)
+        if self.lockstep and self.sim.time >= self._hold - 1e-9:
+            self._arrive(wall)
         if self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=self._stamp()))
         if wall >= self._next_state_wall:
@@ -304,6 +432,9 @@ class SimNode(StackNode):
             if now - due > MAX_LAG_S:  # cannot keep up: run slower rather than in bursts
                 self._wall0 += now - due
                 due = now
+            if self._held(now):  # lockstep: wait for the gait, woken by its messages
+                executor.spin_once(timeout_sec=self._tick_period)
+                continue
             executor.spin_once(timeout_sec=max(0.0, due - time.monotonic()))
             while (now := time.monotonic()) < due:
                 executor.spin_once(timeout_sec=due - now)
