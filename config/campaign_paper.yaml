@@ -7,6 +7,6 @@ duration_s: 60.0                 # s per trial (simulated s on the simulation, w
 period: 2.0                      # s, the gait period T
 shift_percent: 33                # %, lag of each segment behind the one ahead
 max_pressure: 0.65               # MPa, the gait's (and the simulation's) max_pressure
-real_time_factor: 5.0            # simulation only: simulated s per wall s
+real_time_factor: 100.0          # simulation only: most simulated s per wall s (lockstep keeps it exact)
 robot_params: ""                 # simulation only: robot YAML for snake_sim (empty: Table 1)
 tracker_topic: ""                # robot only: pose topic (PoseStamped or Odometry); empty: none

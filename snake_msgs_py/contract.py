@@ -40,7 +40,8 @@ TOPIC_ODOM = "odom"                            # sim -> users
 TOPIC_LINK_POSES = "link_poses"                # sim -> users
 TOPIC_JOINT_STATES = "joint_states"            # sim -> users
 TOPIC_MARKERS = "markers"                      # sim -> users
-#: gait -> sim (sim time only): when the gait's command changes next (0: not running). The
+#: gait -> sim (sim time only): std_msgs/Header whose stamp is when the gait's command changes
+#: next (0: not running). The
 #: simulation's `lockstep` holds its clock there until the command for that time has arrived.
 TOPIC_GAIT_NEXT_EVENT = "gait/next_event"
 

@@ -45,7 +45,7 @@ class CampaignConfig:
     period: float = 2.0
     shift_percent: int = 33
     max_pressure: float = 0.65
-    real_time_factor: float = 5.0
+    real_time_factor: float = 100.0
     robot_params: str = ""
     tracker_topic: str = ""
     source: str = field(default="", compare=False)

@@ -297,8 +297,9 @@ class StackRecorder:
         match = re.search(r"anchored at t = ([0-9.eE+-]+) s", str(answers[-1].message))
         return float(match.group(1)) if match else self.now()
 
-    def reset_sim(self, stop: threading.Event | None = None) -> None:
-        """The simulation's start state (retried while the gait's last command is fresh)."""
+    def reset_sim(self, stop: threading.Event | None = None) -> float:
+        """The simulation's start state (retried while the gait's last command is fresh); the
+        simulated time it was reset at."""
         from std_srvs.srv import Trigger
 
         answers: list[Any] = []
@@ -311,6 +312,8 @@ class StackRecorder:
             self.wait_for(done, CALL_TIMEOUT_S, "the simulation to reset", stop)
         except TimeoutError:
             raise TimeoutError(f"sim/reset refused: {answers[-1].message}") from None
+        match = re.search(r"reset at t = ([0-9.eE+-]+) s", str(answers[-1].message))
+        return float(match.group(1)) if match else math.nan
 
     def close(self) -> None:
         import rclpy
@@ -434,9 +437,11 @@ class Stack:
         rec.start_trial(TrialBag(out / bag_rel, rec.topics))
         t0: float | None = None
         try:
-            if not self.hardware:
-                rec.reset_sim(stop)
+            reset_at = rec.reset_sim(stop) if not self.hardware else math.nan
             t0 = rec.enable(True, stop)
+            if abs(t0 - reset_at) > 1e-6:  # lockstep holds the clock from the reset on
+                say(f"snake-campaign: {key.describe()}: the gait started at t = {t0:.6f} s, "
+                    f"the simulation was reset at t = {reset_at:.6f} s", err=True)
             end = t0 + c.duration_s
             if self.hardware:
                 rec.wait_for(lambda: time.time() >= end, c.duration_s + CALL_TIMEOUT_S,
@@ -613,6 +618,8 @@ def prepare_out(config: CampaignConfig, out: Path, resume: bool) -> list[TrialRo
             return f"--resume: cannot read {saved} ({exc})"
         now = config.as_dict()
         for key in now:
+            if key == "real_time_factor":  # how fast, not what: results do not depend on it
+                continue
             if not isinstance(before, dict) or before.get(key) != now[key]:
                 was = before.get(key) if isinstance(before, dict) else before
                 return (f"--resume: {key} = {now[key]!r} in the config, but the campaign in "
@@ -726,35 +733,38 @@ def run_sim(stacks: Sequence[Stack], campaign: Campaign, todo: list[TrialKey],
         work.put(key)
     errors: list[BaseException] = []
 
-    def worker(stack: Stack) -> None:
-        while not stop.is_set():
-            try:
-                key = work.get_nowait()
-            except queue.Empty:
-                return
-            t = time.monotonic()
-            try:
-                row = stack.run_trial(key, campaign.out, stop)
-            except BaseException as exc:  # reported by the main thread
-                errors.append(exc)
-                stop.set()
-                return
-            campaign.record(row, time.monotonic() - t, len(stacks))
+    def worker(stack: Stack, finished: threading.Event) -> None:
+        try:
+            while not stop.is_set():
+                try:
+                    key = work.get_nowait()
+                except queue.Empty:
+                    return
+                t = time.monotonic()
+                try:
+                    row = stack.run_trial(key, campaign.out, stop)
+                except BaseException as exc:  # reported by the main thread
+                    errors.append(exc)
+                    stop.set()
+                    return
+                campaign.record(row, time.monotonic() - t, len(stacks))
+        finally:
+            finished.set()
 
-    threads = [threading.Thread(target=worker, args=(s,), daemon=True) for s in stacks]
-    for th in threads:
-        th.start()
+    # Done events, not Thread.join: a join cut short by Ctrl-C can report a live thread ended.
+    done = [threading.Event() for _ in stacks]
+    for stack, finished in zip(stacks, done, strict=True):
+        threading.Thread(target=worker, args=(stack, finished), daemon=True).start()
     interrupted = False
     try:
-        while any(th.is_alive() for th in threads):
-            for th in threads:
-                th.join(timeout=0.1)
+        while not all(d.is_set() for d in done):
+            time.sleep(POLL_S)
     except KeyboardInterrupt:
         ignore_stop_signals()
         interrupted = True
         stop.set()
-        for th in threads:
-            th.join()
+        while not all(d.is_set() for d in done):
+            time.sleep(POLL_S)
     if errors:
         raise errors[0]
     return interrupted or any(not r.complete for r in campaign.rows.values()

@@ -29,7 +29,7 @@ the node clock; in sim time before the first /clock it answers success = false, 
 asks again), false stops: every valve vented and every setpoint zero, published at once and
 repeated at publish_rate_hz. Ctrl-C/SIGTERM sends the same safe state last, before exiting.
 
-In sim time it also publishes `gait/next_event` (rosgraph_msgs/Clock: the time of its next
+In sim time it also publishes `gait/next_event` (std_msgs/Header, its stamp the time of the next
 edge, 0 when stopped) each time it arms its edge timer, for the simulation's `lockstep`.
 """
 
@@ -49,8 +49,7 @@ from rcl_interfaces.msg import (
 from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.parameter import Parameter
-from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64MultiArray, UInt8MultiArray
+from std_msgs.msg import Float64MultiArray, Header, UInt8MultiArray
 from std_srvs.srv import SetBool
 
 from snake_control.gait.scheduler import (
@@ -164,7 +163,9 @@ class GaitNode(StackNode):
                                                     COMMAND_QOS)
         # In sim time: when the command changes next, for the simulation's lockstep (the
         # simulation holds its clock there until this node's command for that time arrives).
-        self._next_event_pub = (self.create_publisher(Clock, TOPIC_GAIT_NEXT_EVENT, COMMAND_QOS)
+        # std_msgs/Header, unbounded like the commands: Fast DDS delivers it on their path
+        # and in their order (a bounded type such as rosgraph_msgs/Clock could overtake them)
+        self._next_event_pub = (self.create_publisher(Header, TOPIC_GAIT_NEXT_EVENT, COMMAND_QOS)
                                 if self.get_parameter("use_sim_time").value else None)
         self._sched: GaitScheduler | None = None
         self._epoch_ns = int(self.get_clock().now().nanoseconds)
@@ -335,8 +336,8 @@ class GaitNode(StackNode):
             return
         ns = (0 if not math.isfinite(self._next_event)
               else self._epoch_ns + round(self._next_event * 1e9))
-        self._next_event_pub.publish(Clock(clock=TimeMsg(sec=ns // 1_000_000_000,
-                                                         nanosec=ns % 1_000_000_000)))
+        self._next_event_pub.publish(Header(stamp=TimeMsg(sec=ns // 1_000_000_000,
+                                                          nanosec=ns % 1_000_000_000)))
 
     def _command_for(self, t: float) -> Command:
         """The command at node-clock time t; restarts the pattern if the clock went back."""

@@ -65,7 +65,7 @@ from rclpy.parameter import Parameter
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, UInt8MultiArray
+from std_msgs.msg import Float64MultiArray, Header, UInt8MultiArray
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -115,6 +115,8 @@ MAX_LAG_S = 0.1
 #: In lockstep the clock stops this long after the gait's announced edge, so that the gait's
 #: timer (set to the nanosecond on its own clock) has certainly fired there.
 LOCKSTEP_AFTER_S = 1e-6
+#: While the clock is held, /clock (best effort) is published again this often (wall s).
+HELD_CLOCK_S = 0.01
 
 
 def _version() -> str:
@@ -197,7 +199,7 @@ class SimNode(StackNode):
         self._stale_since: float | None = None  # wall time the clock began waiting for a repeat
         self._stale_given_up = False
         if self.lockstep:
-            self.create_subscription(Clock, TOPIC_GAIT_NEXT_EVENT, self._on_next_event,
+            self.create_subscription(Header, TOPIC_GAIT_NEXT_EVENT, self._on_next_event,
                                      COMMAND_QOS)
 
         self._valves: tuple[int, ...] = (VALVE_VENTED,) * N_VALVES
@@ -315,6 +317,7 @@ class SimNode(StackNode):
         self.sim.time = old.time  # the clock runs on: no jump back for the nodes following it
         self._prev_heading, self._prev_pub_t = self.sim.heading(), self.sim.time
         self._markers.path.clear()
+        self.status.publish_diagnostics()  # a recording of the next run starts with one
         if self.lockstep:  # the clock waits here for the gait to start
             self._arrive(time.monotonic())
             self._pending, self._wait_for_start = math.inf, True
@@ -328,8 +331,8 @@ class SimNode(StackNode):
 
     # --- lockstep --------------------------------------------------------------------------
 
-    def _on_next_event(self, msg: Clock) -> None:
-        t = msg.clock.sec + 1e-9 * msg.clock.nanosec
+    def _on_next_event(self, msg: Header) -> None:
+        t = msg.stamp.sec + 1e-9 * msg.stamp.nanosec
         self._pending = math.inf if t == 0.0 else t + LOCKSTEP_AFTER_S
         if not self._at_hold:
             self._hold = self._pending
@@ -433,6 +436,10 @@ class SimNode(StackNode):
                 self._wall0 += now - due
                 due = now
             if self._held(now):  # lockstep: wait for the gait, woken by its messages
+                if self._clock_pub is not None and now - self._last_tick >= HELD_CLOCK_S:
+                    # /clock is best effort: say again where the clock stands
+                    self._clock_pub.publish(Clock(clock=self._stamp()))
+                    self._last_tick = now
                 executor.spin_once(timeout_sec=self._tick_period)
                 continue
             executor.spin_once(timeout_sec=max(0.0, due - time.monotonic()))

@@ -1,0 +1,243 @@
+"""snake-campaign end to end: real gait and simulation nodes (or the bridge and the firmware in
+simavr) started by the campaign, every output file checked, every bag read back with the `mcap`
+package (not the writer)."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from tests import rosproc
+
+pytestmark = pytest.mark.ros
+
+#: The CI campaign: 2 pressures x 2 directions x 2 trials x 12 s, in sim time.
+CI_PROTOCOL = {"pressures_MPa": [0.40, 0.60], "directions": ["forward", "reverse"],
+               "trials": 2, "duration_s": 12.0, "real_time_factor": 50.0}
+EDGES_PER_PERIOD = 6
+SIM_TOPICS = {"valve_states", "pressure_setpoints", "applied/valve_states", "applied/pressures",
+              "/diagnostics", "odom", "link_poses", "joint_states"}
+
+
+def campaign(env: rosproc.RosEnv, tmp: Path, protocol: dict[str, Any], out: Path,
+             *args: str, stdin: int | None = subprocess.DEVNULL) -> subprocess.Popen[str]:
+    """Start `snake-campaign` from this source tree (its children run the same tree)."""
+    config = tmp / f"{out.name}.yaml"
+    config.write_text(yaml.safe_dump(protocol), encoding="utf-8")
+    return subprocess.Popen(
+        [*rosproc.executable_argv("campaign"), "--config", str(config), "--out", str(out),
+         *args], cwd=rosproc.SOURCE_ROOT, env=env.environ(), stdin=stdin,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def finish(proc: subprocess.Popen[str], timeout: float = 600,
+           stdin: str | None = None) -> tuple[int, str, str]:
+    try:
+        out, err = proc.communicate(stdin, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.kill(proc.pid, signal.SIGKILL)
+        out, err = proc.communicate()
+        raise AssertionError(f"snake-campaign did not end in {timeout} s:\n{out}\n{err}") \
+            from None
+    return proc.returncode, out, err
+
+
+def rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def read_bag(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
+    """topic -> [(log time ns, CDR bytes)], with the mcap package; metadata.yaml checked."""
+    from mcap.reader import make_reader
+
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["storage_identifier"] == "mcap" and meta["version"] == 9, meta
+    files = [bag / f for f in meta["relative_file_paths"]]
+    assert len(files) == 1 and files[0].suffix == ".mcap" and files[0].exists(), files
+    out: dict[str, list[tuple[int, bytes]]] = {}
+    with open(files[0], "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None, files[0]
+        for channel in summary.channels.values():
+            out[channel.topic] = []
+        for _, channel, message in reader.iter_messages():
+            out[channel.topic].append((message.log_time, bytes(message.data)))
+    assert sum(len(v) for v in out.values()) == meta["message_count"]
+    return out
+
+
+def odom_stamps(messages: Sequence[tuple[int, bytes]]) -> list[float]:
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import deserialize_message
+
+    return [(m := deserialize_message(data, Odometry)).header.stamp.sec
+            + 1e-9 * m.header.stamp.nanosec for _, data in messages]
+
+
+def test_ci_campaign_on_the_simulation(ros_env: rosproc.RosEnv, tmp_path: Path) -> None:
+    out = tmp_path / "ci"
+    code, stdout, stderr = finish(campaign(ros_env, tmp_path, CI_PROTOCOL, out))
+    assert code == 0, stdout + stderr
+    # progress: trial i of N, condition, elapsed and remaining, the last speed
+    assert "trial 8/8 (reverse 0.6 MPa trial 2):" in stdout, stdout
+    assert "remaining ~" in stdout and "cm/s from odom" in stdout, stdout
+    trials = rows(out / "trials.csv")
+    assert [(r["direction"], r["pressure_MPa"], r["trial"]) for r in trials] == [
+        (d, p, k) for d in ("forward", "reverse") for p in ("0.4", "0.6") for k in ("1", "2")]
+    summary = {(r["direction"], r["pressure_MPa"]): r for r in rows(out / "summary.csv")}
+    assert len(summary) == 4
+    for r in trials:
+        assert (r["status"], r["source"], r["duration_s"]) == ("complete", "odom", "12.0"), r
+        model = float(summary[(r["direction"], r["pressure_MPa"])]["model_speed_m_s"])
+        assert abs(model) > 0.004, model  # the model moves: there is something to compare
+        assert float(r["speed_m_s"]) == pytest.approx(model, rel=0.02), (r, model)
+        assert float(r["distance_m"]) > 0.03, r
+    for s in summary.values():
+        assert s["n"] == "2"
+        assert float(s["mean_speed_m_s"]) == pytest.approx(float(s["model_speed_m_s"]), rel=0.02)
+        assert float(s["std_speed_m_s"]) >= 0.0
+    assert (out / "campaign.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for r in trials:
+        bag = read_bag(out / r["bag"])
+        assert set(bag) == SIM_TOPICS, sorted(bag)
+        counts = {topic: len(v) for topic, v in bag.items()}
+        # the gait publishes at each of its 6 edges a period (36 in 12 s) and repeats between
+        edges = EDGES_PER_PERIOD * 12.0 / 2.0
+        assert counts["valve_states"] > edges and counts["pressure_setpoints"] > edges, counts
+        changes = sum(1 for (_, a), (_, b) in zip(bag["valve_states"], bag["valve_states"][1:],
+                                                  strict=False)
+                      if a != b)
+        assert changes >= edges, changes
+        assert all(n >= 1 for n in counts.values()), counts
+        stamps = odom_stamps(bag["odom"])
+        assert stamps == sorted(stamps)
+        assert stamps[-1] - stamps[0] >= 12.0, (stamps[0], stamps[-1])
+        # log times are simulated time at receipt (the campaign's node follows /clock): the
+        # odometry's own stamps, give or take the delivery (seconds of sim time at 50x)
+        assert all(stamps[0] - 1.0 <= t * 1e-9 <= stamps[-1] + 5.0
+                   for topic in bag for t, _ in bag[topic]), r["bag"]
+
+
+def test_sigint_then_resume_runs_only_the_rest(ros_env: rosproc.RosEnv, tmp_path: Path) -> None:
+    """Ctrl-C in the middle of a trial: it is marked incomplete and the campaign stops (130);
+    --resume reruns it and the trials not run, leaves the complete ones (and their bags) alone,
+    and ends with the rows of an uninterrupted run."""
+    protocol = {"pressures_MPa": [0.5], "directions": ["forward", "reverse"], "trials": 2,
+                "duration_s": 12.0, "real_time_factor": 4.0}
+    out = tmp_path / "cut"
+    proc = campaign(ros_env, tmp_path, protocol, out)
+    second_bag = out / "bags" / "forward_0.5_2"
+
+    def second_trial_running() -> bool:
+        if proc.poll() is not None:
+            raise AssertionError(f"snake-campaign ended early: {proc.communicate()}")
+        done = rows(out / "trials.csv") if (out / "trials.csv").exists() else []
+        return len(done) == 1 and second_bag.exists()
+
+    rosproc.wait_for(second_trial_running, 300, "the second trial to start", poll_s=0.02)
+    os.kill(proc.pid, signal.SIGINT)
+    code, stdout, stderr = finish(proc)
+    assert code == 130, stdout + stderr
+    assert "--resume" in stderr
+    cut = rows(out / "trials.csv")
+    assert [(r["trial"], r["status"]) for r in cut] == [("1", "complete"), ("2", "incomplete")], \
+        stdout + stderr
+    assert cut[1]["speed_m_s"] == "" and float(cut[1]["duration_s"]) < 12.0, cut[1]
+    kept = out / cut[0]["bag"]
+    kept_mtimes = {p.name: p.stat().st_mtime_ns for p in kept.iterdir()}
+
+    code, stdout, stderr = finish(campaign(ros_env, tmp_path, protocol, out, "--resume"))
+    assert code == 0, stdout + stderr
+    assert "1 already complete, 3 to run" in stdout, stdout
+    resumed = rows(out / "trials.csv")
+    assert resumed[0] == cut[0]
+    assert {p.name: p.stat().st_mtime_ns for p in kept.iterdir()} == kept_mtimes
+    assert all(r["status"] == "complete" for r in resumed), resumed
+
+    # an uninterrupted run of the same protocol, faster: lockstep makes the factor irrelevant
+    whole_out = tmp_path / "whole"
+    code, stdout, stderr = finish(campaign(ros_env, tmp_path, {**protocol,
+                                                              "real_time_factor": 50.0},
+                                           whole_out))
+    assert code == 0, stdout + stderr
+    whole = rows(whole_out / "trials.csv")
+    assert len(whole) == len(resumed) == 4
+    for a, b in zip(resumed, whole, strict=True):
+        for column in ("direction", "pressure_MPa", "trial", "duration_s", "source", "bag",
+                       "status"):
+            assert a[column] == b[column], (a, b)
+        for column in ("speed_m_s", "distance_m"):
+            assert float(a[column]) == pytest.approx(float(b[column]), rel=1e-3), (a, b)
+
+
+@pytest.mark.firmware
+def test_hardware_campaign_with_the_firmware_in_simavr(ros_env: rosproc.RosEnv,
+                                                       tmp_path: Path) -> None:
+    """--hardware: the real bridge and the firmware in simavr; the operator's Enter and
+    distances come from a script on stdin."""
+    from tests import firmware_harness as fh
+
+    missing = fh.toolchain_missing()
+    if missing:
+        if os.environ.get("CI"):
+            pytest.fail(missing)
+        pytest.skip(missing)
+    elf, harness = fh.build()
+    uno = fh.FirmwareHarness(elf, harness, tmp_path / "ttyUNO", realtime=True).start()
+    try:
+        protocol = {"pressures_MPa": [0.5], "directions": ["forward"], "trials": 2,
+                    "duration_s": 1.5, "period": 0.5}
+        out = tmp_path / "robot"
+        profile = rosproc.SOURCE_ROOT / "config" / "hardware_itv2050.yaml"
+        proc = campaign(ros_env, tmp_path, protocol, out, "--hardware", "--ros-args",
+                        "-p", f"port:={uno.link}", "-p", "boot_wait_s:=0.0",
+                        "-p", f"hardware_profile:={profile}",
+                        "-p", "diagnostics_period_s:=0.2", stdin=subprocess.PIPE)
+        # trial 1: Enter, 12.5 cm; trial 2: Enter, no distance
+        code, stdout, stderr = finish(proc, stdin="\n12.5\n\n\n")
+        events = uno.snapshot()
+    finally:
+        uno.stop()
+    assert code == 0, stdout + stderr
+    assert stdout.count("press Enter to start") == 2, stdout
+    assert stdout.count("distance travelled in cm") == 2, stdout
+    trials = rows(out / "trials.csv")
+    assert [(r["trial"], r["status"], r["source"]) for r in trials] == [
+        ("1", "complete", "operator"), ("2", "complete", "")], trials
+    assert float(trials[0]["distance_m"]) == pytest.approx(0.125)
+    assert float(trials[0]["speed_m_s"]) == pytest.approx(0.125 / 1.5)
+    assert trials[1]["speed_m_s"] == trials[1]["distance_m"] == ""
+    # the gait's pattern reached the firmware's pins, and they ended vented
+    valves = fh.valve_timeline(events, fh_profile_pins())
+    states = {s for _, s in valves}
+    assert len(states) >= 3, states
+    assert valves[-1][1] == (0,) * 6, valves[-5:]
+    for r in trials:
+        bag = read_bag(out / r["bag"])
+        assert {"valve_states", "pressure_setpoints", "applied/valve_states",
+                "applied/pressures", "/diagnostics"} <= set(bag), sorted(bag)
+        assert len(bag["valve_states"]) >= 1.5 * 20 * 0.8, len(bag["valve_states"])
+        assert len(bag["applied/valve_states"]) >= 1, bag.keys()
+    summary = rows(out / "summary.csv")
+    assert summary[0]["n"] == "1" and summary[0]["std_speed_m_s"] == ""
+
+
+def fh_profile_pins() -> Sequence[int]:
+    from snake_control.hardware import profile as hardware_profile
+
+    return hardware_profile.load().valve_pins
+
+
+if __name__ == "__main__":
+    sys.exit(pytest.main([__file__, "-x", "-q"]))
