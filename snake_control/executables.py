@@ -1,7 +1,10 @@
 """The stack's executables, by the names `ros2 run snake_control NAME` uses.
 
-Each is imported only when it runs, so starting one node does not import the others.
-`python -m snake_control.executables NAME [args]` is what the lib/snake_control launchers call.
+Each is imported only when it runs, so starting one node does not import the others. The
+console scripts (`snake-gait`, ...) call the functions below; the lib/snake_control launchers
+(scripts/ros2run/_shim) exec those console scripts; `python -m snake_control.executables NAME
+[args]` runs one from a source tree (the tests do), and bringup starts its children through
+snake_control.bringup.child, which ends in `run`.
 """
 
 from __future__ import annotations

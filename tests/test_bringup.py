@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import os
 import re
+import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
+from snake_control.bringup.child import ORPHANED
 from snake_msgs_py.contract import TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES
 from snake_sim.simulate import run_valves
 from tests import rosproc
@@ -114,3 +118,43 @@ def test_a_namespace_moves_the_whole_stack(procs, probe) -> None:
     assert proc.wait(180) == 0, proc.output()
     assert "gait started" in proc.stdout(), proc.output()
     assert len({bytes(m.data) for m in valves.messages()}) >= 2, "no gait on /snake/valve_states"
+
+
+def test_sigkill_of_bringup_ends_its_children(procs, probe) -> None:
+    """Bringup killed outright (no handler runs): the kernel's parent-death signal stops each
+    child, and the gait's SIGTERM stop still sends the safe state."""
+    from std_msgs.msg import Float64MultiArray, UInt8MultiArray
+
+    from snake_msgs_py.messages import COMMAND_QOS
+
+    valves = probe.record(TOPIC_VALVE_STATES, UInt8MultiArray, COMMAND_QOS)
+    pressures = probe.record(TOPIC_PRESSURE_SETPOINTS, Float64MultiArray, COMMAND_QOS)
+    proc = procs.argv(rosproc.executable_argv("bringup"), label="bringup")
+    rosproc.wait_for(lambda: "gait started" in proc.stdout(), 60, "the gait to start")
+    rosproc.wait_for(lambda: any(any(bytes(m.data)) for m in valves.messages()), 30,
+                     "the gait opening valves")
+    pids = child_pids(proc.stdout())
+    assert len(pids) == 2 and not any(gone(p) for p in pids), proc.output()
+    os.kill(proc.pid, signal.SIGKILL)
+    assert proc.wait(30) == -signal.SIGKILL
+    try:
+        rosproc.wait_for(lambda: all(gone(p) for p in pids), 30,
+                         "the orphaned children to exit")
+    finally:  # a failed run must not leave them running: stop each by its pid
+        for pid in pids:
+            if not gone(pid):
+                os.kill(pid, signal.SIGKILL)
+    rosproc.wait_for(lambda: not any(bytes(valves.last().data))
+                     and not any(pressures.last().data), 5,
+                     "the last valve and pressure messages to be the safe state")
+
+
+def test_a_child_whose_bringup_is_gone_does_not_start() -> None:
+    """The parent-death signal is armed after exec; a child that finds another parent by then
+    (bringup died before it was armed) exits at once instead of running unsupervised."""
+    not_our_pid = 1 if os.getpid() != 1 else 2
+    done = subprocess.run([sys.executable, "-m", "snake_control.bringup.child",
+                           str(not_our_pid), "gait"], capture_output=True, text=True,
+                          timeout=60, cwd=rosproc.SOURCE_ROOT, check=False)
+    assert done.returncode == ORPHANED, done
+    assert f"bringup (pid {not_our_pid}) is gone" in done.stderr
