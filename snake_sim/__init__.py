@@ -1,1 +1,1 @@
-"""Pseudo-rigid-body simulator of the three-segment pneumatic soft snake (docs: model.md)."""
+"""Pseudo-rigid-body simulator of the three-segment pneumatic soft snake (docs: docs/model.md)."""

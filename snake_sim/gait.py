@@ -1,4 +1,4 @@
-"""The gait of model.md: phases of the six actuators and the valves' square wave.
+"""The gait of docs/model.md: phases of the six actuators and the valves' square wave.
 
 Actuator order is the contract's (snake_msgs_py.contract): index 2*(s-1) + side, segment s = 1
 tail, 2 middle, 3 head, side 0 left, 1 right. The head leads; each segment lags the one ahead by
@@ -29,7 +29,7 @@ def segment_lag_fractions(shift_percent: float, direction: str = "forward") -> n
 
 
 def actuator_phases(shift_percent: float, direction: str = "forward") -> np.ndarray:
-    """psi_k of model.md (rad) for the six actuators, contract order."""
+    """psi_k of docs/model.md (rad) for the six actuators, contract order."""
     left = -2.0 * math.pi * segment_lag_fractions(shift_percent, direction)
     return np.stack([left, left + math.pi], axis=1).reshape(-1)
 

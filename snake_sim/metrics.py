@@ -1,4 +1,4 @@
-"""The undulation speed exactly as model.md defines it."""
+"""The undulation speed exactly as docs/model.md defines it."""
 
 from __future__ import annotations
 

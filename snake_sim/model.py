@@ -1,4 +1,4 @@
-"""The pseudo-rigid-body model of model.md: kinematics, Jacobians and generalized forces.
+"""The pseudo-rigid-body model of docs/model.md: kinematics, Jacobians and generalized forces.
 
 Plain loops compiled by numba: the integrator calls `evaluate` twice per step, and a 60 s run is
 tens of thousands of steps, so this is the hot path. Everything here is also callable from

@@ -1,4 +1,4 @@
-"""Robot and model parameters: Table 1 of the paper plus the choices model.md pins down.
+"""Robot and model parameters: Table 1 of the paper plus the choices docs/model.md pins down.
 
 Every parameter has a unit and an allowed range, written once in `SPEC`. `load_params` reads a
 YAML file (`config/robot.yaml`) and refuses, with a message naming the key, the value and what
@@ -86,7 +86,7 @@ SPEC: dict[str, Spec] = {
 
 @dataclass(frozen=True)
 class RobotParams:
-    """All model parameters, in the units of `SPEC`. Defaults: Table 1 and model.md."""
+    """All model parameters, in the units of `SPEC`. Defaults: Table 1 and docs/model.md."""
 
     m_b: float = 0.02
     a: float = 0.018

@@ -53,7 +53,7 @@ class Result:
 
     @property
     def speed_m_s(self) -> float:
-        """Undulation speed of model.md: signed, positive head first."""
+        """Undulation speed of docs/model.md: signed, positive head first."""
         p = self.link_positions
         return undulation_speed(self.t, p.mean(axis=1), p[:, 0], p[:, -1], self.params.period)
 

@@ -1,7 +1,7 @@
 """A simulated snake that a caller steps: the state, its integration, and what can be read off it.
 
 `Snake` holds q, q_dot and the time and advances them under a drive; `ValveSnake` adds the valve
-drive of model.md, which a caller commands with valve states and pressure setpoints, as the ROS
+drive of docs/model.md, which a caller commands with valve states and pressure setpoints, as the ROS
 simulation node does in a closed loop.
 """
 
@@ -127,7 +127,7 @@ class TanhSnake(Snake):
 
 
 class ValveSnake(Snake):
-    """The valve drive of model.md, commanded like the real robot.
+    """The valve drive of docs/model.md, commanded like the real robot.
 
     Each chamber's drive w_k follows +1 (valve open) or -1 (vented) with lag tau; each
     segment's regulator pressure follows its setpoint with the regulator lag; the actuator force

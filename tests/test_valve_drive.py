@@ -69,7 +69,7 @@ def test_stepping_in_pieces_equals_one_advance():
 
 
 def test_valve_run_moves_at_the_speed_model_md_describes():
-    """model.md: 0.40-0.65 MPa gives 16-26 N and about 1-2 cm/s, head first."""
+    """docs/model.md: 0.40-0.65 MPa gives 16-26 N and about 1-2 cm/s, head first."""
     for pressure in (0.40, 0.65):
         result = run_valves(pressure, 20.0)
         assert 0.005 < result.speed_m_s < 0.03

@@ -1,4 +1,4 @@
-"""The speed report: the recorded path on a regular grid, and model.md's undulation speed of it.
+"""The speed report: the recorded path on a regular grid, and the undulation speed of docs/model.md.
 
 Plain NumPy (no ROS): the recorder hands over its samples as a `Recording`; `resample` puts the
 centre of mass and the tail and head centroids on a 100 Hz grid from the gait's start, which is
