@@ -40,8 +40,9 @@ def outside_references(text: str) -> list[str]:
 
 
 def test_the_patterns_catch_what_they_are_for() -> None:
-    assert outside_references("see ../" + "shared/docs/model.md") == ["../shared"]
-    assert outside_references("(../../" + "seeds/paper.txt)") == ["../seeds"]
+    up = "../"
+    assert outside_references(f"see {up}shared/docs/model.md") == [up + "shared"]
+    assert outside_references(f"({up}{up}seeds/paper.txt)") == [up + "seeds"]
     assert outside_references("cd /" + "work/main && make")
     assert not outside_references("docs/model.md, ../README.md, https://example.org/network")
     assert not outside_references("homework/ and artwork/ and ~/work-notes")
