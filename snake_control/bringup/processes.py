@@ -2,7 +2,9 @@
 
 Each child runs in its own session (`start_new_session`: a terminal's Ctrl-C reaches bringup
 alone, which then stops the children in order) and gets SIGTERM if bringup dies
-(snake_control.bringup.child). Nothing runs in Python between fork and exec.
+(snake_control.bringup.child). Nothing runs in Python between fork and exec. The kernel ties
+the parent-death signal to the thread that forked, so children are started from bringup's main
+thread, which lives as long as bringup does.
 """
 
 from __future__ import annotations
