@@ -41,6 +41,7 @@ from snake_msgs_py.contract import (
     TOPIC_APPLIED_PRESSURES,
     TOPIC_APPLIED_VALVES,
     TOPIC_DIAGNOSTICS,
+    TOPIC_GAIT_NEXT_EVENT,
     TOPIC_JOINT_STATES,
     TOPIC_LINK_POSES,
     TOPIC_MARKERS,
@@ -135,6 +136,9 @@ TOPICS: tuple[TopicSpec, ...] = (
               "m; links, chambers (red = pressurized), path", "sim", "RViz"),
     TopicSpec("/clock", "rosgraph_msgs/Clock", "best effort, volatile, last 1",
               "s (sim time), only with use_sim_time", "sim", "every node"),
+    TopicSpec(TOPIC_GAIT_NEXT_EVENT, "std_msgs/Header", "reliable, volatile, last 10",
+              "s (sim time): stamp = the gait's next edge, 0 when stopped; only with "
+              "use_sim_time", "gait", "sim with lockstep"),
 )
 
 

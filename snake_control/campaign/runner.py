@@ -37,7 +37,8 @@ from typing import IO, Any
 
 import yaml
 
-from snake_control.bringup.main import Child, default_params_file, say, split_ros_args
+from snake_control.bringup.main import default_params_file, split_ros_args
+from snake_control.bringup.processes import Child, say
 from snake_control.campaign.bag import TrialBag
 from snake_control.campaign.config import CampaignConfig, ConfigError, load_config, sim_step_s
 from snake_control.campaign.results import (
