@@ -12,7 +12,7 @@ pytestmark = pytest.mark.ros
 
 
 def _stamp(msg) -> float:
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    return float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
 
 
 def test_reset_is_refused_while_driven_then_restores_the_start_state(procs, probe) -> None:
