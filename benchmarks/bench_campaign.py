@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -44,6 +45,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--parallel", type=int, default=1)
     parser.add_argument("--trials", type=int, default=None, help="per condition (default 3)")
     parser.add_argument("--duration", type=float, default=None, help="s (default 60)")
+    parser.add_argument("--keep", type=Path, default=None,
+                        help="copy trials.csv, summary.csv and campaign.png here")
     args = parser.parse_args(argv)
 
     config = load_config(REPO / "config" / "campaign_paper.yaml")
@@ -76,10 +79,19 @@ def main(argv: list[str] | None = None) -> int:
                 return 1
             with open(work / "out" / "trials.csv", encoding="utf-8") as f:
                 rows = list(csv.DictReader(f))
+            if args.keep is not None:
+                args.keep.mkdir(parents=True, exist_ok=True)
+                for name in ("trials.csv", "summary.csv", "campaign.png"):
+                    shutil.copy(work / "out" / name, args.keep / name)
     finally:
         for lease in leases:
             lease.release()
         rosproc.shm_clean()
+    warnings = [ln for ln in done.stderr.splitlines()
+                if "lockstep:" in ln or "watchdog vented" in ln
+                or ln.startswith("snake-campaign:")]
+    print(f"{len(warnings)} lockstep/watchdog/campaign warnings" + "".join(
+        f"\n  {ln}" for ln in warnings[:10]))
     n, duration = len(rows), float(protocol["duration_s"])
     params = dataclasses.replace(RobotParams(), period=float(protocol["period"]),
                                  shift_percent=float(protocol["shift_percent"]))

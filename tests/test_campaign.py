@@ -181,11 +181,7 @@ def test_sigint_then_resume_runs_only_the_rest(ros_env: rosproc.RosEnv, tmp_path
             assert float(a[column]) == pytest.approx(float(b[column]), rel=1e-3), (a, b)
 
 
-@pytest.mark.firmware
-def test_hardware_campaign_with_the_firmware_in_simavr(ros_env: rosproc.RosEnv,
-                                                       tmp_path: Path) -> None:
-    """--hardware: the real bridge and the firmware in simavr; the operator's Enter and
-    distances come from a script on stdin."""
+def _with_firmware(tmp_path: Path) -> Any:
     from tests import firmware_harness as fh
 
     missing = fh.toolchain_missing()
@@ -194,16 +190,32 @@ def test_hardware_campaign_with_the_firmware_in_simavr(ros_env: rosproc.RosEnv,
             pytest.fail(missing)
         pytest.skip(missing)
     elf, harness = fh.build()
-    uno = fh.FirmwareHarness(elf, harness, tmp_path / "ttyUNO", realtime=True).start()
+    return fh.FirmwareHarness(elf, harness, tmp_path / "ttyUNO", realtime=True).start()
+
+
+def _hardware_args(uno: Any) -> list[str]:
+    profile = rosproc.SOURCE_ROOT / "config" / "hardware_itv2050.yaml"
+    return ["--hardware", "--ros-args", "-p", f"port:={uno.link}", "-p", "boot_wait_s:=0.0",
+            "-p", f"hardware_profile:={profile}", "-p", "diagnostics_period_s:=0.2"]
+
+
+#: Two trials of 1.5 s on the robot (three periods of 0.5 s).
+ROBOT_PROTOCOL = {"pressures_MPa": [0.5], "directions": ["forward"], "trials": 2,
+                  "duration_s": 1.5, "period": 0.5}
+
+
+@pytest.mark.firmware
+def test_hardware_campaign_with_the_firmware_in_simavr(ros_env: rosproc.RosEnv,
+                                                       tmp_path: Path) -> None:
+    """--hardware: the real bridge and the firmware in simavr; the operator's Enter and
+    distances come from a script on stdin."""
+    from tests import firmware_harness as fh
+
+    uno = _with_firmware(tmp_path)
     try:
-        protocol = {"pressures_MPa": [0.5], "directions": ["forward"], "trials": 2,
-                    "duration_s": 1.5, "period": 0.5}
         out = tmp_path / "robot"
-        profile = rosproc.SOURCE_ROOT / "config" / "hardware_itv2050.yaml"
-        proc = campaign(ros_env, tmp_path, protocol, out, "--hardware", "--ros-args",
-                        "-p", f"port:={uno.link}", "-p", "boot_wait_s:=0.0",
-                        "-p", f"hardware_profile:={profile}",
-                        "-p", "diagnostics_period_s:=0.2", stdin=subprocess.PIPE)
+        proc = campaign(ros_env, tmp_path, ROBOT_PROTOCOL, out, *_hardware_args(uno),
+                        stdin=subprocess.PIPE)
         # trial 1: Enter, 12.5 cm; trial 2: Enter, no distance
         code, stdout, stderr = finish(proc, stdin="\n12.5\n\n\n")
         events = uno.snapshot()
@@ -231,6 +243,58 @@ def test_hardware_campaign_with_the_firmware_in_simavr(ros_env: rosproc.RosEnv,
         assert len(bag["applied/valve_states"]) >= 1, bag.keys()
     summary = rows(out / "summary.csv")
     assert summary[0]["n"] == "1" and summary[0]["std_speed_m_s"] == ""
+
+
+@pytest.mark.firmware
+def test_hardware_campaign_measures_from_a_tracker(ros_env: rosproc.RosEnv,
+                                                   tmp_path: Path) -> None:
+    """With tracker_topic the speed comes from its poses (here a PoseStamped from the test,
+    2 cm/s along the body's axis, stamped on the system clock) by the model's metric."""
+    import threading
+    import time
+
+    from geometry_msgs.msg import PoseStamped
+
+    uno = _with_firmware(tmp_path)
+    probe = rosproc.Probe(ros_env.domain_id, "tracker")
+    running = threading.Event()
+    running.set()
+    pub = probe.publisher("tracker", PoseStamped)
+    t_start = time.time()
+
+    def publish() -> None:  # a camera at 50 Hz: x = 2 cm/s * t, heading +x
+        while running.is_set():
+            now = time.time()
+            msg = PoseStamped()
+            msg.header.stamp.sec, frac = int(now), now - int(now)
+            msg.header.stamp.nanosec = int(frac * 1e9)
+            msg.header.frame_id = "camera"
+            msg.pose.position.x = 0.02 * (now - t_start)
+            msg.pose.orientation.w = 1.0
+            pub.publish(msg)
+            time.sleep(0.02)
+
+    thread = threading.Thread(target=publish, daemon=True)
+    thread.start()
+    try:
+        out = tmp_path / "tracked"
+        proc = campaign(ros_env, tmp_path, {**ROBOT_PROTOCOL, "tracker_topic": "tracker"}, out,
+                        *_hardware_args(uno), stdin=subprocess.PIPE)
+        code, stdout, stderr = finish(proc, stdin="\n12.5\n\n\n")
+    finally:
+        running.clear()
+        thread.join(timeout=5)
+        probe.close()
+        uno.stop()
+    assert code == 0, stdout + stderr
+    assert "tracker_topic tracker: geometry_msgs/msg/PoseStamped" in stdout, stdout
+    trials = rows(out / "trials.csv")
+    assert [(r["source"], r["status"]) for r in trials] == [("tracker", "complete")] * 2
+    for r in trials:
+        assert float(r["speed_m_s"]) == pytest.approx(0.02, rel=0.02), r
+        assert "tracker" in read_bag(out / r["bag"])
+    assert float(trials[0]["distance_m"]) == pytest.approx(0.125)  # the operator's, typed
+    assert float(trials[1]["distance_m"]) == pytest.approx(0.03, rel=0.05)  # the tracker's
 
 
 def fh_profile_pins() -> Sequence[int]:

@@ -24,13 +24,13 @@ from tests import rosproc
 pytestmark = [pytest.mark.ros, pytest.mark.colcon]
 
 PACKAGE = "snake_control"
-EXECUTABLES = ("gait", "sim", "bridge", "bringup")
+EXECUTABLES = ("gait", "sim", "bridge", "bringup", "campaign")
 #: What the lab's ROS 2 provides (the `ros` extra), colcon, and the runtime dependencies.
 VENV_PACKAGES = ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces",
                  "colcon-common-extensions", "ros-jazzy-ament-package",
                  # Ubuntu 24.04's python3-setuptools (Jazzy's); newer Pythons' venvs have none
                  "setuptools~=68.1",
-                 "numpy", "numba", "scipy", "pyyaml", "matplotlib", "pyserial"]
+                 "numpy", "numba", "scipy", "pyyaml", "matplotlib", "pyserial", "rosbags"]
 #: Variables of this test's own environment that must not leak into the lab's.
 LEAKING = ("PYTHONPATH", "VIRTUAL_ENV", "AMENT_PREFIX_PATH", "COLCON_PREFIX_PATH",
            "CMAKE_PREFIX_PATH", "PYTHONHOME")

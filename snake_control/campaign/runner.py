@@ -55,6 +55,7 @@ from snake_control.campaign.results import (
     write_trials,
 )
 from snake_control.campaign.speed import Pose2D, trial_speed, yaw_from_quaternion
+from snake_msgs_py.contract import TOPIC_GAIT_NEXT_EVENT
 
 PACKAGE = "snake_control"
 DEFAULT_CONFIG = "campaign_paper.yaml"
@@ -178,6 +179,8 @@ class StackRecorder:
                                + " or ".join(TRACKER_TYPES))
         self.topics[topic] = types[0]
         self._subscribe(topic, types[0], STATE_QOS)
+        self.wait_for(lambda: self.latest_pose_t > -math.inf, timeout,
+                      f"a first pose on tracker_topic {topic}")
         return types[0]
 
     def _spin(self) -> None:
@@ -252,6 +255,10 @@ class StackRecorder:
                       timeout, "the gait, the " + ("simulation" if self.sim else "bridge")
                       + " and the campaign did not discover each other")
         if self.sim:
+            # lockstep: the gait's announcements must reach the simulation from the first trial
+            self.wait_for(lambda: n.count_publishers(TOPIC_GAIT_NEXT_EVENT) >= 1
+                          and n.count_subscribers(TOPIC_GAIT_NEXT_EVENT) >= 1, timeout,
+                          f"the gait and the simulation did not discover {TOPIC_GAIT_NEXT_EVENT}")
             gait_ns = n.get_namespace()
             self.wait_for(lambda: any(i.node_name == GAIT_NODE and i.node_namespace == gait_ns
                                       for i in n.get_subscriptions_info_by_topic("/clock"))

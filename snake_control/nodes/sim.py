@@ -355,7 +355,7 @@ class SimNode(StackNode):
     def _held(self, wall: float) -> bool:
         """Whether the clock must wait (lockstep); releases it once the gait has answered."""
         if not self._at_hold:
-            if self.sim.time < self._fresh_limit() - 1e-9:
+            if self.sim.time + self.step_s <= self._fresh_limit() + 1e-9:  # room for a step
                 self._stale_since = None
                 return False
             if self._stale_since is None:
@@ -396,8 +396,12 @@ class SimNode(StackNode):
         target = self._sim0 + (wall - self._wall0) * self.rtf
         steps = max(1, math.floor((target - self.sim.time) / self.step_s + 1e-9))
         steps = min(steps, self._max_steps)
-        span = min(steps * self.step_s, self._hold - self.sim.time,
-                   self._fresh_limit() - self.sim.time)
+        # whole steps up to the freshness limit (the clock stays on the edges' grid, as the
+        # offline run's steps do), and exactly up to the gait's next edge
+        limit = self._fresh_limit()
+        if math.isfinite(limit):
+            steps = min(steps, math.floor((limit - self.sim.time) / self.step_s + 1e-9))
+        span = min(steps * self.step_s, self._hold - self.sim.time)
         if span > 0.0:
             self.sim.advance(span)
         if self.lockstep and self.sim.time >= self._hold - 1e-9:
