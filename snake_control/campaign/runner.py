@@ -66,6 +66,8 @@ EXIT_INTERRUPTED = 130
 #: Wall seconds to wait for a service answer or a condition during a trial.
 CALL_TIMEOUT_S = 20.0
 POLL_S = 0.02
+#: Wall seconds to wait, after a trial on the robot, for the tracker's pose of its end.
+TRACKER_WAIT_S = 2.0
 #: Most simulation ticks (and /clock messages, which the gait follows) per wall second.
 CLOCK_RATE_HZ = 500.0
 #: The simulation's odom, link_poses, joint_states and applied/* rate (wall Hz).
@@ -148,6 +150,7 @@ class StackRecorder:
         self.bag: TrialBag | None = None
         self.poses: list[Pose2D] | None = None
         self.latest_pose_t = -math.inf
+        self.last_pose: Pose2D | None = None
         self._clock_qos = CLOCK_QOS
         for topic, msgtype in topics.items():
             self._subscribe(topic, msgtype, COMMAND_QOS)
@@ -195,6 +198,7 @@ class StackRecorder:
             bag = self.bag
             if pose is not None:
                 self.latest_pose_t = max(self.latest_pose_t, pose.t)
+                self.last_pose = pose
                 if self.poses is not None:
                     self.poses.append(pose)
         if bag is not None:
@@ -212,8 +216,11 @@ class StackRecorder:
     # --- trials -------------------------------------------------------------------------------
 
     def start_trial(self, bag: TrialBag) -> None:
+        """Record into `bag`; on the robot the poses start with the tracker's newest so far
+        (where the robot stands; the simulation publishes its reset state itself)."""
         with self.lock:
-            self.bag, self.poses = bag, []
+            self.bag = bag
+            self.poses = [] if self.sim or self.last_pose is None else [self.last_pose]
 
     def end_trial(self) -> list[Pose2D]:
         with self.lock:
@@ -454,6 +461,10 @@ class Stack:
             if self.hardware:
                 rec.wait_for(lambda: time.time() >= end, c.duration_s + CALL_TIMEOUT_S,
                              "the trial's end", stop)
+                if c.tracker_topic:  # a pose at or after the end, if the tracker has one
+                    with contextlib.suppress(TimeoutError):
+                        rec.wait_for(lambda: rec.latest_pose_t >= end, TRACKER_WAIT_S,
+                                     "a tracker pose after the trial's end", stop)
             else:
                 # sim time runs at real_time_factor; a slow machine runs it slower
                 rec.wait_for(lambda: rec.now() >= end + 0.05,
