@@ -28,7 +28,9 @@ def test_reset_is_refused_while_driven_then_restores_the_start_state(procs, prob
         valves_to_msg,
     )
 
-    procs.executable("sim", "-p", "use_sim_time:=true", "-p", "real_time_factor:=5.0")
+    # a long watchdog: the command stays fresh however late the probe's call comes
+    procs.executable("sim", "-p", "use_sim_time:=true", "-p", "real_time_factor:=5.0",
+                     "-p", "command_timeout_s:=10.0")
     odom = probe.record("odom", Odometry, STATE_QOS)
     valves = probe.publisher(TOPIC_VALVE_STATES, UInt8MultiArray, COMMAND_QOS)
     pressures = probe.publisher(TOPIC_PRESSURE_SETPOINTS, Float64MultiArray, COMMAND_QOS)

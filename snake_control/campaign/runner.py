@@ -66,12 +66,16 @@ EXIT_INTERRUPTED = 130
 #: Wall seconds to wait for a service answer or a condition during a trial.
 CALL_TIMEOUT_S = 20.0
 POLL_S = 0.02
+#: How often a trial on the simulation tries to start the gait exactly at the reset.
+START_ATTEMPTS = 10
+#: Reader queue of each of the campaign's subscriptions (messages).
+RECORDER_DEPTH = 2000
 #: Wall seconds to wait, after a trial on the robot, for the tracker's pose of its end.
 TRACKER_WAIT_S = 2.0
 #: Most simulation ticks (and /clock messages, which the gait follows) per wall second.
 CLOCK_RATE_HZ = 500.0
 #: The simulation's odom, link_poses, joint_states and applied/* rate (wall Hz).
-STATE_RATE_HZ = 50
+STATE_RATE_HZ = 20
 
 #: Bagged topics: name -> (message type, as rosbag2 names it). The stack's whole contract but
 #: `markers` (RViz drawing, rebuilt from link_poses) and /clock (every stamp carries it).
@@ -131,9 +135,10 @@ class StackRecorder:
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.parameter import Parameter
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
 
-        from snake_msgs_py.messages import CLOCK_QOS, COMMAND_QOS
+        from snake_msgs_py.messages import COMMAND_QOS
 
         self.sim = sim
         self.children = list(children)
@@ -151,9 +156,16 @@ class StackRecorder:
         self.poses: list[Pose2D] | None = None
         self.latest_pose_t = -math.inf
         self.last_pose: Pose2D | None = None
-        self._clock_qos = CLOCK_QOS
+        # The stack's reliable QoS with a deep reader queue: a busy campaign process (many
+        # messages a second at a high factor) takes them late but loses none; the tracker's
+        # subscription is best effort, which matches a camera's publisher of either kind.
+        self._qos = QoSProfile(reliability=COMMAND_QOS.reliability,
+                               durability=COMMAND_QOS.durability,
+                               history=HistoryPolicy.KEEP_LAST, depth=RECORDER_DEPTH)
+        self._tracker_qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
+                                       history=HistoryPolicy.KEEP_LAST, depth=RECORDER_DEPTH)
         for topic, msgtype in topics.items():
-            self._subscribe(topic, msgtype, COMMAND_QOS)
+            self._subscribe(topic, msgtype, self._qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
@@ -167,8 +179,6 @@ class StackRecorder:
 
     def add_tracker(self, timeout: float) -> str:
         """Find the tracker topic's type (PoseStamped or Odometry) and record it; its type."""
-        from snake_msgs_py.messages import STATE_QOS
-
         topic = self.pose_topic
         types: list[str] = []
 
@@ -181,7 +191,7 @@ class StackRecorder:
             raise RuntimeError(f"tracker_topic {topic} carries {types[0]}; allowed: "
                                + " or ".join(TRACKER_TYPES))
         self.topics[topic] = types[0]
-        self._subscribe(topic, types[0], STATE_QOS)
+        self._subscribe(topic, types[0], self._tracker_qos)
         self.wait_for(lambda: self.latest_pose_t > -math.inf, timeout,
                       f"a first pose on tracker_topic {topic}")
         return types[0]
@@ -451,12 +461,24 @@ class Stack:
             operator.ready(key, index, total)
         rec.start_trial(TrialBag(out / bag_rel, rec.topics))
         t0: float | None = None
+        reset_at = math.nan
         try:
-            reset_at = rec.reset_sim(stop) if not self.hardware else math.nan
-            t0 = rec.enable(True, stop)
-            if abs(t0 - reset_at) > 1e-6:  # lockstep holds the clock from the reset on
-                say(f"snake-campaign: {key.describe()}: the gait started at t = {t0:.6f} s, "
-                    f"the simulation was reset at t = {reset_at:.6f} s", err=True)
+            if self.hardware:
+                t0 = rec.enable(True, stop)
+            else:
+                # lockstep holds the clock at the reset until the gait starts; the gait's
+                # pattern must start there too, which it does unless its clock (a /clock
+                # behind) is not there yet: then stop, reset and start again
+                for _ in range(START_ATTEMPTS):
+                    reset_at = rec.reset_sim(stop)
+                    t0 = rec.enable(True, stop)
+                    if abs(t0 - reset_at) <= 1e-6:
+                        break
+                    rec.enable(False)
+                else:
+                    say(f"snake-campaign: {key.describe()}: the gait started at t = {t0:.6f} "
+                        f"s, the simulation was reset at t = {reset_at:.6f} s", err=True)
+            assert t0 is not None
             end = t0 + c.duration_s
             if self.hardware:
                 rec.wait_for(lambda: time.time() >= end, c.duration_s + CALL_TIMEOUT_S,
@@ -481,6 +503,9 @@ class Stack:
             rec.end_trial()
             raise
         poses = rec.end_trial()
+        assert t0 is not None
+        if not self.hardware:  # the poses of the robot before its reset are not this trial's
+            poses = [p for p in poses if p.t >= reset_at - 1e-6]
         measured = trial_speed(poses, t0, c.duration_s, c.period)
         if not self.hardware:
             return TrialRow(key, c.duration_s, measured.speed_m_s, measured.distance_m,
