@@ -1,19 +1,25 @@
-"""Fixed-step integration of the model: a two-stage Rosenbrock-W method (ROS2).
+"""Fixed-step integration of the model: the four-stage Rosenbrock-W method ROS34PW2.
 
 Why this scheme: joints 3 and 6 carry a damper of 1000 N*m*s/rad on links of inertia ~1e-5
 kg*m^2, and the smooth-sign friction has a slope of m g mu / v_s ~ 100 N*s/m on 0.02 kg, so an
-explicit method would need steps of nanoseconds. ROS2 (Verwer et al., SIAM J. Sci. Comput.
-1999) treats the dissipative terms implicitly through W = M - gamma h dQ/dq_dot, is L-stable
-with gamma = 1 + 1/sqrt(2), and keeps order 2 for any approximation of the Jacobian, so the
-soft joint springs and the centripetal terms can stay explicit. Each step costs two force
-evaluations and two 11 x 11 Cholesky factorizations; measured accuracy is in the README.
+explicit method would need steps of nanoseconds. A Rosenbrock-W method treats the dissipative
+terms implicitly through one matrix per step, W = M - gamma h Dmp (Dmp = dQ/dq_dot), solves
+only linear systems, and keeps its order for any approximation of the Jacobian, so the soft
+joint springs and the velocity-product terms can stay explicit. ROS34PW2 (Rang & Angermann,
+BIT 45, 2005) is of order 3 as a W-method, L-stable and stiffly accurate. It replaced the
+two-stage, order-2 Rosenbrock-W method of Verwer et al. (SIAM J. Sci. Comput. 1999) because at
+the same 1 ms step it is within 0.25 % of a tight-tolerance solve where the two-stage method
+was 1.9 % off; an error-controlled step did worse than either fixed step (the measurements are
+in docs/simulator-accuracy.md). Each step costs four evaluations of the model (by
+`model.mass_and_forces_into`), one of Dmp and five 11 x 11 Cholesky factorizations.
 
 The drive enters as six actuator forces A_s w_k(t), evaluated by `drive_forces` from a small
 array `dp` whose meaning depends on `mode`:
 - TANH: dp = [A, epsilon, T, psi_0 .. psi_5]  (the paper's eq. 13)
 - VALVES: dp = [t0, tau, tau_r, k_A (N/Pa), v_0..v_5, w_0..w_5, P*_0..P*_2, P_0..P_2]
   chamber drive w_k and regulator pressure P_s follow their targets v_k, P*_s (held constant
-  from t0) with first-order lags, solved exactly.
+  from t0) with first-order lags, solved exactly. The targets change only between calls (the
+  gait's switching times, or a new command), so every step sees a smooth right-hand side.
 """
 
 from __future__ import annotations
@@ -27,14 +33,27 @@ from snake_sim.model import (
     NQ,
     A,
     B,
-    generalized_forces,
     lever_arms,
-    link_jacobians,
-    mass_matrix,
+    mass_and_forces_into,
+    mass_coefficients,
 )
 from snake_sim.params import N_ACTUATORS, N_SEGMENTS
 
-GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+# ROS34PW2: W k_i = h f(t + c_i h, y + sum_j ALPHA_ij k_j) + h T sum_j GAMMA_ij k_j,
+# W = I - GAMMA_DIAG h T, y_new = y + sum_i B_i k_i (Rang & Angermann 2005, table 4).
+GAMMA_DIAG = 0.435866521508459
+STAGES = 4
+ALPHA = np.array([[0.0, 0.0, 0.0],
+                  [0.87173304301691801, 0.0, 0.0],
+                  [0.84457060015369423, -0.11299064236484185, 0.0],
+                  [0.0, 0.0, 1.0]])
+GAMMA = np.array([[0.0, 0.0, 0.0],
+                  [-0.87173304301691801, 0.0, 0.0],
+                  [-0.90338057013044082, 0.054180672388095326, 0.0],
+                  [0.24212380706095346, -1.2232505839045147, 0.54526025533510214]])
+B_WEIGHTS = np.array([0.24212380706095346, -1.2232505839045147, 1.5452602553351020,
+                      0.435866521508459])
+C_NODES = np.array([0.0, 0.87173304301691801, 0.73157995778885238, 1.0])
 
 TANH = 0
 VALVES = 1
@@ -80,71 +99,98 @@ def drive_forces(t: float, mode: int, dp: np.ndarray) -> np.ndarray:
     return F
 
 
-@njit(cache=True)
-def cholesky_solve(L: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Solve (L L^T) x = rhs for x, L from `cholesky`."""
-    n = rhs.shape[0]
-    y = np.empty(n)
-    for i in range(n):
-        s = rhs[i]
-        for j in range(i):
-            s -= L[i, j] * y[j]
-        y[i] = s / L[i, i]
-    x = np.empty(n)
-    for i in range(n - 1, -1, -1):
-        s = y[i]
-        for j in range(i + 1, n):
-            s -= L[j, i] * x[j]
-        x[i] = s / L[i, i]
-    return x
+@njit(cache=True, error_model="numpy")
+def cholesky_in_place(A: np.ndarray) -> None:
+    """Overwrite the lower triangle of a symmetric positive definite A with L, L L^T = A.
 
-
-@njit(cache=True)
-def cholesky(A: np.ndarray) -> np.ndarray:
-    """Lower-triangular L with L L^T = A, for a symmetric positive definite A."""
+    In place because the integrator factorizes five matrices a step (no allocation).
+    """
     n = A.shape[0]
-    L = np.zeros((n, n))
     for j in range(n):
         s = A[j, j]
         for k in range(j):
-            s -= L[j, k] * L[j, k]
-        L[j, j] = math.sqrt(s)
+            s -= A[j, k] * A[j, k]
+        A[j, j] = math.sqrt(s)
         for i in range(j + 1, n):
             s = A[i, j]
             for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / L[j, j]
-    return L
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / A[j, j]
 
 
-@njit(cache=True)
-def ros2_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: int, dp: np.ndarray,
-              par: np.ndarray, coef: np.ndarray, friction_on: bool) -> None:
-    """Advance (q, v) in place from t to t + h.
+@njit(cache=True, error_model="numpy")
+def cholesky_solve_in_place(L: np.ndarray, x: np.ndarray) -> None:
+    """Overwrite x (the right-hand side) with the solution of (L L^T) x = rhs, L's lower
+    triangle from `cholesky_in_place`."""
+    n = x.shape[0]
+    for i in range(n):
+        s = x[i]
+        for j in range(i):
+            s -= L[i, j] * x[j]
+        x[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for j in range(i + 1, n):
+            s -= L[j, i] * x[j]
+        x[i] = s / L[i, i]
 
-    With y = (q, v) and the Jacobian approximated by [[0, I], [0, M^-1 Dmp]], each stage's
-    22 x 22 system reduces to one 11 x 11 system with W = M - gamma h Dmp.
+
+@njit(cache=True, error_model="numpy")
+def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: int,
+                      dp: np.ndarray, par: np.ndarray, coef: np.ndarray, K: np.ndarray,
+                      C2: np.ndarray, friction_on: bool) -> None:
+    """Advance (q, v) in place from t to t + h by one ROS34PW2 step.
+
+    With y = (q, q_dot) and the Jacobian approximated by T = [[0, I], [0, M0^-1 Dmp]] (M0, Dmp
+    at the step's start), each stage's 22 x 22 system reduces to one 11 x 11 system:
+    (M0 - gamma h Dmp) kv_i = h M0 M_i^-1 Q_i + h Dmp sv_i, kq_i = h (v_i + sv_i) + gamma h kv_i,
+    with sv_i = sum_j GAMMA_ij kv_j and (q_i, v_i, M_i, Q_i) at the stage's point.
     """
-    gh = GAMMA * h
-    H = link_jacobians(q, par, coef)
-    M = mass_matrix(par, H)
-    Q, Dmp = generalized_forces(q, v, drive_forces(t, mode, dp), par, coef, H, friction_on,
-                                True)
-    LW = cholesky(M - gh * Dmp)
-    kv1 = cholesky_solve(LW, Q)
-    kq1 = v + gh * kv1
-    q2 = q + h * kq1
-    v2 = v + h * kv1
-    H2 = link_jacobians(q2, par, coef)
-    M2 = mass_matrix(par, H2)
-    Q2, _ = generalized_forces(q2, v2, drive_forces(t + h, mode, dp), par, coef, H2,
-                               friction_on, False)
-    acc2 = cholesky_solve(cholesky(M2), Q2)
-    kv2 = cholesky_solve(LW, M @ (acc2 - 2.0 * kv1))
-    kq2 = (v2 - 2.0 * kq1) + gh * kv2
-    for i in range(NQ):
-        q[i] += h * (1.5 * kq1[i] + 0.5 * kq2[i])
-        v[i] += h * (1.5 * kv1[i] + 0.5 * kv2[i])
+    gh = GAMMA_DIAG * h
+    # one allocation for every array of the step: M0, Dmp, M_i, W; k_i; Q, stage point, sums
+    buf = np.empty((4 * NQ + 2 * STAGES + 4 + 6, NQ))
+    M0, Dmp, Ms, LW = buf[:NQ], buf[NQ:2 * NQ], buf[2 * NQ:3 * NQ], buf[3 * NQ:4 * NQ]
+    row = 4 * NQ
+    kq, kv = buf[row:row + STAGES], buf[row + STAGES:row + 2 * STAGES]
+    row += 2 * STAGES
+    Q, qs, vs, sv = buf[row], buf[row + 1], buf[row + 2], buf[row + 3]
+    work = buf[row + 4:]
+    mass_and_forces_into(q, v, drive_forces(t, mode, dp), par, coef, K, C2, friction_on, True,
+                         M0, Q, Dmp, work)
+    for r in range(NQ):
+        for col in range(NQ):
+            LW[r, col] = M0[r, col] - gh * Dmp[r, col]
+    cholesky_in_place(LW)
+    for i in range(STAGES):
+        for n in range(NQ):
+            qs[n] = q[n]
+            vs[n] = v[n]
+            sv[n] = 0.0
+            for j in range(i):
+                qs[n] += ALPHA[i, j] * kq[j, n]
+                vs[n] += ALPHA[i, j] * kv[j, n]
+                sv[n] += GAMMA[i, j] * kv[j, n]
+        kvi = kv[i]
+        if i == 0:
+            for n in range(NQ):
+                kvi[n] = h * Q[n]
+        else:
+            mass_and_forces_into(qs, vs, drive_forces(t + C_NODES[i] * h, mode, dp), par, coef,
+                                 K, C2, friction_on, False, Ms, Q, Dmp, work)
+            cholesky_in_place(Ms)
+            cholesky_solve_in_place(Ms, Q)  # Q := M_i^-1 Q_i
+            for n in range(NQ):
+                s = 0.0
+                for j in range(NQ):
+                    s += M0[n, j] * Q[j] + Dmp[n, j] * sv[j]
+                kvi[n] = h * s
+        cholesky_solve_in_place(LW, kvi)
+        for n in range(NQ):
+            kq[i, n] = h * (vs[n] + sv[n]) + gh * kvi[n]
+    for i in range(STAGES):
+        for n in range(NQ):
+            q[n] += B_WEIGHTS[i] * kq[i, n]
+            v[n] += B_WEIGHTS[i] * kv[i, n]
 
 
 @njit(cache=True)
@@ -158,9 +204,10 @@ def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, m
     written.
     """
     coef = lever_arms(par[A], par[B])
+    K, C2 = mass_coefficients(coef)
     rows = 0
     for n in range(n_steps):
-        ros2_step(q, v, t0 + n * h, h, mode, dp, par, coef, friction_on)
+        rosenbrock_w_step(q, v, t0 + n * h, h, mode, dp, par, coef, K, C2, friction_on)
         if sample_every > 0 and (n + 1) % sample_every == 0 and rows < out_q.shape[0]:
             out_q[rows, :] = q
             out_v[rows, :] = v

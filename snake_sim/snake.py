@@ -17,7 +17,7 @@ from snake_sim import integrator as integ
 from snake_sim import model
 from snake_sim.params import N_ACTUATORS, N_SEGMENTS, RobotParams
 
-#: Integrator step (s). The README gives its measured accuracy and cost.
+#: Integrator step (s). docs/simulator-accuracy.md gives its measured accuracy and cost.
 DEFAULT_DT = 1e-3
 #: Largest setpoint the simulated regulators accept: the ITV2050's 0.9 MPa.
 DEFAULT_MAX_PRESSURE_PA = 0.9 * PA_PER_MPA

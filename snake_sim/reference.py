@@ -1,0 +1,116 @@
+"""A tight-tolerance solve of the same equations, to measure the integrator against.
+
+SciPy's Radau IIA (order 5, error-controlled) on y = (q, q_dot), q_ddot = M(q)^-1 Q(q, q_dot, t),
+with the same compiled model and drive functions the integrator uses. The valve drive is solved
+piece by piece between the gait's switching times, so no step of the reference straddles a
+switch; each piece starts from the chamber and regulator state at its switching time, as
+`ValveSnake` does. Slow (seconds of wall time per simulated second): for tests and benchmarks.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from numba import njit
+from scipy.integrate import solve_ivp
+
+from snake_msgs_py.contract import PA_PER_MPA
+from snake_sim import integrator as integ
+from snake_sim import model
+from snake_sim.gait import actuator_phases, edge_times, valve_pattern
+from snake_sim.params import N_ACTUATORS, N_SEGMENTS, RobotParams
+from snake_sim.simulate import SAMPLE_DT, Result, _params_for, _samples, _signal_order
+
+DEFAULT_RTOL = 1e-8
+
+
+@njit(cache=True)
+def state_derivative(t: float, y: np.ndarray, mode: int, dp: np.ndarray, par: np.ndarray,
+                     coef: np.ndarray) -> np.ndarray:
+    """dy/dt for y = (q, q_dot), friction on."""
+    q, v = y[:model.NQ], y[model.NQ:]
+    H = model.link_jacobians(q, par, coef)
+    Q, _ = model.generalized_forces(q, v, integ.drive_forces(t, mode, dp), par, coef, H, True,
+                                    False)
+    out = np.empty(2 * model.NQ)
+    out[:model.NQ] = v
+    out[model.NQ:] = np.linalg.solve(model.mass_matrix(par, H), Q)
+    return out
+
+
+
+def _solve(y0: np.ndarray, t0: float, t1: float, mode: int, dp: np.ndarray, par: np.ndarray,
+           coef: np.ndarray, t_eval: np.ndarray, rtol: float) -> tuple[np.ndarray, np.ndarray]:
+    """(y at t1, y at each of t_eval) over one smooth piece [t0, t1]; t_eval within it."""
+    times = np.append(t_eval, t1) if not len(t_eval) or t_eval[-1] < t1 else t_eval
+    sol = solve_ivp(lambda t, y: state_derivative(t, y, mode, dp, par, coef), (t0, t1), y0,
+                    method="Radau", t_eval=times, rtol=rtol, atol=rtol * 1e-3)
+    if not sol.success:
+        raise RuntimeError(f"reference solve failed on [{t0:g}, {t1:g}] s: {sol.message}")
+    ys = np.asarray(sol.y.T)
+    return ys[-1], ys[:len(t_eval)]
+
+
+def reference_tanh(amplitude: float, duration: float, direction: str = "forward",
+                   params: RobotParams | None = None, rtol: float = DEFAULT_RTOL) -> Result:
+    """What `run_tanh` computes, solved to rtol."""
+    p = _params_for(params or RobotParams(), direction)
+    par = model.pack_params(p)
+    coef = model.lever_arms(p.a, p.b)
+    dp = np.array([amplitude, p.epsilon, p.period,
+                   *actuator_phases(p.shift_percent, _signal_order(direction))], dtype=float)
+    n = _samples(duration)
+    t = np.arange(n + 1) * SAMPLE_DT
+    y0 = np.concatenate([model.straight_state(), np.zeros(model.NQ)])
+    _, ys = _solve(y0, 0.0, float(t[-1]), integ.TANH, dp, par, coef, t, rtol)
+    info = {"drive": "tanh", "amplitude_N": float(amplitude), "direction": direction,
+            "rtol": rtol}
+    return Result(t, ys[:, :model.NQ], p, info)
+
+
+def reference_valves(pressure_mpa: float, duration: float, direction: str = "forward",
+                     params: RobotParams | None = None, rtol: float = DEFAULT_RTOL) -> Result:
+    """What `run_valves` computes, solved to rtol piece by piece between the switches."""
+    p = _params_for(params or RobotParams(), direction)
+    par = model.pack_params(p)
+    coef = model.lever_arms(p.a, p.b)
+    order = _signal_order(direction)
+    n = _samples(duration)
+    t = np.arange(n + 1) * SAMPLE_DT
+    t_end = float(t[-1])
+    bounds = [0.0, *[float(e) for e in edge_times(0.0, t_end, p.period, p.shift_percent, order)
+                     if e < t_end - 1e-12], t_end]
+    setpoints = np.full(N_SEGMENTS, pressure_mpa * PA_PER_MPA)
+    w = -np.ones(N_ACTUATORS)
+    pressure = np.zeros(N_SEGMENTS)
+    y = np.concatenate([model.straight_state(), np.zeros(model.NQ)])
+    rows: list[np.ndarray] = []
+    for t0, t1 in itertools.pairwise(bounds):
+        valves = valve_pattern(t0 + 1e-9, p.period, p.shift_percent, order)
+        targets = [1.0 if s else -1.0 for s in valves]
+        dp = np.array([t0, p.chamber_lag, p.regulator_lag, p.k_A / PA_PER_MPA, *targets, *w,
+                       *setpoints, *pressure])
+        # samples in [t0, t1); the last piece also takes t1
+        inside = t[(t >= t0 - 1e-12) & ((t < t1 - 1e-12) | (t1 == t_end))]
+        y_end, ys = _solve(y, t0, t1, integ.VALVES, dp, par, coef, inside, rtol)
+        rows.append(ys)
+        y = y_end
+        w, pressure = integ.chamber_state(t1, dp)
+    q = np.concatenate(rows)[:, :model.NQ]
+    if q.shape[0] != n + 1:
+        raise RuntimeError(f"reference sampled {q.shape[0]} rows, expected {n + 1}")
+    info = {"drive": "valves", "pressure_MPa": float(pressure_mpa), "direction": direction,
+            "rtol": rtol}
+    return Result(t, q, p, info)
+
+
+def com_error_m(run: Result, ref: Result) -> float:
+    """Distance (m) between the centres of mass of two runs at their last sample."""
+    return float(np.linalg.norm(run.com[-1] - ref.com[-1]))
+
+
+def speed_error(run: Result, ref: Result) -> float:
+    """|speed - reference| (m/s)."""
+    return abs(run.speed_m_s - ref.speed_m_s)
+
