@@ -37,6 +37,8 @@ setup(
         # Only for machines without ROS 2 from apt: the Jazzy wheels from PyPI.
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         "test": ["pytest>=7", "hypothesis>=6", "ruff>=0.5", "mypy>=1.8", "types-PyYAML"],
+        # Only for benchmarks/bench_simulator.py: the side-by-side speed ratio against MuJoCo.
+        "bench": ["mujoco>=3.2"],
     },
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),

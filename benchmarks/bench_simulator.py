@@ -1,98 +1,188 @@
-"""Simulator speed and accuracy; prints figures (targets from the simulator issue).
+"""Simulator accuracy and speed; prints figures (targets from the simulator issue).
 
-1. Wall seconds per simulated second of a 60 s forward run at A = 20 N, default settings, on
-   one core (target <= 0.01).
-2. That run's speed against the same equations solved by SciPy's Radau at rtol 1e-8
-   (target: within 1 %), and against other steps of the same integrator.
-3. Wall time of the default sweep, 2 directions x 8 amplitudes x 20 s (target <= 20 s).
+1. Accuracy at the default settings, every drive (tanh at 20 N, valves at 0.55 MPa) and
+   direction: speed error (%) and centre-of-mass error (mm) after 20 s against SciPy's Radau at
+   rtol 1e-8 on the same equations, the valve drive solved piece by piece between its switching
+   times (snake_sim.reference). Target: within 0.5 % (0.025 mm/s below 5 mm/s) and 1 mm.
+2. Wall seconds per simulated second of 60 s runs at the default settings, on one core.
+3. Speed as a ratio, measured side by side in this run on one core: MuJoCo (PyPI `mujoco`, the
+   `bench` extra) on a 9-capsule planar chain with hinge springs and dampers and ground contact,
+   implicitfast at 1 ms, against this simulator, for the same simulated time. Target: >= 3x.
+4. Wall time of the default sweep, 2 directions x 8 amplitudes x 20 s.
 
-Run: python benchmarks/bench_simulator.py [--quick]   (--quick skips the Radau reference)
+Absolute timings on a shared machine drift by half from hour to hour; the ratio in 3 does not
+depend on that as much, since both sides run interleaved on the same core.
+
+Run: python benchmarks/bench_simulator.py [--quick]   (--quick skips the 20 s references)
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
+import statistics
 import time
+from collections.abc import Callable
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
-from snake_sim import integrator as integ
-from snake_sim import model
-from snake_sim.gait import actuator_phases
-from snake_sim.metrics import undulation_speed
-from snake_sim.params import RobotParams
-from snake_sim.simulate import SAMPLE_DT, run_tanh
+from snake_sim.reference import DEFAULT_RTOL, reference_tanh, reference_valves
+from snake_sim.simulate import DIRECTIONS, Result, run_tanh, run_valves
+from snake_sim.snake import DEFAULT_DT
 from snake_sim.sweep import sweep
 
-AMPLITUDE, DURATION = 20.0, 60.0
+AMPLITUDE_N, PRESSURE_MPA = 20.0, 0.55
+ACCURACY_S, TIMING_S, RATIO_S = 20.0, 60.0, 20.0
+
+# The MuJoCo side: nine capsules of this robot's size and mass on a planar base (slides x, y
+# and z, so gravity presses the chain on the floor, and a hinge about z), eight hinges with this
+# robot's springs and dampers, the floor in contact (two contacts per capsule), and a travelling
+# wave of joint torques so that the chain moves.
+MJCF_LINK = """
+<body name="link{i}" pos="{x} 0 0">
+  {joint}
+  <geom type="capsule" fromto="-0.018 0 0 0.018 0 0" size="0.008" mass="0.02"/>
+  {child}
+</body>"""
 
 
-def reference_speed(rtol: float) -> tuple[float, float]:
-    """Speed from SciPy Radau on y = (q, q_dot), q_ddot = M^-1 Q; returns (speed, wall s)."""
-    par = model.pack_params(RobotParams())
-    coef = model.lever_arms(par[model.A], par[model.B])
-    dp = np.array([AMPLITUDE, 2.0, 2.0, *actuator_phases(33.0)])
+def mujoco_chain_xml() -> str:
+    stiffness = (0.6, 0.8, 0.0, 0.6, 0.8, 0.0, 0.6, 0.8)
+    damping = (0.2, 0.2, 1000.0, 0.2, 0.2, 1000.0, 0.2, 0.2)
+    body = ""
+    for i in range(8, -1, -1):
+        if i == 0:
+            joint = ('<joint name="x" type="slide" axis="1 0 0"/>'
+                     '<joint name="y" type="slide" axis="0 1 0"/>'
+                     '<joint name="z" type="slide" axis="0 0 1"/>'
+                     '<joint name="yaw" type="hinge" axis="0 0 1"/>')
+        else:
+            joint = (f'<joint name="j{i}" type="hinge" axis="0 0 1" pos="-0.018 0 0" '
+                     f'stiffness="{stiffness[i - 1]}" damping="{damping[i - 1]}"/>')
+        body = MJCF_LINK.format(i=i, x=0.0 if i == 0 else 0.036, joint=joint, child=body)
+    motors = "".join(f'<motor joint="j{i}" gear="1"/>' for i in range(1, 9))
+    return f"""<mujoco>
+  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81"/>
+  <worldbody>
+    <geom type="plane" size="5 5 0.1" friction="0.4 0.005 0.0001"/>
+    <frame pos="0 0 0.008">{body}</frame>
+  </worldbody>
+  <actuator>{motors}</actuator>
+</mujoco>"""
 
-    def rhs(t: float, y: np.ndarray) -> np.ndarray:
-        q, v = y[:11], y[11:]
-        H = model.link_jacobians(q, par, coef)
-        Q, _ = model.generalized_forces(q, v, integ.drive_forces(t, integ.TANH, dp), par, coef,
-                                        H, True, False)
-        return np.concatenate([v, np.linalg.solve(model.mass_matrix(par, H), Q)])
 
-    t_eval = np.arange(round(DURATION / SAMPLE_DT) + 1) * SAMPLE_DT
-    y0 = np.concatenate([model.straight_state(), np.zeros(11)])
-    start = time.perf_counter()
-    sol = solve_ivp(rhs, (0.0, DURATION), y0, method="Radau", t_eval=t_eval, rtol=rtol,
-                    atol=rtol * 1e-3)
-    wall = time.perf_counter() - start
-    p = np.stack([model.link_positions(q, par) for q in sol.y[:11].T])
-    return undulation_speed(t_eval, p.mean(axis=1), p[:, 0], p[:, -1], 2.0), wall
+def mujoco_runner(duration: float) -> Callable[[], float]:
+    """A function that simulates `duration` s of the chain in MuJoCo and returns its wall s."""
+    import mujoco  # the bench extra: pip install '.[bench]'
+    from mujoco import rollout
 
+    m = mujoco.MjModel.from_xml_string(mujoco_chain_xml())
+    d = mujoco.MjData(m)
+    n = round(duration / m.opt.timestep)
+    t = np.arange(n) * m.opt.timestep
+    phases = -2 * math.pi * np.arange(m.nu) / 9.0
+    control = 0.01 * np.sin(2 * math.pi * t[:, None] / 2.0 + phases[None, :])
+    state0 = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    mujoco.mj_getState(m, d, state0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    runner = rollout.Rollout(nthread=0)
 
-def timed_run(dt: float, repeats: int = 3) -> tuple[float, float]:
-    best = np.inf
-    speed = np.nan
-    for _ in range(repeats):
+    def run() -> float:
         start = time.perf_counter()
-        speed = run_tanh(AMPLITUDE, DURATION, dt=dt).speed_m_s
-        best = min(best, time.perf_counter() - start)
-    return speed, best
+        runner.rollout(m, d, state0[None, :], control[None, :, :])
+        return time.perf_counter() - start
+
+    run()  # warm up
+    return run
+
+
+def accuracy_table() -> None:
+    print(f"1. accuracy after {ACCURACY_S:g} s at the default settings (dt = "
+          f"{DEFAULT_DT * 1e3:g} ms) against Radau rtol {DEFAULT_RTOL:g}:")
+    print(f"   {'drive':7s} {'direction':17s} {'speed mm/s':>11s} {'reference':>10s} "
+          f"{'error':>8s} {'CoM error':>10s}  target")
+    worst = 0.0
+    for drive, runner, ref_runner, level in (("tanh", run_tanh, reference_tanh, AMPLITUDE_N),
+                                             ("valves", run_valves, reference_valves,
+                                              PRESSURE_MPA)):
+        for direction in DIRECTIONS:
+            run: Result = runner(level, ACCURACY_S, direction)
+            ref: Result = ref_runner(level, ACCURACY_S, direction)
+            err = abs(run.speed_m_s - ref.speed_m_s)
+            rel = err / abs(ref.speed_m_s)
+            com = float(np.linalg.norm(run.com[-1] - ref.com[-1]))
+            small = abs(ref.speed_m_s) < 5e-3
+            ok = (err <= 2.5e-5 if small else rel <= 0.005) and com <= 1e-3
+            worst = max(worst, rel)
+            print(f"   {drive:7s} {direction:17s} {run.speed_m_s * 1e3:11.4f} "
+                  f"{ref.speed_m_s * 1e3:10.4f} {rel * 100:7.3f}% {com * 1e3:8.3f} mm  "
+                  f"{'ok' if ok else 'MISSED'}")
+    print(f"   worst speed error {worst * 100:.3f} % (target 0.5 %), CoM target 1 mm")
+
+
+def wall_per_sim_s() -> dict[str, float]:
+    out = {}
+    for name, call in (("tanh 20 N forward", lambda: run_tanh(AMPLITUDE_N, TIMING_S)),
+                       ("valves 0.55 MPa forward", lambda: run_valves(PRESSURE_MPA, TIMING_S))):
+        best = min(_timed(call) for _ in range(3))
+        out[name] = best / TIMING_S
+        print(f"2. {TIMING_S:g} s {name}, one core: {best:.3f} s wall, "
+              f"{best / TIMING_S:.4f} wall-s per simulated s")
+    return out
+
+
+def mujoco_ratio(repeats: int = 7) -> None:
+    try:
+        mj = mujoco_runner(RATIO_S)
+    except ImportError:
+        print("3. MuJoCo ratio: skipped, mujoco is not installed (pip install '.[bench]')")
+        return
+    ours_tanh: list[float] = []
+    ours_valves: list[float] = []
+    theirs: list[float] = []
+    for _ in range(repeats):  # interleaved, so both see the same machine load
+        theirs.append(mj())
+        ours_tanh.append(_timed(lambda: run_tanh(AMPLITUDE_N, RATIO_S)))
+        ours_valves.append(_timed(lambda: run_valves(PRESSURE_MPA, RATIO_S)))
+    mj_best = min(theirs)
+    print(f"3. {RATIO_S:g} s simulated, one core, best of {repeats} interleaved: MuJoCo "
+          f"implicitfast 1 ms {mj_best:.3f} s wall (median {statistics.median(theirs):.3f})")
+    for name, times in (("tanh", ours_tanh), ("valves", ours_valves)):
+        print(f"   this simulator, {name}: {min(times):.3f} s wall (median "
+              f"{statistics.median(times):.3f}); MuJoCo / this = {mj_best / min(times):.2f}x "
+              f"best, {statistics.median(theirs) / statistics.median(times):.2f}x median "
+              "(target >= 3x)")
+
+
+def _timed(call: Callable[[], object]) -> float:
+    start = time.perf_counter()
+    call()
+    return time.perf_counter() - start
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="skip the Radau reference")
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="skip the 20 s references")
     args = parser.parse_args()
 
-    run_tanh(AMPLITUDE, 6.0)  # compile (or load numba's cache) outside the timings
+    run_tanh(AMPLITUDE_N, 6.0)  # compile (or load numba's cache) outside the timings
+    run_valves(PRESSURE_MPA, 6.0)
+    print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    if not args.quick:
+        accuracy_table()
     cores = os.sched_getaffinity(0)
     os.sched_setaffinity(0, {min(cores)})
-    speed, wall = timed_run(1e-3)
-    os.sched_setaffinity(0, cores)
-    print(f"60 s forward run, A = 20 N, dt = 1 ms, one core: {wall:.3f} s wall, "
-          f"{wall / DURATION:.4f} wall-s per simulated s (target <= 0.01); "
-          f"speed {speed * 100:.4f} cm/s")
-
-    steps = {dt: timed_run(dt, 1)[0] for dt in (2e-3, 5e-4, 1e-4)}
-    if not args.quick:
-        ref, ref_wall = reference_speed(1e-8)
-        print(f"reference: SciPy Radau rtol 1e-8, {ref_wall:.1f} s wall: "
-              f"speed {ref * 100:.5f} cm/s")
-        for dt, s in [(1e-3, speed), *steps.items()]:
-            print(f"  dt = {dt * 1e3:g} ms: speed {s * 100:.5f} cm/s, "
-                  f"error {abs(s - ref) / abs(ref) * 100:.3f} % (target < 1 % at 1 ms)")
-    else:
-        for dt, s in steps.items():
-            print(f"  dt = {dt * 1e3:g} ms: speed {s * 100:.5f} cm/s")
+    try:
+        wall_per_sim_s()
+        mujoco_ratio()
+    finally:
+        os.sched_setaffinity(0, cores)
 
     start = time.perf_counter()
     points = sweep(jobs=len(cores))
     wall = time.perf_counter() - start
-    print(f"default sweep, {len(points)} runs x 20 s on {len(cores)} cores: {wall:.1f} s wall "
-          f"(target <= 20 s)")
+    print(f"4. default sweep, {len(points)} runs x 20 s on {len(cores)} cores: {wall:.1f} s wall")
+    print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

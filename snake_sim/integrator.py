@@ -33,6 +33,7 @@ from snake_sim.model import (
     NQ,
     A,
     B,
+    fast_tanh,
     lever_arms,
     mass_and_forces_into,
     mass_coefficients,
@@ -91,11 +92,16 @@ def drive_forces(t: float, mode: int, dp: np.ndarray) -> np.ndarray:
     F = np.zeros(N_ACTUATORS)
     if mode == TANH:
         for k in range(N_ACTUATORS):
-            F[k] = dp[0] * math.tanh(dp[1] * math.sin(2.0 * math.pi * t / dp[2] + dp[3 + k]))
-    elif mode == VALVES:
-        w, P = chamber_state(t, dp)
+            F[k] = dp[0] * fast_tanh(dp[1] * math.sin(2.0 * math.pi * t / dp[2] + dp[3 + k]))
+    elif mode == VALVES:  # chamber_state, without its arrays (four calls a step)
+        dt = t - dp[V_T0]
+        ec = math.exp(-dt / dp[V_TAU])
+        er = math.exp(-dt / dp[V_TAU_R])
         for k in range(N_ACTUATORS):
-            F[k] = dp[V_KA] * P[k // 2] * w[k]
+            w = dp[V_TARGET + k] + (dp[V_W0 + k] - dp[V_TARGET + k]) * ec
+            s = k // 2
+            P = dp[V_PSET + s] + (dp[V_P0 + s] - dp[V_PSET + s]) * er
+            F[k] = dp[V_KA] * P * w
     return F
 
 

@@ -1,10 +1,12 @@
 """A tight-tolerance solve of the same equations, to measure the integrator against.
 
-SciPy's Radau IIA (order 5, error-controlled) on y = (q, q_dot), q_ddot = M(q)^-1 Q(q, q_dot, t),
-with the same compiled model and drive functions the integrator uses. The valve drive is solved
-piece by piece between the gait's switching times, so no step of the reference straddles a
-switch; each piece starts from the chamber and regulator state at its switching time, as
-`ValveSnake` does. Slow (seconds of wall time per simulated second): for tests and benchmarks.
+SciPy's Radau IIA (order 5, error-controlled; or LSODA, `method`) on y = (q, q_dot), q_ddot =
+M(q)^-1 Q(q, q_dot, t), with the model written term by term (`model.generalized_forces` and
+`model.mass_matrix`, not the integrator's fast path) and the same drive functions. The valve
+drive is solved piece by piece between the gait's switching times, so no step of the reference
+straddles a switch; each piece starts from the chamber and regulator state at its switching
+time, as `ValveSnake` does. Slow (Radau: seconds of wall time per simulated second; LSODA, whose
+loop is compiled, a few times faster): for tests and benchmarks.
 """
 
 from __future__ import annotations
@@ -41,11 +43,13 @@ def state_derivative(t: float, y: np.ndarray, mode: int, dp: np.ndarray, par: np
 
 
 def _solve(y0: np.ndarray, t0: float, t1: float, mode: int, dp: np.ndarray, par: np.ndarray,
-           coef: np.ndarray, t_eval: np.ndarray, rtol: float) -> tuple[np.ndarray, np.ndarray]:
+           coef: np.ndarray, t_eval: np.ndarray, rtol: float,
+           method: str) -> tuple[np.ndarray, np.ndarray]:
     """(y at t1, y at each of t_eval) over one smooth piece [t0, t1]; t_eval within it."""
     times = np.append(t_eval, t1) if not len(t_eval) or t_eval[-1] < t1 else t_eval
-    sol = solve_ivp(lambda t, y: state_derivative(t, y, mode, dp, par, coef), (t0, t1), y0,
-                    method="Radau", t_eval=times, rtol=rtol, atol=rtol * 1e-3)
+    with np.errstate(over="ignore"):  # SciPy's difference Jacobian probes huge steps
+        sol = solve_ivp(lambda t, y: state_derivative(t, y, mode, dp, par, coef), (t0, t1), y0,
+                        method=method, t_eval=times, rtol=rtol, atol=rtol * 1e-3)
     if not sol.success:
         raise RuntimeError(f"reference solve failed on [{t0:g}, {t1:g}] s: {sol.message}")
     ys = np.asarray(sol.y.T)
@@ -53,8 +57,9 @@ def _solve(y0: np.ndarray, t0: float, t1: float, mode: int, dp: np.ndarray, par:
 
 
 def reference_tanh(amplitude: float, duration: float, direction: str = "forward",
-                   params: RobotParams | None = None, rtol: float = DEFAULT_RTOL) -> Result:
-    """What `run_tanh` computes, solved to rtol."""
+                   params: RobotParams | None = None, rtol: float = DEFAULT_RTOL,
+                   method: str = "Radau") -> Result:
+    """What `run_tanh` computes, solved to rtol by SciPy's `method`."""
     p = _params_for(params or RobotParams(), direction)
     par = model.pack_params(p)
     coef = model.lever_arms(p.a, p.b)
@@ -63,15 +68,17 @@ def reference_tanh(amplitude: float, duration: float, direction: str = "forward"
     n = _samples(duration)
     t = np.arange(n + 1) * SAMPLE_DT
     y0 = np.concatenate([model.straight_state(), np.zeros(model.NQ)])
-    _, ys = _solve(y0, 0.0, float(t[-1]), integ.TANH, dp, par, coef, t, rtol)
+    _, ys = _solve(y0, 0.0, float(t[-1]), integ.TANH, dp, par, coef, t, rtol, method)
     info = {"drive": "tanh", "amplitude_N": float(amplitude), "direction": direction,
-            "rtol": rtol}
+            "rtol": rtol, "method": method}
     return Result(t, ys[:, :model.NQ], p, info)
 
 
 def reference_valves(pressure_mpa: float, duration: float, direction: str = "forward",
-                     params: RobotParams | None = None, rtol: float = DEFAULT_RTOL) -> Result:
-    """What `run_valves` computes, solved to rtol piece by piece between the switches."""
+                     params: RobotParams | None = None, rtol: float = DEFAULT_RTOL,
+                     method: str = "Radau") -> Result:
+    """What `run_valves` computes, solved to rtol by SciPy's `method` piece by piece between
+    the switches."""
     p = _params_for(params or RobotParams(), direction)
     par = model.pack_params(p)
     coef = model.lever_arms(p.a, p.b)
@@ -93,7 +100,8 @@ def reference_valves(pressure_mpa: float, duration: float, direction: str = "for
                        *setpoints, *pressure])
         # samples in [t0, t1); the last piece also takes t1
         inside = t[(t >= t0 - 1e-12) & ((t < t1 - 1e-12) | (t1 == t_end))]
-        y_end, ys = _solve(y, t0, t1, integ.VALVES, dp, par, coef, inside, rtol)
+        y_end, ys = _solve(y, t0, t1, integ.VALVES, dp, par, coef, inside, rtol,
+                           method)
         rows.append(ys)
         y = y_end
         w, pressure = integ.chamber_state(t1, dp)
@@ -101,16 +109,6 @@ def reference_valves(pressure_mpa: float, duration: float, direction: str = "for
     if q.shape[0] != n + 1:
         raise RuntimeError(f"reference sampled {q.shape[0]} rows, expected {n + 1}")
     info = {"drive": "valves", "pressure_MPa": float(pressure_mpa), "direction": direction,
-            "rtol": rtol}
+            "rtol": rtol, "method": method}
     return Result(t, q, p, info)
-
-
-def com_error_m(run: Result, ref: Result) -> float:
-    """Distance (m) between the centres of mass of two runs at their last sample."""
-    return float(np.linalg.norm(run.com[-1] - ref.com[-1]))
-
-
-def speed_error(run: Result, ref: Result) -> float:
-    """|speed - reference| (m/s)."""
-    return abs(run.speed_m_s - ref.speed_m_s)
 
