@@ -107,38 +107,41 @@ def drive_forces(t: float, mode: int, dp: np.ndarray) -> np.ndarray:
 
 @njit(cache=True, error_model="numpy")
 def cholesky_in_place(A: np.ndarray) -> None:
-    """Overwrite the lower triangle of a symmetric positive definite A with L, L L^T = A.
+    """Overwrite the lower triangle of a symmetric positive definite A with L, L L^T = A, but
+    with 1 / L_jj on the diagonal.
 
-    In place because the integrator factorizes five matrices a step (no allocation).
+    In place and with reciprocals because the integrator factorizes five matrices a step and
+    solves with them seven times: no allocation, multiplications instead of divisions.
     """
     n = A.shape[0]
     for j in range(n):
         s = A[j, j]
         for k in range(j):
             s -= A[j, k] * A[j, k]
-        A[j, j] = math.sqrt(s)
+        inv = 1.0 / math.sqrt(s)
+        A[j, j] = inv
         for i in range(j + 1, n):
             s = A[i, j]
             for k in range(j):
                 s -= A[i, k] * A[j, k]
-            A[i, j] = s / A[j, j]
+            A[i, j] = s * inv
 
 
 @njit(cache=True, error_model="numpy")
 def cholesky_solve_in_place(L: np.ndarray, x: np.ndarray) -> None:
-    """Overwrite x (the right-hand side) with the solution of (L L^T) x = rhs, L's lower
-    triangle from `cholesky_in_place`."""
+    """Overwrite x (the right-hand side) with the solution of (L L^T) x = rhs, L from
+    `cholesky_in_place`."""
     n = x.shape[0]
     for i in range(n):
         s = x[i]
         for j in range(i):
             s -= L[i, j] * x[j]
-        x[i] = s / L[i, i]
+        x[i] = s * L[i, i]
     for i in range(n - 1, -1, -1):
         s = x[i]
         for j in range(i + 1, n):
             s -= L[j, i] * x[j]
-        x[i] = s / L[i, i]
+        x[i] = s * L[i, i]
 
 
 @njit(cache=True, error_model="numpy")

@@ -54,11 +54,13 @@ def six_seconds(request: pytest.FixtureRequest) -> tuple[Result, Result]:
 
 
 def test_speed_at_default_settings_matches_the_reference(six_seconds):
-    check_speed(*six_seconds)
+    run, ref = six_seconds
+    check_speed(run, ref)
 
 
 def test_centre_of_mass_at_default_settings_stays_on_the_reference(six_seconds):
-    check_centre_of_mass(*six_seconds, COM_AFTER_20_S * DURATION / 20.0)
+    run, ref = six_seconds
+    check_centre_of_mass(run, ref, COM_AFTER_20_S * DURATION / 20.0)
 
 
 def test_the_hardest_case_over_twenty_seconds():
