@@ -1,4 +1,4 @@
-"""Robot and model parameters: Table 1 of the paper plus the choices model.md pins down.
+"""Robot and model parameters: Table 1 of the paper plus the choices docs/model.md pins down.
 
 Every parameter has a unit and an allowed range, written once in `SPEC`. `load_params` reads a
 YAML file (`config/robot.yaml`) and refuses, with a message naming the key, the value and what
@@ -16,10 +16,14 @@ from typing import Any
 
 import yaml
 
-N_LINKS = 9
-N_JOINTS = 8
-N_ACTUATORS = 6
+# The robot's structure, defined here once for the whole project (the topic contract, the serial
+# protocol and the firmware's pin tables follow it): three segments of three links, one chamber
+# (valve) on each side of each segment, one regulator per segment.
 N_SEGMENTS = 3
+LINKS_PER_SEGMENT = 3
+N_LINKS = N_SEGMENTS * LINKS_PER_SEGMENT
+N_JOINTS = N_LINKS - 1
+N_ACTUATORS = 2 * N_SEGMENTS
 
 
 class ParameterError(ValueError):
@@ -82,7 +86,7 @@ SPEC: dict[str, Spec] = {
 
 @dataclass(frozen=True)
 class RobotParams:
-    """All model parameters, in the units of `SPEC`. Defaults: Table 1 and model.md."""
+    """All model parameters, in the units of `SPEC`. Defaults: Table 1 and docs/model.md."""
 
     m_b: float = 0.02
     a: float = 0.018
