@@ -1,7 +1,8 @@
 """The pseudo-rigid-body model of docs/model.md: kinematics, Jacobians and generalized forces.
 
-Plain loops compiled by numba: the integrator calls `evaluate` twice per step, and a 60 s run is
-tens of thousands of steps, so this is the hot path. Everything here is also callable from
+Plain loops compiled by numba: the integrator evaluates the model four times per step, and a
+60 s run is 60,000 steps, so this is the hot path (`mass_and_forces_into` at the end: the same
+equations by the chain's recursions). Everything here is also callable from
 Python (the tests check each Jacobian against finite differences of the kinematics).
 
 Indices are 0-based: q = [x_1, y_1, theta_1 .. theta_9] has theta of link i at q[2 + i];
