@@ -13,7 +13,7 @@ was 1.9 % off; an error-controlled step did worse than either fixed step (the me
 in docs/simulator-accuracy.md). Each step costs four evaluations of the model (by
 `model.mass_and_forces_into`), one of Dmp and five 11 x 11 Cholesky factorizations.
 
-The drive enters as six actuator forces A_s w_k(t), evaluated by `drive_forces` from a small
+The drive enters as six actuator forces A_s w_k(t), evaluated by `drive_forces_into` from a small
 array `dp` whose meaning depends on `mode`:
 - TANH: dp = [A, epsilon, T, psi_0 .. psi_5]  (the paper's eq. 13)
 - VALVES: dp = [t0, tau, tau_r, k_A (N/Pa), v_0..v_5, w_0..w_5, P*_0..P*_2, P_0..P_2]
@@ -87,9 +87,8 @@ def chamber_state(t: float, dp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(cache=True)
-def drive_forces(t: float, mode: int, dp: np.ndarray) -> np.ndarray:
-    """The six actuator forces F_k = A_s w_k(t) in newtons (positive pushes the tips apart)."""
-    F = np.zeros(N_ACTUATORS)
+def drive_forces_into(t: float, mode: int, dp: np.ndarray, F: np.ndarray) -> None:
+    """Write the six actuator forces F_k = A_s w_k(t) (N, positive pushes the tips apart)."""
     if mode == TANH:
         for k in range(N_ACTUATORS):
             F[k] = dp[0] * fast_tanh(dp[1] * math.sin(2.0 * math.pi * t / dp[2] + dp[3 + k]))
@@ -102,6 +101,15 @@ def drive_forces(t: float, mode: int, dp: np.ndarray) -> np.ndarray:
             s = k // 2
             P = dp[V_PSET + s] + (dp[V_P0 + s] - dp[V_PSET + s]) * er
             F[k] = dp[V_KA] * P * w
+    else:
+        F[:] = 0.0
+
+
+@njit(cache=True)
+def drive_forces(t: float, mode: int, dp: np.ndarray) -> np.ndarray:
+    """The six actuator forces F_k = A_s w_k(t) in newtons (positive pushes the tips apart)."""
+    F = np.empty(N_ACTUATORS)
+    drive_forces_into(t, mode, dp, F)
     return F
 
 
@@ -156,16 +164,17 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
     with sv_i = sum_j GAMMA_ij kv_j and (q_i, v_i, M_i, Q_i) at the stage's point.
     """
     gh = GAMMA_DIAG * h
-    # one allocation for every array of the step: M0, Dmp, M_i, W; k_i; Q, stage point, sums
-    buf = np.empty((4 * NQ + 2 * STAGES + 4 + 6, NQ))
+    # one allocation for every array of the step: M0, Dmp, M_i, W; k_i; Q, stage point, sums,
+    # drive
+    buf = np.empty((4 * NQ + 2 * STAGES + 5 + 6, NQ))
     M0, Dmp, Ms, LW = buf[:NQ], buf[NQ:2 * NQ], buf[2 * NQ:3 * NQ], buf[3 * NQ:4 * NQ]
     row = 4 * NQ
     kq, kv = buf[row:row + STAGES], buf[row + STAGES:row + 2 * STAGES]
     row += 2 * STAGES
-    Q, qs, vs, sv = buf[row], buf[row + 1], buf[row + 2], buf[row + 3]
-    work = buf[row + 4:]
-    mass_and_forces_into(q, v, drive_forces(t, mode, dp), par, coef, K, C2, friction_on, True,
-                         M0, Q, Dmp, work)
+    Q, qs, vs, sv, F = buf[row], buf[row + 1], buf[row + 2], buf[row + 3], buf[row + 4]
+    work = buf[row + 5:]
+    drive_forces_into(t, mode, dp, F)
+    mass_and_forces_into(q, v, F, par, coef, K, C2, friction_on, True, M0, Q, Dmp, work)
     for r in range(NQ):
         for col in range(NQ):
             LW[r, col] = M0[r, col] - gh * Dmp[r, col]
@@ -184,8 +193,9 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
             for n in range(NQ):
                 kvi[n] = h * Q[n]
         else:
-            mass_and_forces_into(qs, vs, drive_forces(t + C_NODES[i] * h, mode, dp), par, coef,
-                                 K, C2, friction_on, False, Ms, Q, Dmp, work)
+            drive_forces_into(t + C_NODES[i] * h, mode, dp, F)
+            mass_and_forces_into(qs, vs, F, par, coef, K, C2, friction_on, False, Ms, Q, Dmp,
+                                 work)
             cholesky_in_place(Ms)
             cholesky_solve_in_place(Ms, Q)  # Q := M_i^-1 Q_i
             for n in range(NQ):

@@ -7,6 +7,7 @@ robot's reverse undulation: head and tail signals swapped).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -122,27 +123,38 @@ def run_valves(pressure_mpa: float, duration: float, direction: str = "forward",
     order = _signal_order(direction)
     setpoints = (pressure_mpa * PA_PER_MPA,) * N_SEGMENTS
     n = _samples(duration)
-    _sample_every(dt)
+    every = _sample_every(dt)
     q = np.empty((n + 1, model.NQ))
     q[0] = snake.q
-    edges = [*edge_times(0.0, n * SAMPLE_DT, p.period, p.shift_percent, order), math.inf]
-    next_edge = 0
-    snake.command(valve_pattern(0.0, p.period, p.shift_percent, order), setpoints)
-    for row in range(1, n + 1):
-        t_end = row * SAMPLE_DT
-        while edges[next_edge] <= t_end + 1e-9:
-            te = edges[next_edge]
-            snake.advance(max(te - snake.time, 0.0))
-            snake.time = te
-            # the pattern just after the edge
-            snake.command(valve_pattern(te + 1e-9, p.period, p.shift_percent, order), setpoints)
-            next_edge += 1
-        snake.advance(max(t_end - snake.time, 0.0))
-        snake.time = t_end
-        q[row] = snake.q
+    # smooth pieces between the switches: each is one advance() under one command
+    t_end = n * SAMPLE_DT
+    bounds = [0.0, *[float(e) for e in edge_times(0.0, t_end, p.period, p.shift_percent, order)
+                     if e < t_end - 1e-9], t_end]
+    for b0, b1 in itertools.pairwise(bounds):
+        # the pattern just after the switch
+        snake.command(valve_pattern(b0 + 1e-9, p.period, p.shift_percent, order), setpoints)
+        first, last = _sample_index(b0) + 1, _sample_index(b1)
+        if _on_sample_grid(b0) and _on_sample_grid(b1):
+            q[first:last + 1], _ = snake.advance(b1 - b0, sample_every=every)
+        else:
+            for row in range(first, last + 1):
+                snake.advance(max(row * SAMPLE_DT - snake.time, 0.0))
+                snake.time = row * SAMPLE_DT
+                q[row] = snake.q
+            snake.advance(max(b1 - snake.time, 0.0))
+        snake.time = b1
     info = {"drive": "valves", "pressure_MPa": float(pressure_mpa), "direction": direction,
             "dt_s": dt}
     return Result(np.arange(n + 1) * SAMPLE_DT, q, p, info)
+
+
+def _sample_index(t: float) -> int:
+    """The last sample at or before t."""
+    return math.floor(t / SAMPLE_DT + 1e-9)
+
+
+def _on_sample_grid(t: float) -> bool:
+    return abs(t - round(t / SAMPLE_DT) * SAMPLE_DT) < 1e-9
 
 
 def _samples(duration: float) -> int:
