@@ -11,7 +11,8 @@
 4. Wall time of the default sweep, 2 directions x 8 amplitudes x 20 s.
 
 Absolute timings on a shared machine drift by half from hour to hour; the ratio in 3 does not
-depend on that as much, since both sides run interleaved on the same core.
+depend on that as much: both sides run interleaved on the same core, timed in CPU seconds (MuJoCo's
+rollout runs in this process's thread) as well as wall seconds.
 
 Run: python benchmarks/bench_simulator.py [--quick]   (--quick skips the 20 s references)
 """
@@ -72,8 +73,8 @@ def mujoco_chain_xml() -> str:
 </mujoco>"""
 
 
-def mujoco_runner(duration: float) -> Callable[[], float]:
-    """A function that simulates `duration` s of the chain in MuJoCo and returns its wall s."""
+def mujoco_runner(duration: float) -> Callable[[], tuple[float, float]]:
+    """A function that simulates `duration` s of the chain in MuJoCo; returns (wall, CPU) s."""
     import mujoco  # the bench extra: pip install '.[bench]'
     from mujoco import rollout
 
@@ -85,12 +86,10 @@ def mujoco_runner(duration: float) -> Callable[[], float]:
     control = 0.01 * np.sin(2 * math.pi * t[:, None] / 2.0 + phases[None, :])
     state0 = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS))
     mujoco.mj_getState(m, d, state0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    runner = rollout.Rollout(nthread=0)
+    runner = rollout.Rollout(nthread=0)  # in this thread: its CPU time is this process's
 
-    def run() -> float:
-        start = time.perf_counter()
-        runner.rollout(m, d, state0[None, :], control[None, :, :])
-        return time.perf_counter() - start
+    def run() -> tuple[float, float]:
+        return _timed(lambda: runner.rollout(m, d, state0[None, :], control[None, :, :]))
 
     run()  # warm up
     return run
@@ -120,44 +119,48 @@ def accuracy_table() -> None:
     print(f"   worst speed error {worst * 100:.3f} % (target 0.5 %), CoM target 1 mm")
 
 
-def wall_per_sim_s() -> dict[str, float]:
-    out = {}
+def wall_per_sim_s() -> None:
     for name, call in (("tanh 20 N forward", lambda: run_tanh(AMPLITUDE_N, TIMING_S)),
                        ("valves 0.55 MPa forward", lambda: run_valves(PRESSURE_MPA, TIMING_S))):
-        best = min(_timed(call) for _ in range(3))
-        out[name] = best / TIMING_S
-        print(f"2. {TIMING_S:g} s {name}, one core: {best:.3f} s wall, "
-              f"{best / TIMING_S:.4f} wall-s per simulated s")
-    return out
+        wall, cpu = (min(x) for x in zip(*(_timed(call) for _ in range(3)), strict=True))
+        print(f"2. {TIMING_S:g} s {name}, one core, best of 3: {wall:.3f} s wall = "
+              f"{wall / TIMING_S:.4f} wall-s per simulated s ({cpu / TIMING_S:.4f} CPU-s)")
 
 
-def mujoco_ratio(repeats: int = 7) -> None:
+def mujoco_ratio(repeats: int = 9) -> None:
     try:
         mj = mujoco_runner(RATIO_S)
     except ImportError:
         print("3. MuJoCo ratio: skipped, mujoco is not installed (pip install '.[bench]')")
         return
-    ours_tanh: list[float] = []
-    ours_valves: list[float] = []
-    theirs: list[float] = []
-    for _ in range(repeats):  # interleaved, so both see the same machine load
-        theirs.append(mj())
-        ours_tanh.append(_timed(lambda: run_tanh(AMPLITUDE_N, RATIO_S)))
-        ours_valves.append(_timed(lambda: run_valves(PRESSURE_MPA, RATIO_S)))
-    mj_best = min(theirs)
-    print(f"3. {RATIO_S:g} s simulated, one core, best of {repeats} interleaved: MuJoCo "
-          f"implicitfast 1 ms {mj_best:.3f} s wall (median {statistics.median(theirs):.3f})")
-    for name, times in (("tanh", ours_tanh), ("valves", ours_valves)):
-        print(f"   this simulator, {name}: {min(times):.3f} s wall (median "
-              f"{statistics.median(times):.3f}); MuJoCo / this = {mj_best / min(times):.2f}x "
-              f"best, {statistics.median(theirs) / statistics.median(times):.2f}x median "
-              "(target >= 3x)")
+    times: dict[str, list[tuple[float, float]]] = {"MuJoCo": [], "tanh": [], "valves": []}
+    for _ in range(repeats):  # interleaved, so all three see the same machine load
+        times["MuJoCo"].append(mj())
+        times["tanh"].append(_timed(lambda: run_tanh(AMPLITUDE_N, RATIO_S)))
+        times["valves"].append(_timed(lambda: run_valves(PRESSURE_MPA, RATIO_S)))
+
+    def best(name: str, kind: int) -> float:
+        return min(x[kind] for x in times[name])
+
+    def median(name: str, kind: int) -> float:
+        return statistics.median(x[kind] for x in times[name])
+
+    print(f"3. {RATIO_S:g} s simulated, one core, {repeats} interleaved repeats; MuJoCo "
+          f"implicitfast 1 ms: best {best('MuJoCo', 0):.3f} s wall, {best('MuJoCo', 1):.3f} s "
+          "CPU")
+    for name in ("tanh", "valves"):
+        print(f"   this simulator, {name}: best {best(name, 0):.3f} s wall, "
+              f"{best(name, 1):.3f} s CPU; MuJoCo / this = "
+              f"{best('MuJoCo', 1) / best(name, 1):.2f}x (best CPU), "
+              f"{median('MuJoCo', 1) / median(name, 1):.2f}x (median CPU), "
+              f"{best('MuJoCo', 0) / best(name, 0):.2f}x (best wall), target >= 3x")
 
 
-def _timed(call: Callable[[], object]) -> float:
-    start = time.perf_counter()
+def _timed(call: Callable[[], object]) -> tuple[float, float]:
+    """(wall, CPU) seconds of one call."""
+    wall, cpu = time.perf_counter(), time.process_time()
     call()
-    return time.perf_counter() - start
+    return time.perf_counter() - wall, time.process_time() - cpu
 
 
 def main() -> None:
