@@ -9,9 +9,10 @@ joint springs and the velocity-product terms can stay explicit. ROS34PW2 (Rang &
 BIT 45, 2005) is of order 3 as a W-method, L-stable and stiffly accurate. It replaced the
 two-stage, order-2 Rosenbrock-W method of Verwer et al. (SIAM J. Sci. Comput. 1999) because at
 the same 1 ms step it is within 0.25 % of a tight-tolerance solve where the two-stage method
-was 1.9 % off; an error-controlled step did worse than either fixed step (the measurements are
+was 1.9 % off; an error-controlled step did not pay for itself (the measurements are
 in docs/simulator-accuracy.md). Each step costs four evaluations of the model (by
-`model.mass_and_forces_into`), one of Dmp and five 11 x 11 Cholesky factorizations.
+`model.mass_and_forces_into`), one of Dmp and four 11 x 11 Cholesky factorizations (W and
+the mass matrices of stages 2 to 4).
 
 The drive enters as six actuator forces A_s w_k(t), evaluated by `drive_forces_into` from a small
 array `dp` whose meaning depends on `mode`:
@@ -118,7 +119,7 @@ def cholesky_in_place(A: np.ndarray) -> None:
     """Overwrite the lower triangle of a symmetric positive definite A with L, L L^T = A, but
     with 1 / L_jj on the diagonal.
 
-    In place and with reciprocals because the integrator factorizes five matrices a step and
+    In place and with reciprocals because the integrator factorizes four matrices a step and
     solves with them seven times: no allocation, multiplications instead of divisions.
     """
     n = A.shape[0]
