@@ -6,8 +6,8 @@ solved piece by piece between its switching times (snake_sim.reference). Here ev
 6 s, the shortest run with a speed (two periods of warm-up, one measured), with the centre of
 mass held to the 20 s bound pro rata, and the hardest case over the full 20 s. The reference is
 SciPy's LSODA, several times faster than its Radau, which the benchmark uses; the two agree far
-inside the bounds (checked below). The two-stage integrator this project had before fails seven
-of these thirteen checks (1.9 % and 0.7 mm for the valves, reverse-friction, over 6 s).
+inside the bounds (checked below). The two-stage integrator this project had before fails eight
+of these fourteen tests (1.9 % and 0.7 mm for the valves, reverse-friction, over 6 s).
 """
 
 from __future__ import annotations
