@@ -124,10 +124,10 @@ def test_ci_campaign_on_the_simulation(ros_env: rosproc.RosEnv, tmp_path: Path) 
         assert stamps == sorted(stamps)
         assert stamps[-1] - stamps[0] >= 12.0, (stamps[0], stamps[-1])
         # log times are simulated time at receipt (the campaign's node follows /clock), not
-        # the system clock: the odometry's own stamps, give or take the delivery, which after
-        # the gait's stop (the clock runs free at 50x) can be seconds of simulated time
+        # the system clock (1.8e9 s): the odometry's own stamps, give or take how far the
+        # campaign's clock is behind or ahead, seconds of simulated time at 50x when loaded
         log_s = sorted(t * 1e-9 for topic in bag for t, _ in bag[topic])
-        assert stamps[0] - 1.0 <= log_s[0] and log_s[-1] <= stamps[-1] + 60.0, \
+        assert stamps[0] - 60.0 <= log_s[0] and log_s[-1] <= stamps[-1] + 60.0, \
             (r["bag"], log_s[0], log_s[-1], stamps[0], stamps[-1])
 
 

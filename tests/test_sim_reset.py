@@ -36,7 +36,7 @@ def test_reset_is_refused_while_driven_then_restores_the_start_state(procs, prob
     pressures = probe.publisher(TOPIC_PRESSURE_SETPOINTS, Float64MultiArray, COMMAND_QOS)
     probe.wait_for_matched(valves)
     probe.wait_for_matched(pressures)
-    probe.wait_for_messages(odom, 1, 30)
+    probe.wait_for_messages(odom, 1, 120)  # a first start may compile the model (numba)
     start = odom.last().pose.pose.position
 
     def drive(v: tuple[int, ...], p: float) -> None:
