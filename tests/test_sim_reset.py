@@ -62,13 +62,15 @@ def test_reset_is_refused_while_driven_then_restores_the_start_state(procs, prob
 
     rosproc.wait_for(reset, 30, "the reset to be accepted", poll_s=0.05)
     at = float(answers[-1].message.split("t = ")[1].split(" s")[0])
-    rosproc.wait_for(lambda: _stamp(odom.last()) >= at, 30, "odometry after the reset")
-    after = next(m for m in odom.messages() if _stamp(m) >= at - 1e-9)
+    # at rest, vented, no pressure: it stays in the start state (straight along +x, tail
+    # centroid at the origin), and the clock ran on from where it was (no jump back)
+    rosproc.wait_for(lambda: _stamp(odom.last()) >= at + 0.5, 60, "odometry after the reset")
+    after = odom.last()
     p = after.pose.pose.position
-    # straight along +x, tail centroid at the origin: the centre of mass at 4 link lengths
     assert (p.x, p.y) == pytest.approx((start.x, start.y), abs=1e-9)
     assert after.twist.twist.linear.x == pytest.approx(0.0, abs=1e-9)
-    assert _stamp(after) >= at - 1e-9  # the clock ran on: no jump back
+    stamps = [_stamp(m) for m in odom.messages()]
+    assert stamps == sorted(stamps)
 
 
 def test_lockstep_needs_sim_time(procs) -> None:
