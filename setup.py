@@ -32,10 +32,14 @@ setup(
         "pyyaml>=6",
         "matplotlib>=3.6",
         "pyserial>=3.5",
+        # `snake-sim sensitivity`: Morris and Sobol sampling and analysis
+        "SALib>=1.4.7",
     ],
     extras_require={
         # Only for machines without ROS 2 from apt: the Jazzy wheels from PyPI.
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
+        # `--scheduler ADDRESS`: sweeps, fits and sensitivity studies on a Dask cluster
+        "cluster": ["dask[distributed]>=2024.1"],
         "test": ["pytest>=7", "hypothesis>=6", "ruff>=0.5", "mypy>=1.8", "types-PyYAML"],
     },
     data_files=[

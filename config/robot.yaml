@@ -1,4 +1,4 @@
-# Model parameters of the soft snake (docs: ../shared/docs/model.md; paper Table 1).
+# Model parameters of the soft snake (the paper's Table 1 and the model specification).
 # Every value is in SI units unless the comment says otherwise. Load with
 # snake_sim.params.load_params("config/robot.yaml"); unknown keys are refused.
 robot:
@@ -22,3 +22,23 @@ robot:
   chamber_lag: 0.1   # s, chamber pneumatic lag tau (valve drive)
   regulator_lag: 0.2 # s, regulator first-order lag (valve drive)
   k_A: 40.0          # N/MPa, actuator force per unit gauge pressure (valve drive)
+# Physical ranges: where the real robot's values plausibly lie. `snake-sim fit` keeps fitted values
+# inside them, `snake-sim sensitivity` samples them; the simulation itself does not read them.
+# [low, high] or [low, high, log] (log: sampled and scaled in log10). `<list>_scale` is one factor
+# on all entries of a list parameter (c_k, k_w, zeta_w).
+ranges:
+  m_b: [0.015, 0.03]               # kg: the links weigh 15-30 g
+  c: [0.010, 0.025]                # m: actuator line's distance from the axis
+  mu_tf: [0.05, 1.0]               # -: Coulomb friction on sand
+  mu_tb: [0.05, 1.0]
+  mu_n: [0.05, 1.0]
+  eta_t: [0.0, 0.1]                # N*s/m
+  eta_n: [0.0, 0.5]                # N*s/m
+  v_s: [1.0e-4, 1.0e-2, log]       # m/s: the smooth sign's scale, a numerical choice
+  epsilon: [1.0, 10.0]             # -: tanh drive only
+  chamber_lag: [0.02, 0.5]         # s
+  regulator_lag: [0.05, 1.0]       # s
+  k_A: [10.0, 120.0]               # N/MPa: effective chamber area 0.1-1.2 cm^2
+  c_k_scale: [0.25, 4.0, log]      # factor on the actuator dampers
+  k_w_scale: [0.25, 4.0, log]      # factor on the joint springs
+  zeta_w_scale: [0.25, 4.0, log]   # factor on the joint dampers (the rigid joints' too)

@@ -1,6 +1,9 @@
-"""`snake-sim`: run the model once (`run`) or over amplitudes (`sweep`).
+"""`snake-sim`: run the model once (`run`), over amplitudes (`sweep`), fit it to measured speeds
+(`fit`) or find which parameters move its speed (`sensitivity`).
 
-Bad arguments print one line naming the argument and what is allowed, and exit with status 2.
+Sweeps, fits and sensitivity studies run on local processes (`--jobs`) or on a Dask cluster
+(`--scheduler ADDRESS`). Bad arguments print one line naming the argument and what is allowed,
+and exit with status 2.
 """
 
 from __future__ import annotations
@@ -17,10 +20,18 @@ from typing import NoReturn
 
 import numpy as np
 
-from snake_sim.params import ParameterError, RobotParams, load_params
+from snake_sim.executor import ExecutorError, Progress, make_executor
+from snake_sim.params import (
+    SCALE_SUFFIX,
+    SPEC,
+    ParameterError,
+    RobotParams,
+    load_params,
+    load_ranges,
+)
 from snake_sim.simulate import DIRECTIONS, Result, run_tanh, run_valves
 from snake_sim.snake import DEFAULT_DT
-from snake_sim.sweep import DEFAULT_AMPLITUDES, DEFAULT_DIRECTIONS, print_progress, sweep, write_csv
+from snake_sim.sweep import DEFAULT_AMPLITUDES, DEFAULT_DIRECTIONS, sweep, write_csv
 
 
 class _Parser(argparse.ArgumentParser):
@@ -73,11 +84,58 @@ def build_parser() -> argparse.ArgumentParser:
                     default=list(DEFAULT_DIRECTIONS))
     sw.add_argument("--duration", type=_positive("--duration", "s"), default=20.0,
                     help="simulated seconds per run (default 20)")
-    sw.add_argument("--jobs", type=int, default=None, help="processes (default: all cores)")
     sw.add_argument("--csv", type=Path, default=Path("sweep.csv"))
     sw.add_argument("--plot", type=Path, default=Path("sweep.png"))
-    sw.add_argument("--quiet", action="store_true", help="no progress lines")
+    _add_executor_args(sw)
+
+    ft = sub.add_parser("fit", parents=[common],
+                        help="fit parameters to measured speeds (a campaign's summary.csv)")
+    ft.add_argument("measured", type=Path, metavar="MEASURED.csv",
+                    help="columns direction, pressure_MPa, n, mean_speed_m_s, std_speed_m_s "
+                         "(optional duration_s, default 60)")
+    ft.add_argument("--fit", required=True, metavar="NAMES",
+                    help="comma-separated parameters to fit, e.g. k_A,mu_tb")
+    ft.add_argument("--out", type=Path, help="write the fitted, complete parameter file")
+    ft.add_argument("--json", action="store_true", help="print a JSON result")
+    ft.add_argument("--plot", type=Path, help="write a PNG: measured, model before and after")
+    ft.add_argument("--max-evaluations", type=int, default=30,
+                    help="most evaluations of all conditions (default 30)")
+    _add_executor_args(ft)
+
+    se = sub.add_parser("sensitivity", parents=[common],
+                        help="Morris or Sobol sensitivity of the speed to parameters")
+    se.add_argument("--drive", choices=("valves", "tanh"), default="valves")
+    se.add_argument("--levels", type=_positive("--levels", "MPa or N"), nargs="+",
+                    default=None, help="pressures in MPa (valves; default 0.40 0.55 0.65) "
+                                       "or amplitudes in N (tanh; default 20 30 40)")
+    se.add_argument("--directions", choices=DIRECTIONS, nargs="+", default=None,
+                    help="default: forward reverse-signals (valves), forward reverse-friction "
+                         "(tanh)")
+    se.add_argument("--vary", default=None, metavar="NAMES",
+                    help="comma-separated parameters (default: per drive, see docs/studies.md)")
+    se.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH[:log]",
+                    help="override a physical range of the parameter file")
+    se.add_argument("--method", choices=("morris", "sobol"), default="morris")
+    se.add_argument("--trajectories", type=int, default=8, help="Morris trajectories (8)")
+    se.add_argument("--num-levels", type=int, default=4, help="Morris grid levels (4)")
+    se.add_argument("--samples", type=int, default=64,
+                    help="Sobol base samples N, a power of 2: N (k + 2) runs per condition")
+    se.add_argument("--seed", type=int, default=1)
+    se.add_argument("--duration", type=_positive("--duration", "s"), default=30.0,
+                    help="simulated seconds per run (default 30)")
+    se.add_argument("--csv", type=Path, help="write every sample and its outputs")
+    se.add_argument("--plot", type=Path, help="write a PNG of the indices")
+    se.add_argument("--json", action="store_true", help="print a JSON result")
+    _add_executor_args(se)
     return parser
+
+
+def _add_executor_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--jobs", type=int, default=None,
+                   help="local processes (default: all cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="run on the Dask cluster of this scheduler, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
 def write_run_csv(result: Result, path: Path) -> None:
@@ -112,8 +170,15 @@ def _run(args: argparse.Namespace, params: RobotParams) -> int:
 
 def _sweep(args: argparse.Namespace, params: RobotParams) -> int:
     start = time.perf_counter()
-    points = sweep(args.amplitudes, args.directions, args.duration, params, args.dt,
-                   args.jobs, None if args.quiet else print_progress)
+    tasks = [(d, a) for d in args.directions for a in args.amplitudes]
+
+    def describe(i: int, speed: float) -> str:
+        return f"{tasks[i][0]} A = {tasks[i][1]:g} N: {speed * 100:+.3f} cm/s"
+
+    progress = None if args.quiet else Progress("sweep", describe=describe)
+    with make_executor(args.scheduler, args.jobs) as executor:
+        points = sweep(args.amplitudes, args.directions, args.duration, params, args.dt,
+                       on_done=progress, executor=executor)
     wall = time.perf_counter() - start
     write_csv(points, args.csv)
     from snake_sim.plotting import plot_sweep
@@ -123,17 +188,122 @@ def _sweep(args: argparse.Namespace, params: RobotParams) -> int:
     return 0
 
 
+def _units() -> dict[str, str]:
+    units = {name: spec.unit for name, spec in SPEC.items()}
+    units.update({name + SCALE_SUFFIX: "(factor)" for name, spec in SPEC.items() if spec.length})
+    return units
+
+
+def _names(text: str) -> list[str]:
+    return [n.strip() for n in text.split(",") if n.strip()]
+
+
+def _fit(args: argparse.Namespace, params: RobotParams) -> int:
+    from snake_sim.fit import check_request, fit, fit_header, format_result, read_measurements
+    from snake_sim.params import write_params
+
+    conditions = read_measurements(args.measured)
+    ranges = load_ranges(args.params)
+    names = _names(args.fit)
+    check_request(conditions, names, ranges, params)  # refuse before connecting or running
+    if args.max_evaluations < 1:
+        raise ValueError(f"--max-evaluations = {args.max_evaluations}: allowed is a whole "
+                         "number >= 1")
+    with make_executor(args.scheduler, args.jobs) as executor:
+        result = fit(conditions, names, params, ranges, executor, args.dt,
+                     progress=not args.quiet, max_evaluations=args.max_evaluations)
+    if args.out:
+        write_params(result.params, load_ranges(args.params), args.out,
+                     fit_header(result, args.measured, str(args.params or "Table 1")))
+    if args.plot:
+        from snake_sim.study_plots import plot_fit
+        plot_fit(result, args.plot)
+    if args.json:
+        print(json.dumps(result.to_json(), indent=2))
+    else:
+        print(format_result(result, _units()))
+        for path in (args.out, args.plot):
+            if path:
+                print(f"wrote {path}")
+    return 0
+
+
+def _range_overrides(texts: Sequence[str]) -> dict[str, list[object]]:
+    out: dict[str, list[object]] = {}
+    for text in texts:
+        name, _, spec = text.partition("=")
+        parts = spec.split(":")
+        try:
+            if len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] != "log"):
+                raise ValueError
+            out[name.strip()] = [float(parts[0]), float(parts[1]), *parts[2:]]
+        except ValueError:
+            raise ValueError(f"--range {text!r}: allowed is NAME=LOW:HIGH or "
+                             "NAME=LOW:HIGH:log") from None
+    return out
+
+
+def _sensitivity(args: argparse.Namespace, params: RobotParams) -> int:
+    from snake_sim.params import ranges_from_mapping
+    from snake_sim.sensitivity import (
+        DEFAULT_VARY,
+        build_problem,
+        format_table,
+        run_study,
+        write_samples_csv,
+    )
+
+    ranges = load_ranges(args.params)
+    overrides = _range_overrides(args.range)
+    if overrides:
+        merged = ranges_from_mapping(overrides, source="--range")
+        ranges.update({k: merged[k] for k in overrides})
+    levels = args.levels or ([0.40, 0.55, 0.65] if args.drive == "valves" else [20.0, 30.0, 40.0])
+    directions = args.directions or (["forward", "reverse-signals"] if args.drive == "valves"
+                                     else ["forward", "reverse-friction"])
+    names = _names(args.vary) if args.vary else list(DEFAULT_VARY[args.drive])
+    for flag, value, low in (("--trajectories", args.trajectories, 2),
+                             ("--num-levels", args.num_levels, 2), ("--samples", args.samples, 2)):
+        if value < low:
+            raise ValueError(f"{flag} = {value}: allowed is a whole number >= {low}")
+    if args.method == "sobol" and args.samples & (args.samples - 1):
+        raise ValueError(f"--samples = {args.samples}: allowed is a power of 2")
+    build_problem(names, ranges)  # refuse before connecting or running
+    with make_executor(args.scheduler, args.jobs) as executor:
+        result = run_study(args.drive, levels, directions, names, ranges, params, executor,
+                           args.method, args.trajectories, args.num_levels, args.samples,
+                           args.duration, args.seed, args.dt, progress=not args.quiet)
+    if args.csv:
+        write_samples_csv(result, args.csv)
+    if args.plot:
+        from snake_sim.study_plots import plot_sensitivity
+        plot_sensitivity(result, args.plot)
+    if args.json:
+        print(json.dumps(result.to_json(), indent=2))
+    else:
+        print(format_table(result))
+        for path in (args.csv, args.plot):
+            if path:
+                print(f"wrote {path}")
+    return 0
+
+
+COMMANDS = {"run": _run, "sweep": _sweep, "fit": _fit, "sensitivity": _sensitivity}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    from snake_sim.fit import FitError
+    from snake_sim.sensitivity import SensitivityError
+
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command == "sweep" and args.jobs is not None and args.jobs < 1:
-        parser.exit(2, f"snake-sim: error: --jobs = {args.jobs}: allowed is a whole number >= 1\n")
+    jobs = getattr(args, "jobs", None)
+    if jobs is not None and jobs < 1:
+        parser.exit(2, f"snake-sim: error: --jobs = {jobs}: allowed is a whole number >= 1\n")
     try:
         params = load_params(args.params)
-        if args.command == "run":
-            return _run(args, params)
-        return _sweep(args, params)
-    except (ParameterError, ValueError) as err:
+        return COMMANDS[args.command](args, params)
+    except (ParameterError, FitError, SensitivityError, ExecutorError, ValueError) as err:
         parser.exit(2, f"snake-sim: error: {err}\n")
 
 

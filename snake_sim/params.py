@@ -3,6 +3,10 @@
 Every parameter has a unit and an allowed range, written once in `SPEC`. `load_params` reads a
 YAML file (`config/robot.yaml`) and refuses, with a message naming the key, the value and what
 is allowed, anything that is not a known parameter of the right shape and range.
+
+A file may also carry `ranges:`, the physical ranges in which the real robot's values plausibly
+lie (`load_ranges`). Fits keep their values inside them and sensitivity studies sample them;
+the simulation itself never reads them. `write_params` writes both back as a complete file.
 """
 
 from __future__ import annotations
@@ -139,6 +143,99 @@ class RobotParams:
         return dataclasses.replace(self, **changes)
 
 
+@dataclass(frozen=True)
+class Range:
+    """Physical range of one study variable; `log` samples and scales it in log10."""
+
+    low: float
+    high: float
+    log: bool = False
+
+    def as_yaml(self) -> str:
+        return f"[{yaml_number(self.low)}, {yaml_number(self.high)}{', log' if self.log else ''}]"
+
+
+#: List parameters vary in studies as one factor on all their entries, named `<name>_scale`.
+SCALE_SUFFIX = "_scale"
+LIST_PARAMS = tuple(name for name, spec in SPEC.items() if spec.length)
+
+#: Where the physical robot's values plausibly lie; a file's `ranges:` overrides them by name.
+DEFAULT_RANGES: dict[str, Range] = {
+    "m_b": Range(0.015, 0.03),
+    "c": Range(0.010, 0.025),
+    "mu_tf": Range(0.05, 1.0),
+    "mu_tb": Range(0.05, 1.0),
+    "mu_n": Range(0.05, 1.0),
+    "eta_t": Range(0.0, 0.1),
+    "eta_n": Range(0.0, 0.5),
+    "v_s": Range(1e-4, 1e-2, log=True),
+    "epsilon": Range(1.0, 10.0),
+    "chamber_lag": Range(0.02, 0.5),
+    "regulator_lag": Range(0.05, 1.0),
+    "k_A": Range(10.0, 120.0),
+    "c_k_scale": Range(0.25, 4.0, log=True),
+    "k_w_scale": Range(0.25, 4.0, log=True),
+    "zeta_w_scale": Range(0.25, 4.0, log=True),
+}
+
+#: Every name a study may vary: the scalar parameters and `<list>_scale`.
+STUDY_VARIABLES = tuple([name for name, spec in SPEC.items() if not spec.length]
+                        + [name + SCALE_SUFFIX for name in LIST_PARAMS])
+
+
+def study_value(params: RobotParams, name: str) -> float:
+    """The current value of a study variable: a scalar parameter, or 1.0 for a `_scale`."""
+    check_study_variable(name)
+    return 1.0 if name.endswith(SCALE_SUFFIX) else float(getattr(params, name))
+
+
+def with_study_values(params: RobotParams, values: Mapping[str, float]) -> RobotParams:
+    """`params` with study variables set: scalars replaced, list parameters scaled."""
+    changes: dict[str, Any] = {}
+    for name, value in values.items():
+        check_study_variable(name)
+        if name.endswith(SCALE_SUFFIX):
+            base = name[:-len(SCALE_SUFFIX)]
+            changes[base] = tuple(float(value) * x for x in getattr(params, base))
+        else:
+            changes[name] = float(value)
+    return params.replace(**changes)
+
+
+def check_study_variable(name: str) -> None:
+    if name not in STUDY_VARIABLES:
+        raise ParameterError(f"unknown parameter {name!r}; allowed: {', '.join(STUDY_VARIABLES)}")
+
+
+def ranges_from_mapping(data: Any, source: str = "ranges") -> dict[str, Range]:
+    """DEFAULT_RANGES overridden by `data`: name -> [low, high] or [low, high, log]."""
+    if not isinstance(data, Mapping):
+        raise ParameterError(f"{source}: ranges: expected a mapping of names to [low, high], "
+                             f"got {type(data).__name__}")
+    ranges = dict(DEFAULT_RANGES)
+    for name, value in data.items():
+        key = f"{source}: ranges.{name}"
+        if name not in STUDY_VARIABLES:
+            raise ParameterError(f"{key}: unknown parameter; allowed: {', '.join(STUDY_VARIABLES)}")
+        ok = isinstance(value, list) and len(value) in (2, 3) and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+            for x in value[:2]) and (len(value) == 2 or value[2] == "log")
+        if not ok or not value[0] < value[1]:
+            raise ParameterError(f"{key} = {value!r}: allowed is [low, high] or "
+                                 "[low, high, log] with low < high")
+        low, high = float(value[0]), float(value[1])
+        log = len(value) == 3
+        if log and low <= 0:
+            raise ParameterError(f"{key} = {value!r}: a log range needs low > 0")
+        if not name.endswith(SCALE_SUFFIX):
+            SPEC[name].check_number(f"{key}[0]", low)
+            SPEC[name].check_number(f"{key}[1]", high)
+        elif low <= 0:
+            raise ParameterError(f"{key} = {value!r}: allowed is a factor range with low > 0")
+        ranges[name] = Range(low, high, log)
+    return ranges
+
+
 def params_from_mapping(data: Mapping[str, Any], source: str = "parameters") -> RobotParams:
     """RobotParams from a mapping of parameter names to values; unknown keys are refused."""
     if not isinstance(data, Mapping):
@@ -174,6 +271,44 @@ def load_params(path: str | Path | None = None) -> RobotParams:
         raise ParameterError(f"{p}: not valid YAML: {err}") from None
     if data is None:
         data = {}
-    if isinstance(data, Mapping) and set(data) == {"robot"}:
+    if isinstance(data, Mapping) and set(data) == {"robot", "ranges"}:
+        ranges_from_mapping(data["ranges"], source=str(p))  # refuse a bad file whole
+    if isinstance(data, Mapping) and set(data) in ({"robot"}, {"robot", "ranges"}):
         data = data["robot"]
     return params_from_mapping(data, source=str(p))
+
+
+def load_ranges(path: str | Path | None = None) -> dict[str, Range]:
+    """The physical ranges of a parameter file: its `ranges:` over DEFAULT_RANGES."""
+    if path is None:
+        return dict(DEFAULT_RANGES)
+    load_params(path)  # the same refusals as for the parameters
+    data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    if isinstance(data, Mapping) and "ranges" in data and "robot" in data:
+        return ranges_from_mapping(data["ranges"], source=str(path))
+    return dict(DEFAULT_RANGES)
+
+
+def yaml_number(x: float) -> str:
+    """x exactly, in a form YAML 1.1 reads as a float (1e-05 alone would be a string)."""
+    text = repr(float(x))
+    mantissa, e, exponent = text.partition("e")
+    if "." not in mantissa:
+        mantissa += ".0"
+    return mantissa + (e + exponent if e else "")
+
+
+def write_params(params: RobotParams, ranges: Mapping[str, Range], path: str | Path,
+                 header: str = "") -> None:
+    """A complete parameter file (`robot:` and `ranges:`), loadable by `load_params`."""
+    lines = [f"# {line}".rstrip() for line in header.splitlines()]
+    lines.append("robot:")
+    for name, spec in SPEC.items():
+        value = getattr(params, name)
+        text = (f"[{', '.join(yaml_number(x) for x in value)}]" if spec.length
+                else yaml_number(value))
+        lines.append(f"  {name}: {text}  # {spec.unit or '-'}, {spec.meaning}")
+    lines.append("ranges:")
+    for name, rng in ranges.items():
+        lines.append(f"  {name}: {rng.as_yaml()}")
+    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")

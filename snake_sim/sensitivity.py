@@ -1,0 +1,221 @@
+"""Global sensitivity of the speed: which parameters, over their physical ranges, move it.
+
+SALib samples the named variables over their ranges (log10 for a log range): Morris screening
+(elementary effects: mu* their mean size, sigma their spread, both in the output's units per
+the whole range) or Sobol indices (S1 first order, ST total, shares of the output's variance).
+Each sample is run at every condition (a drive level and a direction), all runs in one batch on
+the executor. Besides each condition's speed, derived outputs say what the paper's claims need:
+`rise D a-b` (speed at level b minus at level a, per direction D: each step up and, with three
+or more levels, lowest to highest) and `gap forward-D` (forward minus D at one level). For each
+output the result counts the samples in which it is positive (a rising speed, a forward robot
+ahead, a robot going head first), and how many samples have every rise and every gap positive:
+every direction rising with the level and forward ahead everywhere, the physical robot's trend.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from snake_sim.executor import Executor, Progress
+from snake_sim.params import (
+    ParameterError,
+    Range,
+    RobotParams,
+    check_study_variable,
+    with_study_values,
+)
+from snake_sim.runs import LEVEL_UNITS, RunSpec, run_speed
+from snake_sim.snake import DEFAULT_DT
+
+METHODS = ("morris", "sobol")
+DEFAULT_VARY = {
+    "valves": ("k_A", "mu_tf", "mu_tb", "mu_n", "v_s", "k_w_scale", "chamber_lag",
+               "regulator_lag"),
+    "tanh": ("mu_tf", "mu_tb", "mu_n", "v_s", "k_w_scale", "eta_t", "eta_n", "c_k_scale"),
+}
+
+
+class SensitivityError(ValueError):
+    """A study that cannot be run as asked: one line says why."""
+
+
+@dataclass
+class SensitivityResult:
+    method: str
+    drive: str
+    names: list[str]
+    ranges: dict[str, Range]
+    conditions: list[tuple[str, float]]
+    outputs: list[str]
+    samples: np.ndarray        # (n, k): the variables' values, in their units
+    values: np.ndarray         # (n, len(outputs)): m/s
+    indices: dict[str, dict[str, dict[str, float]]]   # output -> variable -> statistic
+    runs: int
+    wall_s: float
+
+    def positive(self, output: str) -> int:
+        return int(np.sum(self.values[:, self.outputs.index(output)] > 0))
+
+    def robot_trend(self) -> int:
+        """Samples with every rise and every gap positive (0 without rises or gaps)."""
+        cols = [k for k, o in enumerate(self.outputs) if o.startswith(("rise ", "gap "))]
+        return int(np.sum(np.all(self.values[:, cols] > 0, axis=1))) if cols else 0
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "method": self.method, "drive": self.drive, "names": self.names,
+            "ranges": {k: [r.low, r.high, "log" if r.log else "linear"]
+                       for k, r in self.ranges.items()},
+            "conditions": [{"direction": d, "level": lv, "unit": LEVEL_UNITS[self.drive]}
+                           for d, lv in self.conditions],
+            "samples": len(self.samples), "runs": self.runs, "wall_s": self.wall_s,
+            "indices": self.indices,
+            "positive": {o: self.positive(o) for o in self.outputs},
+            "robot_trend": self.robot_trend(),
+        }
+
+
+def build_problem(names: Sequence[str], ranges: dict[str, Range]) -> dict[str, Any]:
+    for name in names:
+        try:
+            check_study_variable(name)
+        except ParameterError as err:
+            raise SensitivityError(f"--vary: {err}") from None
+        if name not in ranges:
+            raise SensitivityError(f"--vary: {name!r} has no physical range; give one with "
+                                   f"--range {name}=LOW:HIGH or under ranges: in the file")
+    if len(set(names)) != len(names) or len(names) < 2:
+        raise SensitivityError("--vary: name at least two different parameters")
+    bounds = [[math.log10(ranges[n].low), math.log10(ranges[n].high)] if ranges[n].log
+              else [ranges[n].low, ranges[n].high] for n in names]
+    return {"num_vars": len(names), "names": list(names), "bounds": bounds}
+
+
+def to_physical(X: np.ndarray, names: Sequence[str], ranges: dict[str, Range]) -> np.ndarray:
+    out = np.array(X, dtype=float)
+    for j, n in enumerate(names):
+        if ranges[n].log:
+            out[:, j] = 10.0 ** out[:, j]
+    return out
+
+
+def output_names(conditions: Sequence[tuple[str, float]], unit: str) -> list[tuple[str, Any]]:
+    """(name, how) for each output: a condition's speed, a direction's rise, a gap to forward."""
+    outs: list[tuple[str, Any]] = [(f"{d} {lv:g} {unit}", ("speed", i))
+                                   for i, (d, lv) in enumerate(conditions)]
+    directions = list(dict.fromkeys(d for d, _ in conditions))
+    for d in directions:
+        levels = sorted({lv for dd, lv in conditions if dd == d})
+        pairs = list(itertools.pairwise(levels))
+        if len(levels) > 2:
+            pairs.append((levels[0], levels[-1]))
+        for lo, hi in pairs:
+            outs.append((f"rise {d} {lo:g}-{hi:g} {unit}",
+                         ("diff", conditions.index((d, hi)), conditions.index((d, lo)))))
+    if "forward" in directions:
+        for d in directions:
+            if d == "forward":
+                continue
+            for lv in sorted({lv for dd, lv in conditions if dd == d}):
+                if ("forward", lv) in conditions:
+                    outs.append((f"gap forward-{d} {lv:g} {unit}",
+                                 ("diff", conditions.index(("forward", lv)),
+                                  conditions.index((d, lv)))))
+    return outs
+
+
+def run_study(drive: str, levels: Sequence[float], directions: Sequence[str],
+              names: Sequence[str], ranges: dict[str, Range], params: RobotParams,
+              executor: Executor, method: str = "morris", trajectories: int = 8,
+              num_levels: int = 4, samples: int = 64, duration: float = 30.0,
+              seed: int = 1, dt: float = DEFAULT_DT,
+              progress: bool = True) -> SensitivityResult:
+    """Sample, run every sample at every condition, and analyse each output."""
+    from SALib.analyze import morris as morris_analyze
+    from SALib.analyze import sobol as sobol_analyze
+    from SALib.sample import morris as morris_sample
+    from SALib.sample import sobol as sobol_sample
+
+    started = time.perf_counter()
+    if method not in METHODS:
+        raise SensitivityError(f"--method = {method!r}; allowed: {', '.join(METHODS)}")
+    problem = build_problem(list(names), ranges)
+    conditions = [(d, float(lv)) for d in directions for lv in levels]
+    if method == "morris":
+        X = morris_sample.sample(problem, trajectories, num_levels=num_levels, seed=seed)
+    else:
+        X = sobol_sample.sample(problem, samples, calc_second_order=False, seed=seed)
+    physical = to_physical(X, names, ranges)
+    specs = []
+    for row in physical:
+        p = with_study_values(params, dict(zip(names, (float(x) for x in row), strict=True)))
+        specs += [RunSpec(drive, lv, d, duration, p, dt) for d, lv in conditions]
+    reporter = Progress(f"{method} {drive}") if progress else None
+    speeds = np.array(executor.map(run_speed, specs, reporter)).reshape(len(X), len(conditions))
+    outs = output_names(conditions, LEVEL_UNITS[drive])
+    Y = np.column_stack([speeds[:, how[1]] if how[0] == "speed"
+                         else speeds[:, how[1]] - speeds[:, how[2]] for _, how in outs])
+    indices: dict[str, dict[str, dict[str, float]]] = {}
+    for k, (name, _) in enumerate(outs):
+        y = np.ascontiguousarray(Y[:, k])
+        if method == "morris":
+            res = morris_analyze.analyze(problem, X, y, num_levels=num_levels, seed=seed)
+            keys = ("mu_star", "mu", "sigma", "mu_star_conf")
+        else:
+            res = sobol_analyze.analyze(problem, y, calc_second_order=False, seed=seed)
+            keys = ("S1", "S1_conf", "ST", "ST_conf")
+        indices[name] = {v: {key: float(res[key][j]) for key in keys}
+                         for j, v in enumerate(names)}
+    return SensitivityResult(method, drive, list(names), {n: ranges[n] for n in names},
+                             conditions, [n for n, _ in outs], physical, Y, indices,
+                             len(specs), time.perf_counter() - started)
+
+
+def format_table(result: SensitivityResult) -> str:
+    """One block per output: each variable's indices, largest first."""
+    lines = [f"{result.method} over {', '.join(result.names)}: {len(result.samples)} samples "
+             f"x {len(result.conditions)} conditions = {result.runs} runs "
+             f"({result.wall_s:.0f} s)"]
+    main = "mu_star" if result.method == "morris" else "ST"
+    for out in result.outputs:
+        k = result.outputs.index(out)
+        y = result.values[:, k]
+        lines.append(f"{out}: mean {np.mean(y) * 1e3:+.3f} mm/s, range "
+                     f"{np.min(y) * 1e3:+.3f} to {np.max(y) * 1e3:+.3f} mm/s, positive in "
+                     f"{result.positive(out)} of {len(y)} samples")
+        table = result.indices[out]
+        if result.method == "morris":
+            lines.append(f"  {'parameter':<14} {'mu*':>9} {'mu':>9} {'sigma':>9} {'mu*conf':>9}"
+                         "  (mm/s over the range)")
+        else:
+            lines.append(f"  {'parameter':<14} {'S1':>9} {'±':>7} {'ST':>9} {'±':>7}")
+        for name in sorted(table, key=lambda n: -abs(table[n][main])):
+            s = table[name]
+            if result.method == "morris":
+                lines.append(f"  {name:<14} {s['mu_star'] * 1e3:9.3f} {s['mu'] * 1e3:+9.3f} "
+                             f"{s['sigma'] * 1e3:9.3f} {s['mu_star_conf'] * 1e3:9.3f}")
+            else:
+                lines.append(f"  {name:<14} {s['S1']:9.3f} {s['S1_conf']:7.3f} {s['ST']:9.3f} "
+                             f"{s['ST_conf']:7.3f}")
+    lines.append(f"every rise and every gap positive (each direction rising with the level, "
+                 f"forward ahead at each): {result.robot_trend()} of {len(result.samples)} "
+                 "samples")
+    return "\n".join(lines)
+
+
+def write_samples_csv(result: SensitivityResult, path: str | Path) -> None:
+    """Every sample: the variables' values and each output (m/s)."""
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow([*result.names, *result.outputs])
+        for x, y in zip(result.samples, result.values, strict=True):
+            w.writerow([*(f"{v:.9g}" for v in x), *(f"{v:.9g}" for v in y)])

@@ -1,0 +1,74 @@
+"""Figures of the studies: a fit's measured and modelled speeds, a sensitivity study's indices."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only; no display is needed or assumed
+import matplotlib.pyplot as plt
+import numpy as np
+
+from snake_sim.fit import FitResult
+from snake_sim.sensitivity import SensitivityResult
+
+
+def plot_fit(result: FitResult, path: str | Path) -> None:
+    """Measured speeds (± std) against pressure per direction, with the model before and after."""
+    fig, ax = plt.subplots(figsize=(6.8, 4.4))
+    directions = list(dict.fromkeys(c.direction for c in result.conditions))
+    for k, d in enumerate(directions):
+        colour = f"C{k}"
+        rows = sorted((c.pressure_MPa, c.mean_speed_m_s, s if c.n > 1 else math.nan, b, a)
+                      for c, s, b, a in zip(result.conditions, result.sigma,
+                                            result.model_before, result.model_after,
+                                            strict=True) if c.direction == d)
+        P, mean, std, before, after = (np.array(col) for col in zip(*rows, strict=True))
+        ax.errorbar(P, mean * 100, yerr=np.nan_to_num(std) * 100, fmt="o", color=colour,
+                    capsize=3, label=f"{d}: measured")
+        ax.plot(P, before * 100, "--", color=colour, alpha=0.6, label=f"{d}: model before")
+        ax.plot(P, after * 100, "-", color=colour, label=f"{d}: model fitted")
+    ax.axhline(0.0, color="grey", lw=0.8)
+    ax.set_xlabel("regulator pressure (MPa)")
+    ax.set_ylabel("undulation speed, head first (cm/s)")
+    fitted = ", ".join(f"{n} = {result.values[n]:.3g}" for n in result.names)
+    ax.set_title(f"fit: {fitted}; RMS {result.rms_residual_m_s * 1e3:.2f} mm/s", fontsize=9)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_sensitivity(result: SensitivityResult, path: str | Path) -> None:
+    """One panel per output: Morris mu* (with sigma) or Sobol S1 and ST, per variable."""
+    n = len(result.outputs)
+    cols = min(3, n)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 2.6 * rows), squeeze=False)
+    y = np.arange(len(result.names))
+    for k, out in enumerate(result.outputs):
+        ax = axes[k // cols][k % cols]
+        table = result.indices[out]
+        if result.method == "morris":
+            ax.barh(y, [table[v]["mu_star"] * 1e3 for v in result.names], color="C0",
+                    label="mu*")
+            ax.plot([table[v]["sigma"] * 1e3 for v in result.names], y, "k|", ms=10,
+                    label="sigma")
+            ax.set_xlabel("mm/s over the range")
+        else:
+            ax.barh(y - 0.2, [table[v]["S1"] for v in result.names], height=0.4, label="S1")
+            ax.barh(y + 0.2, [table[v]["ST"] for v in result.names], height=0.4, label="ST")
+            ax.set_xlabel("share of variance")
+        ax.set_yticks(y, result.names, fontsize=7)
+        ax.set_title(out, fontsize=8)
+        ax.grid(alpha=0.3, axis="x")
+        if k == 0:
+            ax.legend(fontsize=7)
+    for k in range(n, rows * cols):
+        axes[k // cols][k % cols].axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
