@@ -8,7 +8,8 @@ size, and the wall time of a fit; prints figures (the simulator-studies issue's 
 2. `fit` of k_A and mu_tb to 12 conditions x 60 s (forward and reverse signals at 0.40-0.65 MPa,
    speeds simulated with k_A = 50 N/MPa, mu_tb = 0.45), from Table 1, on the local processes.
 
-Run: python benchmarks/bench_studies.py [--runs 1000] [--jobs 2] [--skip-dask] [--skip-fit]
+Run from the repository root: python -m benchmarks.bench_studies [--runs 1000] [--jobs 2]
+[--skip-dask] [--skip-fit]
 """
 
 from __future__ import annotations

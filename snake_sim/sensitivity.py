@@ -65,10 +65,18 @@ class SensitivityResult:
     def positive(self, output: str) -> int:
         return int(np.sum(self.values[:, self.outputs.index(output)] > 0))
 
-    def robot_trend(self) -> int:
-        """Samples with every rise and every gap positive (0 without rises or gaps)."""
+    def robot_trend(self, lead_at_most: float = math.inf) -> int:
+        """Samples with every rise and every gap positive (0 without rises or gaps), and each
+        gap at most `lead_at_most` times the other direction's speed there."""
         cols = [k for k, o in enumerate(self.outputs) if o.startswith(("rise ", "gap "))]
-        return int(np.sum(np.all(self.values[:, cols] > 0, axis=1))) if cols else 0
+        if not cols:
+            return 0
+        ok = np.all(self.values[:, cols] > 0, axis=1)
+        for k, out in enumerate(self.outputs):
+            if out.startswith("gap forward-"):
+                other = self.values[:, self.outputs.index(out[len("gap forward-"):])]
+                ok &= self.values[:, k] <= lead_at_most * np.abs(other)
+        return int(np.sum(ok))
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -81,6 +89,7 @@ class SensitivityResult:
             "indices": self.indices,
             "positive": {o: self.positive(o) for o in self.outputs},
             "robot_trend": self.robot_trend(),
+            "robot_trend_lead_at_most_half": self.robot_trend(0.5),
         }
 
 
@@ -208,7 +217,8 @@ def format_table(result: SensitivityResult) -> str:
                              f"{s['ST_conf']:7.3f}")
     lines.append(f"every rise and every gap positive (each direction rising with the level, "
                  f"forward ahead at each): {result.robot_trend()} of {len(result.samples)} "
-                 "samples")
+                 f"samples; with forward ahead by at most half the other direction's speed: "
+                 f"{result.robot_trend(0.5)}")
     return "\n".join(lines)
 
 

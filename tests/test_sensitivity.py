@@ -5,12 +5,19 @@ from __future__ import annotations
 import csv
 import json
 
+import numpy as np
 import pytest
 
 from snake_sim.executor import LocalExecutor
 from snake_sim.params import DEFAULT_RANGES, RobotParams, with_study_values
 from snake_sim.runs import RunSpec, run_speed
-from snake_sim.sensitivity import SensitivityError, build_problem, output_names, run_study
+from snake_sim.sensitivity import (
+    SensitivityError,
+    SensitivityResult,
+    build_problem,
+    output_names,
+    run_study,
+)
 from tests.test_cli import run
 
 
@@ -88,3 +95,19 @@ def test_bad_command_lines_give_one_line(tmp_path):
         assert out.returncode == 2, (args, out.stderr)
         lines = out.stderr.strip().splitlines()
         assert len(lines) == 1 and word in lines[0], (args, out.stderr)
+
+
+def test_the_robot_trend_needs_every_rise_and_a_modest_lead():
+    conditions = [("forward", 0.4), ("forward", 0.65), ("reverse-signals", 0.4),
+                  ("reverse-signals", 0.65)]
+    outs = output_names(conditions, "MPa")
+    speeds = np.array([[0.010, 0.014, 0.009, 0.012],    # both rise, forward slightly ahead
+                       [0.010, 0.014, 0.003, 0.004],    # both rise, forward far ahead
+                       [0.010, 0.014, 0.012, 0.011],    # reverse falls, behind forward
+                       [0.010, 0.009, 0.005, 0.006]])   # forward falls
+    values = np.column_stack([speeds[:, how[1]] if how[0] == "speed"
+                              else speeds[:, how[1]] - speeds[:, how[2]] for _, how in outs])
+    result = SensitivityResult("morris", "valves", ["k_A", "mu_n"], {}, conditions,
+                               [n for n, _ in outs], np.zeros((4, 2)), values, {}, 16, 0.0)
+    assert result.robot_trend() == 2
+    assert result.robot_trend(0.5) == 1
