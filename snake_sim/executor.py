@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import re
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -25,6 +26,10 @@ R = TypeVar("R")
 
 #: Called after each finished item with (items done, total, item index, result).
 OnDone = Callable[[int, int, int, Any], None]
+
+
+#: A scheduler's address: [protocol://]host:port (an IPv6 host in brackets).
+ADDRESS = re.compile(r"^(?:[a-z][a-z0-9+.-]*://)?(?:\[[0-9a-fA-F:.]+\]|[^\s:/\[\]]+):\d{1,5}$")
 
 
 class ExecutorError(RuntimeError):
@@ -121,6 +126,9 @@ class DaskExecutor(_Closing):
     """The runs as tasks on a Dask distributed cluster, through a client of its scheduler."""
 
     def __init__(self, address: str, timeout_s: float = 30.0) -> None:
+        if not ADDRESS.match(address):
+            raise ExecutorError(f"--scheduler {address!r}: allowed is a scheduler address "
+                                "[protocol://]host:port, e.g. tcp://127.0.0.1:8786")
         try:
             from distributed import Client
         except ImportError:

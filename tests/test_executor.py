@@ -84,3 +84,10 @@ def test_a_dask_cluster_gives_the_local_numbers(tmp_path):
         assert "[4/4]" in cli_dask.stderr
     with open(tmp_path / "local.csv") as a, open(tmp_path / "dask.csv") as b:
         assert list(csv.reader(a)) == list(csv.reader(b))
+
+
+def test_a_malformed_scheduler_address_is_refused_in_one_line():
+    out = run("sweep", "--scheduler", "nonsense", "--amplitudes", "10", "--duration", "6")
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--scheduler 'nonsense'" in lines[0] and "host:port" in lines[0]
