@@ -10,12 +10,12 @@ this package installed. The results are the same numbers either way: each run is
 from __future__ import annotations
 
 import multiprocessing
+import multiprocessing.pool
 import os
 import re
 import sys
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from types import TracebackType
 from typing import Any, Protocol, TextIO, TypeVar
 
@@ -64,11 +64,18 @@ class _Closing:
         self.close()
 
 
+def _call(task: tuple[Callable[[Any], Any], int, Any]) -> tuple[int, Any]:
+    fn, index, item = task
+    return index, fn(item)
+
+
 class LocalExecutor(_Closing):
     """`jobs` forked processes on this machine (one: in this process). The pool lives until close.
 
     Before the first fork `prepare` runs here (by default: compile the model's numba code once),
-    so that the children inherit the compiled code instead of each compiling it.
+    so that the children inherit the compiled code instead of each compiling it. All of a map's
+    items are queued to the pool at once, so that a busy machine's delays in this process do not
+    leave the workers waiting for their next run.
     """
 
     def __init__(self, jobs: int | None = None,
@@ -77,7 +84,7 @@ class LocalExecutor(_Closing):
             raise ExecutorError(f"--jobs = {jobs}: allowed is a whole number >= 1")
         self.jobs = jobs or os.cpu_count() or 1
         self._prepare = prepare
-        self._pool: ProcessPoolExecutor | None = None
+        self._pool: multiprocessing.pool.Pool | None = None
 
     @property
     def workers(self) -> int:
@@ -96,29 +103,23 @@ class LocalExecutor(_Closing):
         if self._pool is None:
             if self._prepare:
                 self._prepare()
-            self._pool = ProcessPoolExecutor(self.jobs,
-                                             mp_context=multiprocessing.get_context("fork"))
-        index: dict[Future[R], int] = {self._pool.submit(fn, item): i
-                                       for i, item in enumerate(items)}
-        pending: set[Future[R]] = set(index)
-        n = 0
+            self._pool = multiprocessing.get_context("fork").Pool(self.jobs)
+        tasks = [(fn, i, item) for i, item in enumerate(items)]
         try:
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    n += 1
-                    results[index[future]] = future.result()
-                    if on_done:
-                        on_done(n, len(items), index[future], results[index[future]])
+            for n, (i, result) in enumerate(self._pool.imap_unordered(_call, tasks), 1):
+                results[i] = result
+                if on_done:
+                    on_done(n, len(items), i, result)
         except BaseException:
-            for future in pending:
-                future.cancel()
+            self._pool.terminate()  # the other runs of a failed study are of no use
+            self._pool = None
             raise
         return results
 
     def close(self) -> None:
         if self._pool is not None:
-            self._pool.shutdown(cancel_futures=True)
+            self._pool.close()
+            self._pool.join()
             self._pool = None
 
 
