@@ -41,6 +41,8 @@ setup(
         # `--scheduler ADDRESS`: sweeps, fits and sensitivity studies on a Dask cluster
         "cluster": ["dask[distributed]>=2024.1"],
         "test": ["pytest>=7", "hypothesis>=6", "ruff>=0.5", "mypy>=1.8", "types-PyYAML"],
+        # Only for benchmarks/bench_simulator.py: the side-by-side speed ratio against MuJoCo.
+        "bench": ["mujoco>=3.2"],
     },
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
