@@ -149,10 +149,13 @@ def run_study(drive: str, levels: Sequence[float], directions: Sequence[str],
               seed: int = 1, dt: float = DEFAULT_DT,
               progress: bool = True) -> SensitivityResult:
     """Sample, run every sample at every condition, and analyse each output."""
-    from SALib.analyze import morris as morris_analyze
-    from SALib.analyze import sobol as sobol_analyze
-    from SALib.sample import morris as morris_sample
-    from SALib.sample import sobol as sobol_sample
+    try:
+        from SALib.analyze import morris as morris_analyze
+        from SALib.analyze import sobol as sobol_analyze
+        from SALib.sample import morris as morris_sample
+        from SALib.sample import sobol as sobol_sample
+    except ImportError:  # e.g. a colcon workspace whose rosdep brought the nodes' needs only
+        raise SensitivityError("snake-sim sensitivity needs SALib: pip install SALib") from None
 
     started = time.perf_counter()
     if method not in METHODS:
