@@ -21,5 +21,5 @@ sim:
     marker_rate_hz: 10      # Hz of wall time: markers
     max_pressure: 0.65      # MPa, setpoints above are refused
     command_timeout_s: 0.5  # s of simulated time without commands before the chambers vent
-    robot_params: ""        # robot YAML for snake_sim (empty: the paper's Table 1)
+    robot_params: ""        # robot YAML for snake_sim (empty: the installed config/robot.yaml)
     hardware_id: snake_sim

@@ -56,20 +56,17 @@ def say(text: str, err: bool = False) -> None:
 
 
 def default_params_file() -> Path:
-    """config/bringup.yaml: the installed copy (ament index), else the source tree's."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
+    """config/bringup.yaml, found by snake_control.resources' one rule.
 
-        installed = Path(get_package_share_directory(PACKAGE)) / "config" / CONFIG_NAME
-        if installed.exists():
-            return installed
-    except Exception:  # no ament index (AMENT_PREFIX_PATH unset): look beside it
-        pass
-    for candidate in (Path(sys.prefix) / "share" / PACKAGE / "config" / CONFIG_NAME,
-                      Path(__file__).resolve().parents[2] / "config" / CONFIG_NAME):
-        if candidate.exists():
-            return candidate
-    return Path(__file__).resolve().parents[2] / "config" / CONFIG_NAME
+    Found nowhere: one line naming every path tried and --params-file, then exit code 2.
+    """
+    from snake_control.resources import ResourceError, config_file
+
+    try:
+        return config_file(CONFIG_NAME, "--params-file FILE")
+    except ResourceError as exc:
+        say(f"snake-bringup: {exc}", err=True)
+        raise SystemExit(2) from None
 
 
 def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:

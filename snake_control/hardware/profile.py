@@ -15,11 +15,13 @@ from typing import Any
 
 import yaml
 
+from snake_control import resources
 from snake_control.hardware.protocol import SIGNAL_FULL_SCALE
 from snake_msgs_py.contract import N_SEGMENTS, N_VALVES, PA_PER_MPA, REGULATOR_NAMES, CommandError
 
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
 DEFAULT_PROFILE = "hardware_itv2050.yaml"
+#: How a user gives the bridge another profile; ends every "cannot use this file" line.
+OVERRIDE_HINT = "-p hardware_profile:=FILE"
 #: Uno pins that can carry a valve or a regulator: D2..D13 and A0..A5 (D14..D19); D0/D1 are UART.
 USABLE_PINS = range(2, 20)
 #: Uno pins with hardware PWM.
@@ -29,6 +31,10 @@ STANDARD_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 250000, 500000, 100
 
 class ProfileError(ValueError):
     """A hardware profile that cannot be used; the message names the file, key and value."""
+
+
+class DefaultProfileMissingError(ProfileError, resources.ResourceError):
+    """The default profile is in none of the places snake_control.resources looks."""
 
 
 class SetpointOutOfRangeError(CommandError):
@@ -101,16 +107,12 @@ class HardwareProfile:
 
 
 def default_path() -> Path:
-    """The installed share/snake_control/config copy if there is one, else the source tree's."""
+    """config/hardware_itv2050.yaml by snake_control.resources' one rule (ResourceError if
+    nowhere: a ProfileError too, so callers that catch ProfileError report it in one line)."""
     try:
-        from ament_index_python.packages import get_package_share_directory
-
-        installed = Path(get_package_share_directory("snake_control")) / "config" / DEFAULT_PROFILE
-        if installed.exists():
-            return installed
-    except Exception:  # no ament index (a source checkout): use the source tree
-        pass
-    return CONFIG_DIR / DEFAULT_PROFILE
+        return resources.config_file(DEFAULT_PROFILE, OVERRIDE_HINT)
+    except resources.ResourceError as exc:
+        raise DefaultProfileMissingError(str(exc)) from None
 
 
 def load(path: str | Path | None = None) -> HardwareProfile:
@@ -119,9 +121,12 @@ def load(path: str | Path | None = None) -> HardwareProfile:
     try:
         data = yaml.safe_load(file.read_text(encoding="utf-8"))
     except OSError as exc:
-        raise ProfileError(f"hardware profile {file}: cannot read: {exc.strerror}") from None
+        raise ProfileError(f"hardware profile {file}: cannot read: {exc.strerror}; "
+                           f"pass another with {OVERRIDE_HINT}") from None
     except yaml.YAMLError as exc:
-        raise ProfileError(f"hardware profile {file}: not valid YAML: {exc}") from None
+        problem = " ".join(str(exc).split())  # one line
+        raise ProfileError(f"hardware profile {file}: not valid YAML: {problem}; "
+                           f"pass another with {OVERRIDE_HINT}") from None
     return from_mapping(data, str(file))
 
 

@@ -11,7 +11,8 @@ another regulator or limit, PROTOCOL.md) gets only the safe state, and /diagnost
 
 Parameters (read at start):
 
-- `hardware_profile` (string): a config/hardware_*.yaml file; default the ITV2050 profile.
+- `hardware_profile` (string): a config/hardware_*.yaml file; default the package's
+  config/hardware_itv2050.yaml, found by snake_control.resources (installed or source tree).
 - `port` (string): serial port; default the profile's `serial.port`.
 - `baud` (integer): default the profile's `serial.baud`.
 - `command_rate_hz` (double): steady command rate, the firmware's heartbeat; default the
@@ -96,7 +97,8 @@ class BridgeNode(StackNode):
         if not 0.0 <= float(boot_wait) <= 10.0:
             raise StartupError(f"boot_wait_s = {boot_wait:g}; allowed 0 to 10 s")
         try:
-            self.profile: HardwareProfile = hardware_profile.load(path or None)
+            self.profile: HardwareProfile = hardware_profile.load(
+                path or hardware_profile.default_path())
         except ProfileError as exc:
             raise StartupError(str(exc)) from None
         rate = float(rate) or self.profile.command_rate_hz

@@ -30,7 +30,8 @@ refused at run time): `use_sim_time` (bool, false), `real_time_factor` (double, 
 `state_rate_hz` (integer, Hz of wall time, 50, 1 to 1000, for odom, link_poses, joint_states
 and applied/*), `marker_rate_hz` (integer, Hz of wall time, 10), `max_pressure` (double, MPa,
 0.65: setpoints above are refused), `command_timeout_s` (double, s, 0.5),
-`robot_params` (string, a robot YAML for snake_sim.params, empty for Table 1), `hardware_id`
+`robot_params` (string, a robot YAML for snake_sim.params; empty: the package's
+config/robot.yaml, Table 1, found by snake_control.resources), `hardware_id`
 (string, "snake_sim").
 """
 
@@ -53,6 +54,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 from visualization_msgs.msg import MarkerArray
 
+from snake_control import resources
 from snake_control.nodes.actuator_status import LINK_UP, ActuatorStatus
 from snake_control.nodes.markers import MarkerBuilder
 from snake_control.nodes.runtime import (
@@ -93,6 +95,8 @@ from snake_sim.params import ParameterError, load_params
 from snake_sim.snake import ValveSnake
 
 NODE_NAME = "sim"
+#: The robot parameter file used when `robot_params` is empty (the paper's Table 1).
+ROBOT_PARAMS = "robot.yaml"
 #: Behind the wall clock by more than this, the sim stops trying to catch up (it runs slower).
 MAX_LAG_S = 0.1
 
@@ -123,11 +127,15 @@ class SimNode(StackNode):
         self.step_s = float(gp("step_s").value)
         self.timeout_s = float(gp("command_timeout_s").value)
         self.max_pa = float(gp("max_pressure").value) * PA_PER_MPA
-        path = str(gp("robot_params").value) or None
+        hint = "-p robot_params:=FILE"
         try:
+            path = str(gp("robot_params").value) or resources.config_file(ROBOT_PARAMS, hint)
             params = load_params(path)
-        except ParameterError as exc:
+        except resources.ResourceError as exc:
             raise StartupError(f"{self.get_name()}: robot_params: {exc}") from None
+        except ParameterError as exc:
+            raise StartupError(f"{self.get_name()}: robot_params: {exc}; pass another with "
+                               f"{hint}") from None
         self.sim = ValveSnake(params, max_pressure_pa=self.max_pa)
         # Wall-clock pacing: at most clock_rate_hz ticks a second, each one or more whole steps;
         # state and markers at their rates in wall seconds, whatever the real-time factor.
@@ -207,7 +215,8 @@ class SimNode(StackNode):
             "Commands older than this (simulated time) vent the chambers, s", 0.01, 10.0,
             read_only=True))
         self.declare_parameter("robot_params", "", string_param(
-            "Robot parameter YAML for snake_sim (empty: Table 1 defaults)", read_only=True))
+            "Robot parameter YAML for snake_sim (empty: the installed config/robot.yaml, the "
+            "paper's Table 1)", read_only=True))
         self.declare_parameter("hardware_id", "snake_sim", string_param(
             "hardware_id in /diagnostics", read_only=True))
 
