@@ -327,7 +327,7 @@ def test_each_setpoint_reaches_its_own_regulator_and_is_reported(
                      and _diag(diag).get("firmware clamped") == "no", 10.0,
                      "/diagnostics with the link up and a firmware status")
     d = _diag(diag)
-    assert d["firmware version"] == f"1.0.0 (protocol {P.PROTOCOL_VERSION})"
+    assert d["firmware version"] == f"2.0.0 (protocol {P.PROTOCOL_VERSION})"
     assert d["firmware max signal"] == str(PROFILE.max_signal)
     assert 0.0 <= float(d["status age s"]) < 1.0, d["status age s"]
     assert diag.last().status[0].level == DiagnosticStatus.OK, diag.last().status[0].message

@@ -85,7 +85,7 @@ def test_missing_port_then_plug_unplug_replug(built: tuple[Path, Path], tmp_path
     link.set_command(pattern, (1000, 2000, 3000))
     with fh.FirmwareHarness(elf, harness, tmp_path / "ttyUNO") as uno:
         wait_for(lambda: link.state is LinkState.UP, 5.0, "the link up")
-        assert link.ready is not None and link.ready.firmware_version == (1, 0, 0)
+        assert link.ready is not None and link.ready.firmware_version == (2, 0, 0)
         uno.wait_until(lambda ev: fh.valves_now(ev, VALVES) == pattern, 5.0, "the pattern")
         wait_for(lambda: link.last_status is not None and link.last_status.valves == pattern,
                  5.0, "a status with the pattern")

@@ -26,6 +26,7 @@ if _missing:
 PROFILE = hardware_profile.load()
 VALVE_PINS = PROFILE.valve_pins
 REG_PINS = PROFILE.regulator_pins
+V = P.PROTOCOL_VERSION
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +78,7 @@ def _damaged(rng: random.Random, seq: int) -> bytes:
     odd = rng.choice([p for p in range(64) if bin(p).count("1") % 2 == 1])
     sig = [2048 + 4096 * rng.randrange(16) for _ in range(3)]
     body = struct.pack("<B3H", odd, *sig)
-    good_wire = _raw(1, P.TYPE_COMMAND, seq, body)
+    good_wire = _raw(V, P.TYPE_COMMAND, seq, body)
     kind = rng.randrange(6)
     if kind == 0:  # 1 to 3 bit flips anywhere but the delimiter
         wire = bytearray(good_wire[:-1])
@@ -89,14 +90,14 @@ def _damaged(rng: random.Random, seq: int) -> bytes:
     if kind == 2:  # garbage
         return bytes(rng.randrange(1, 256) for _ in range(rng.randint(1, 70))) + b"\x00"
     if kind == 3:  # wrong CRC
-        return _raw(1, P.TYPE_COMMAND, seq, body, crc_xor=rng.randrange(1, 65536))
+        return _raw(V, P.TYPE_COMMAND, seq, body, crc_xor=rng.randrange(1, 65536))
     if kind == 4:  # good CRC, bad length or unknown type or version
-        return rng.choice([_raw(1, P.TYPE_COMMAND, seq, body[:rng.randrange(7)]),
-                           _raw(1, P.TYPE_COMMAND, seq, body + b"\x01"),
-                           _raw(1, 0x55, seq, body),
-                           _raw(2, P.TYPE_COMMAND, seq, body)])
+        return rng.choice([_raw(V, P.TYPE_COMMAND, seq, body[:rng.randrange(7)]),
+                           _raw(V, P.TYPE_COMMAND, seq, body + b"\x01"),
+                           _raw(V, 0x55, seq, body),
+                           _raw(V + 1, P.TYPE_COMMAND, seq, body)])
     # valve bits 6-7 set, otherwise a valid command
-    return _raw(1, P.TYPE_COMMAND, seq, struct.pack("<B3H", odd | 0x80, *sig))
+    return _raw(V, P.TYPE_COMMAND, seq, struct.pack("<B3H", odd | 0x80, *sig))
 
 
 def test_corruption_never_moves_a_pin_and_is_counted(sim: fh.FirmwareHarness,
@@ -209,7 +210,7 @@ def test_hardware_watchdog_resets_a_hung_loop(tmp_path: Path) -> None:
             client.write(P.encode(P.CommandFrame(1, pattern, (30000, 30000, 30000))))
             sim.wait_until(lambda ev: fh.valves_now(ev, VALVE_PINS) == pattern, 5.0, "pattern")
             readies = sum(isinstance(f, P.ReadyFrame) for f in client.frames)
-            client.write(_raw(1, 0x7E, 2, b""))
+            client.write(_raw(V, 0x7E, 2, b""))
             events = sim.wait_until(lambda ev: fh.valves_now(ev, VALVE_PINS) == (0,) * 6
                                     and all(fh.duty_now(ev, p) == 0 for p in REG_PINS),
                                     5.0, "the reset's safe outputs")
@@ -255,7 +256,7 @@ def test_bytes_lost_in_an_overrun_drop_exactly_the_damaged_frame(tmp_path: Path)
         try:
             client.handshake()
             good = list(range(1, 64))
-            burst = bytearray(_raw(1, 0x7D, 1, b""))
+            burst = bytearray(_raw(V, 0x7D, 1, b""))
             sent = []
             for i in range(60):  # 840 bytes, about 73 ms on the wire
                 seq = 2 + i

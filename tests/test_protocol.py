@@ -17,8 +17,9 @@ seqs = st.integers(0, 255)
 u32 = st.integers(0, 2**32 - 1)
 
 commands = st.builds(P.CommandFrame, seqs, valves, signals)
+counts = st.tuples(*[st.integers(0, P.MONITOR_FULL_SCALE)] * P.N_REGULATORS)
 statuses = st.builds(P.StatusFrame, seqs, seqs, valves, signals, st.integers(0, 3),
-                     u32, u32, u32, u32, u32, u32)
+                     u32, u32, u32, u32, u32, u32, monitor_counts=counts)
 readies = st.builds(P.ReadyFrame, seqs, st.tuples(seqs, seqs, seqs), seqs,
                     st.integers(0, 65535), st.integers(0, 65535))
 frames = st.one_of(commands, statuses, readies, st.builds(P.HelloFrame, seqs))
@@ -127,17 +128,41 @@ def _raw_frame(version: int, ftype: int, body: bytes) -> bytes:
     return P.cobs_encode(raw + struct.pack(">H", P.crc16(raw))) + b"\x00"
 
 
+V = P.PROTOCOL_VERSION
+
+
 @pytest.mark.parametrize(("version", "ftype", "body", "message"), [
-    (2, P.TYPE_COMMAND, bytes(7), "protocol version 2"),
-    (1, 0x55, bytes(7), "unknown frame type 0x55"),
-    (1, P.TYPE_COMMAND, bytes(6), "body of 6 bytes; 7 expected"),
-    (1, P.TYPE_COMMAND, b"\x40" + bytes(6), "only the low 6"),
+    (1, P.TYPE_COMMAND, bytes(7), "protocol version 1"),
+    (3, P.TYPE_COMMAND, bytes(7), "protocol version 3"),
+    (V, 0x55, bytes(7), "unknown frame type 0x55"),
+    (V, P.TYPE_COMMAND, bytes(6), "body of 6 bytes; 7 expected"),
+    (V, P.TYPE_COMMAND, b"\x40" + bytes(6), "only the low 6"),
+    # A version-1 STATUS (33 bytes, no monitor readings) under version 2 is the wrong length.
+    (V, P.TYPE_STATUS, bytes(33), "body of 33 bytes; 39 expected"),
+    (V, P.TYPE_STATUS, bytes(33) + struct.pack("<3H", 0, 1024, 0), "monitor counts"),
 ])
 def test_rejected_frames_say_why(version: int, ftype: int, body: bytes, message: str) -> None:
     dec = P.StreamDecoder()
     assert list(dec.feed(_raw_frame(version, ftype, body))) == []
     assert dec.counters.rejected == 1
     assert message in dec.counters.last_error
+
+
+def test_status_layout_is_protocol_md() -> None:
+    """PROTOCOL.md's STATUS table, byte by byte: the monitor counts follow uptime_ms."""
+    frame = P.StatusFrame(7, 9, (1, 0, 0, 0, 0, 1), (1, 2, 3), P.FLAG_CLAMPED, 10, 11, 12, 13, 14,
+                          0x01020304, monitor_counts=(205, 1023, 0))
+    body = P.cobs_decode(P.encode(frame)[:-1])[3:-2]
+    assert len(body) == 39
+    assert body[:9] == bytes([9, 0b100001, 1, 0, 2, 0, 3, 0, P.FLAG_CLAMPED])
+    assert struct.unpack_from("<6I", body, 9) == (10, 11, 12, 13, 14, 0x01020304)
+    assert struct.unpack_from("<3H", body, 33) == (205, 1023, 0)
+
+
+@pytest.mark.parametrize("bad", [(0, 0), (0, 0, 1024), (0, -1, 0), (0, 1.0, 0)])
+def test_status_encoder_refuses_bad_counts(bad: tuple[int, ...]) -> None:
+    with pytest.raises(ValueError, match=r"monitor_counts .*0\.\.1023 allowed"):
+        P.encode(P.StatusFrame(0, 0, (0,) * 6, (0, 0, 0), 0, 0, 0, 0, 0, 0, 0, bad))
 
 
 def test_oversize_block_is_one_framing_error_then_resync() -> None:

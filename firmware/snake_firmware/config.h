@@ -6,10 +6,10 @@
 
 #include <stdint.h>
 
-#define FW_VERSION_MAJOR 1
+#define FW_VERSION_MAJOR 2
 #define FW_VERSION_MINOR 0
 #define FW_VERSION_PATCH 0
-#define PROTOCOL_VERSION 1
+#define PROTOCOL_VERSION 2
 
 #ifndef SNAKE_BAUD              // -D: serial baud rate (USB CDC on the Uno's 16U2)
 #define SNAKE_BAUD 115200UL
@@ -25,7 +25,13 @@
 
 // Regulators: segment s-1 on a 490 Hz phase-correct PWM pin, RC-filtered and amplified x2 to 0-10 V.
 //   0 tail D9 (OC1A)   1 middle D10 (OC1B)   2 head D11 (OC2A)
+// The pins are fixed by the timer registers set_outputs() writes (OCR1A, OCR1B, OCR2A); this
+// table documents them and a test checks it against config/hardware_*.yaml.
 static const uint8_t REGULATOR_PINS[3] = {9, 10, 11};
+
+// Regulator monitor outputs (1-5 V for 0..full scale), wired directly to A0 tail, A1 middle,
+// A2 head (WIRING.md); read with the AVCC (5 V) reference, 10 bits, one channel after another.
+static const uint8_t MONITOR_FIRST_CHANNEL = 0;  // ADC0 = A0
 
 // Signal in a frame: 0..65535 = 0..100 % PWM duty = 0..10 V at the regulator input.
 #ifndef SNAKE_FULL_SCALE_KPA    // -D: regulator pressure at 100 % signal (ITV2050: 900 kPa)

@@ -4,6 +4,7 @@
 // Safety first: any output change comes only from a frame that passed COBS, CRC, version, type
 // and length checks; no valid command for COMMAND_TIMEOUT_MS vents every valve and zeroes every
 // setpoint; the AVR watchdog resets a hung loop; every setpoint is clamped to MAX_SIGNAL.
+// The regulators' monitor outputs come back on A0-A2 and travel in every STATUS.
 // Static memory only: no malloc, no String, no Arduino Serial (our own small UART driver counts
 // hardware overruns and framing errors, which HardwareSerial hides).
 
@@ -31,11 +32,14 @@ static const uint8_t CRC_LEN = 2;
 static const uint8_t MAX_FRAME = 48;  // decoded: header + body + crc
 static const uint8_t MAX_ENCODED = MAX_FRAME + 1;  // COBS adds one byte per 254: PROTOCOL.md
 static const uint8_t COMMAND_BODY = 7;
+static const uint8_t STATUS_BODY = 39;
 static const uint8_t FLAG_WATCHDOG = 0x01;
 static const uint8_t FLAG_CLAMPED = 0x02;
 
 // ---------------------------------------------------------------------------------------------
-// UART0 driver: interrupt-driven ring buffers, sizes powers of two.
+// UART0 driver: interrupt-driven ring buffers, sizes powers of two. Head and tail count bytes
+// freely (mod 256) and index the ring masked, so a ring holds all RX_SIZE (TX_SIZE) bytes: full
+// is head - tail == size, empty head == tail.
 // Receive errors travel in-stream: two bit arrays parallel to rx_buf mark, per stored byte, "bytes
 // were lost just before this one" (hardware DOR, or the ring was full) and "this byte had a UART
 // stop-bit error". The frame that contains a marked byte is the damaged one, so exactly that
@@ -55,12 +59,12 @@ ISR(USART_RX_vect) {
   uint8_t status = UCSR0A;
   uint8_t c = UDR0;
   uint8_t head = rx_head;
-  uint8_t next = (uint8_t)((head + 1) & (RX_SIZE - 1));
-  if (next == rx_tail) {
+  if ((uint8_t)(head - rx_tail) == RX_SIZE) {
     rx_lost = true;
     return;
   }
-  uint8_t idx = (uint8_t)(head >> 3), bit = (uint8_t)_BV(head & 7);
+  uint8_t slot = (uint8_t)(head & (RX_SIZE - 1));
+  uint8_t idx = (uint8_t)(slot >> 3), bit = (uint8_t)_BV(slot & 7);
   if ((status & _BV(DOR0)) || rx_lost) {
     rx_lost_mark[idx] |= bit;
   } else {
@@ -72,8 +76,8 @@ ISR(USART_RX_vect) {
     rx_fe_mark[idx] &= (uint8_t)~bit;
   }
   rx_lost = false;
-  rx_buf[head] = c;
-  rx_head = next;
+  rx_buf[slot] = c;
+  rx_head = (uint8_t)(head + 1);
 }
 
 ISR(USART_UDRE_vect) {
@@ -81,8 +85,8 @@ ISR(USART_UDRE_vect) {
     UCSR0B &= (uint8_t)~_BV(UDRIE0);
     return;
   }
-  UDR0 = tx_buf[tx_tail];
-  tx_tail = (uint8_t)((tx_tail + 1) & (TX_SIZE - 1));
+  UDR0 = tx_buf[tx_tail & (TX_SIZE - 1)];
+  tx_tail = (uint8_t)(tx_tail + 1);
 }
 
 static void uart_begin(uint32_t baud) {
@@ -98,21 +102,22 @@ static void uart_begin(uint32_t baud) {
 static int16_t uart_read() {
   uint8_t tail = rx_tail;
   if (rx_head == tail) return -1;
-  uint8_t idx = (uint8_t)(tail >> 3), bit = (uint8_t)_BV(tail & 7);
-  int16_t c = rx_buf[tail];
+  uint8_t slot = (uint8_t)(tail & (RX_SIZE - 1));
+  uint8_t idx = (uint8_t)(slot >> 3), bit = (uint8_t)_BV(slot & 7);
+  int16_t c = rx_buf[slot];
   if (rx_lost_mark[idx] & bit) c |= RX_LOST_BEFORE;
   if (rx_fe_mark[idx] & bit) c |= RX_BAD_STOP_BIT;
-  rx_tail = (uint8_t)((tail + 1) & (RX_SIZE - 1));
+  rx_tail = (uint8_t)(tail + 1);
   return c;
 }
 
 static uint8_t tx_free() {
-  return (uint8_t)((tx_tail - tx_head - 1) & (TX_SIZE - 1));
+  return (uint8_t)(TX_SIZE - (uint8_t)(tx_head - tx_tail));
 }
 
 // Queues a whole encoded frame, or drops it if the queue does not drain within TX_WAIT_US. The
 // wait does not feed the hardware watchdog: a stuck transmitter must not keep a hung chip alive.
-static const uint16_t TX_WAIT_US = 10000;  // 115 bytes at 115200 baud; the queue holds 63
+static const uint16_t TX_WAIT_US = 10000;  // 115 bytes at 115200 baud; the queue holds 64
 static uint32_t tx_dropped;                 // frames dropped so (not reported: debugging only)
 
 static void uart_write_frame(const uint8_t* data, uint8_t len) {
@@ -125,8 +130,8 @@ static void uart_write_frame(const uint8_t* data, uint8_t len) {
   }
   uint8_t head = tx_head;
   for (uint8_t i = 0; i < len; i++) {
-    tx_buf[head] = data[i];
-    head = (uint8_t)((head + 1) & (TX_SIZE - 1));
+    tx_buf[head & (TX_SIZE - 1)] = data[i];
+    head = (uint8_t)(head + 1);
   }
   tx_head = head;
   UCSR0B |= _BV(UDRIE0);
@@ -158,15 +163,66 @@ void early_init() {
   wdt_disable();
 }
 
+// ---------------------------------------------------------------------------------------------
+// Regulator PWM: timers 1 and 2 in 8-bit phase-correct mode (490 Hz, the Arduino core's setup),
+// written directly rather than through analogWrite. The outputs OC1A (D9), OC1B (D10) and OC2A
+// (D11) are connected once, after their compare registers hold 0, and stay connected: in
+// phase-correct mode a compare value of 0 is a steady low and 255 a steady high, so a duty change
+// is one compare-register write, which the timer's double buffer applies whole at the next TOP
+// (within one 2 ms period). analogWrite instead switches the pin between port and timer at 0 and
+// 255 and connects the timer before writing the compare value, which showed a stale duty.
+static void pwm_begin() {
+  OCR1A = 0;
+  OCR1B = 0;
+  OCR2A = 0;
+  TCCR1B = _BV(CS11) | _BV(CS10);                  // clk/64
+  TCCR1A = _BV(COM1A1) | _BV(COM1B1) | _BV(WGM10);  // phase-correct 8-bit, non-inverting A, B
+  TCCR2B = _BV(CS22);                              // clk/64
+  TCCR2A = _BV(COM2A1) | _BV(WGM20);               // phase-correct, non-inverting A; OC2B (D3,
+                                                   // a valve) stays a port pin
+}
+
+// ---------------------------------------------------------------------------------------------
+// Regulator monitors: the ADC converts A0, A1, A2 in turn, never waiting: loop() collects a
+// finished conversion and starts the next (104 us each at clk/128), so each reading is at most
+// about 0.4 ms old plus one loop pass.
+static uint16_t monitor[3];  // raw counts 0..1023 = 0..5 V (AVCC reference)
+static uint8_t monitor_channel;
+
+static void adc_start(uint8_t channel) {
+  ADMUX = (uint8_t)(_BV(REFS0) | (MONITOR_FIRST_CHANNEL + channel));  // AVCC reference
+  ADCSRA |= _BV(ADSC);
+}
+
+// Returns true when a conversion finished (and the next one was started).
+static bool poll_adc() {
+  if (ADCSRA & _BV(ADSC)) return false;
+  monitor[monitor_channel] = ADC;
+  monitor_channel = (uint8_t)(monitor_channel == 2 ? 0 : monitor_channel + 1);
+  adc_start(monitor_channel);
+  return true;
+}
+
+static void adc_begin() {
+  DIDR0 |= (uint8_t)(0x07 << MONITOR_FIRST_CHANNEL);  // no digital input buffers on A0-A2
+  ADCSRA = _BV(ADEN) | _BV(ADPS2) | _BV(ADPS1) | _BV(ADPS0);  // 125 kHz ADC clock
+  monitor_channel = 0;
+  adc_start(0);
+  for (uint8_t done = 0; done < 3;) done = (uint8_t)(done + poll_adc());  // first STATUS is real
+}
+
 static void set_outputs(uint8_t valves, const uint16_t signal[3]) {
   // One write to PORTD changes all six valves at once.
   PORTD = (uint8_t)((PORTD & (uint8_t)~VALVE_MASK) | (uint8_t)((valves & 0x3F) << VALVE_FIRST_BIT));
   applied_valves = (uint8_t)(valves & 0x3F);
+  uint8_t duty[3];
   for (uint8_t i = 0; i < 3; i++) {
     applied_signal[i] = signal[i];
-    uint8_t duty = (uint8_t)(((uint32_t)signal[i] * 255UL + 32767UL) / 65535UL);
-    analogWrite(REGULATOR_PINS[i], duty);
+    duty[i] = (uint8_t)(((uint32_t)signal[i] * 255UL + 32767UL) / 65535UL);
   }
+  OCR1A = duty[0];  // D9, tail
+  OCR1B = duty[1];  // D10, middle
+  OCR2A = duty[2];  // D11, head
 }
 
 static void set_safe() {
@@ -255,7 +311,7 @@ static void send_ready() {
 }
 
 static void send_status() {
-  uint8_t body[33];
+  uint8_t body[STATUS_BODY];
   body[0] = ack_seq;
   body[1] = applied_valves;
   for (uint8_t i = 0; i < 3; i++) put_u16(body + 2 + 2 * i, applied_signal[i]);
@@ -266,6 +322,7 @@ static void send_status() {
   put_u32(body + 21, overruns);
   put_u32(body + 25, rejected);
   put_u32(body + 29, millis());
+  for (uint8_t i = 0; i < 3; i++) put_u16(body + 33 + 2 * i, monitor[i]);
   send_frame(TYPE_STATUS, body, sizeof body);
   last_status_ms = millis();
 }
@@ -372,6 +429,8 @@ void setup() {
     pinMode(REGULATOR_PINS[i], OUTPUT);
   }
   set_safe();
+  pwm_begin();
+  adc_begin();
   uart_begin(SNAKE_BAUD);
   sei();
   wdt_enable(WDTO_120MS);
@@ -382,10 +441,11 @@ void setup() {
 void loop() {
   wdt_reset();
   poll_uart();
+  poll_adc();
   uint32_t now = millis();
   if (!(flags & FLAG_WATCHDOG) && now - last_command_ms >= WATCHDOG_TRIP_MS) {
     set_safe();
-    flags = FLAG_WATCHDOG;
+    flags |= FLAG_WATCHDOG;  // CLAMPED keeps describing the last COMMAND
     send_status();
   }
   if (now - last_status_ms >= STATUS_PERIOD_MS) send_status();

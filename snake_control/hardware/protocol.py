@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from snake_msgs_py.contract import N_REGULATORS as N_REGULATORS
 from snake_msgs_py.contract import N_VALVES as N_VALVES
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 DELIMITER = 0x00
 SIGNAL_FULL_SCALE = 0xFFFF
 #: Largest decoded frame (header + body + CRC) either side accepts; longer ones are framing errors.
@@ -33,11 +33,13 @@ TYPE_STATUS = 0x82
 #: the last command had a signal above the firmware's compile-time maximum.
 FLAG_WATCHDOG = 0x01
 FLAG_CLAMPED = 0x02
+#: The firmware's 10-bit ADC: a monitor reading is 0..MONITOR_FULL_SCALE counts of its reference.
+MONITOR_FULL_SCALE = 1023
 
 _HEADER = struct.Struct("<BBB")
 _COMMAND = struct.Struct("<B3H")
 _READY = struct.Struct("<BBBBHH")
-_STATUS = struct.Struct("<BB3HB6I")
+_STATUS = struct.Struct("<BB3HB6I3H")
 
 
 class ProtocolError(ValueError):
@@ -153,6 +155,10 @@ class StatusFrame:
     overruns: int
     rejected: int
     uptime_ms: int
+    #: Regulator i's monitor output as the firmware's ADC read it: raw counts 0..1023 of the
+    #: ADC reference (5 V on the Uno), converted at most about 1 ms before uptime_ms. Pascals
+    #: come from the hardware profile (HardwareProfile.monitor_pa), not from the protocol.
+    monitor_counts: tuple[int, ...] = (0,) * N_REGULATORS
 
     @property
     def watchdog_tripped(self) -> bool:
@@ -186,6 +192,14 @@ def _check_signals(signals: Sequence[int]) -> tuple[int, ...]:
     return tuple(signals)
 
 
+def _check_counts(counts: Sequence[int]) -> tuple[int, ...]:
+    if len(counts) != N_REGULATORS or any(
+            type(c) is not int or not 0 <= c <= MONITOR_FULL_SCALE for c in counts):
+        raise ValueError(f"monitor_counts {list(counts)!r}: exactly {N_REGULATORS} integers "
+                         f"0..{MONITOR_FULL_SCALE} allowed")
+    return tuple(counts)
+
+
 def _wrap(ftype: int, seq: int, body: bytes, version: int = PROTOCOL_VERSION) -> bytes:
     raw = _HEADER.pack(version, ftype, seq & 0xFF) + body
     raw += struct.pack(">H", crc16(raw))
@@ -204,7 +218,7 @@ def encode(frame: Frame) -> bytes:
                                                         frame.max_signal, frame.command_timeout_ms))
     body = _STATUS.pack(frame.ack_seq, _valves_to_bits(frame.valves), *frame.signals, frame.flags,
                         frame.good_frames, frame.crc_errors, frame.framing_errors, frame.overruns,
-                        frame.rejected, frame.uptime_ms)
+                        frame.rejected, frame.uptime_ms, *_check_counts(frame.monitor_counts))
     return _wrap(TYPE_STATUS, frame.seq, body)
 
 
@@ -239,8 +253,12 @@ def decode_frame(block: bytes | bytearray) -> Frame:
     if ftype == TYPE_READY:
         major, minor, patch, cause, max_signal, timeout_ms = _READY.unpack(body)
         return ReadyFrame(seq, (major, minor, patch), cause, max_signal, timeout_ms)
-    ack, bits, s0, s1, s2, flags, *counters = _STATUS.unpack(body)
-    return StatusFrame(seq, ack, _bits_to_valves(bits), (s0, s1, s2), flags, *counters)
+    (ack, bits, s0, s1, s2, flags, good, crc_errors, framing, overruns, rejected, uptime,
+     m0, m1, m2) = _STATUS.unpack(body)
+    if max(m0, m1, m2) > MONITOR_FULL_SCALE:
+        raise RejectedFrameError(f"monitor counts {[m0, m1, m2]}: allowed 0..{MONITOR_FULL_SCALE}")
+    return StatusFrame(seq, ack, _bits_to_valves(bits), (s0, s1, s2), flags, good, crc_errors,
+                       framing, overruns, rejected, uptime, (m0, m1, m2))
 
 
 @dataclass
