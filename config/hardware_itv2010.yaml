@@ -14,8 +14,13 @@ regulator:
   pressure_range_mpa: [0.005, 0.1]
   full_scale_mpa: 0.1
   signal_range_v: [0.0, 10.0]
-  monitor_range_v: [1.0, 5.0]
+  monitor_range_v: [1.0, 5.0]        # monitor output (V) for 0..full_scale_mpa, read on A0-A2
+  time_constant_s: 0.15              # first-order lag of the delivered pressure
+  settling_time_s: 0.6               # into the pressure monitor's band after a step
   supply_max_mpa: 0.2
+monitor_input:
+  # The Uno's ADC reads the monitor outputs with its AVCC reference: count = V x 1024 / this.
+  adc_reference_v: 5.0
 output_stage:
   full_scale_v: 10.0
 limits:

@@ -19,8 +19,17 @@ regulator:
   pressure_range_mpa: [0.005, 0.9]   # settable range; 0 (vent) is always allowed
   full_scale_mpa: 0.9       # pressure at the top of the signal range
   signal_range_v: [0.0, 10.0]        # command input
-  monitor_range_v: [1.0, 5.0]        # analogue monitor output (not read by this firmware)
+  monitor_range_v: [1.0, 5.0]        # monitor output (V) for 0..full_scale_mpa, read on A0-A2
+  # Delivered pressure after a setpoint step: a first-order lag of this time constant
+  # (seconds; the virtual Uno simulates it), within the pressure monitor's band
+  # (max(10 %, 0.02 MPa)) of the new setpoint after settling_time_s. /diagnostics warns when
+  # a reading stays off for settling_time_s + 1 s. Measure both on the robot (valve_check).
+  time_constant_s: 0.15
+  settling_time_s: 0.6
   supply_max_mpa: 1.0
+monitor_input:
+  # The Uno's ADC reads the monitor outputs with its AVCC reference: count = V x 1024 / this.
+  adc_reference_v: 5.0
 output_stage:
   # PWM 0-5 V, RC low-pass, LM358 non-inverting amplifier at gain 2 on the 24 V rail.
   full_scale_v: 10.0

@@ -83,6 +83,14 @@ def _profile_dict() -> dict[str, Any]:
     ("serial", "baud", 12345, "serial.baud = 12345; allowed: one of"),
     ("serial", "port", "", "serial.port = ''"),
     ("output_stage", "full_scale_v", 5.0, "output_stage.full_scale_v = 5.0"),
+    ("regulator", "time_constant_s", 0, "regulator.time_constant_s = 0; allowed: a number > 0"),
+    ("regulator", "time_constant_s", 11.0, "allowed: a number > 0 and <= 10"),
+    ("regulator", "time_constant_s", True, "regulator.time_constant_s = True"),
+    ("regulator", "settling_time_s", 0.1,
+     "regulator.settling_time_s = 0.1; allowed: a number >= 0.15 and <= 60"),
+    ("regulator", "monitor_range_v", [5.0, 6.0], "a low end below monitor_input.adc_reference_v"),
+    ("monitor_input", "adc_reference_v", 12.0,
+     "monitor_input.adc_reference_v = 12.0; allowed: a number > 0 and <= 5.5"),
 ])
 def test_invalid_profiles_name_key_value_and_range(tmp_path: Path, section: str, key: str,
                                                    value: Any, message: str) -> None:
@@ -94,6 +102,29 @@ def test_invalid_profiles_name_key_value_and_range(tmp_path: Path, section: str,
         hp.load(file)
     assert message in str(err.value)
     assert str(file) in str(err.value)
+
+
+def test_monitor_counts_map_to_pascals_over_1_to_5_v() -> None:
+    """1 V reads 0 Pa, 5 V full scale; one ADC count (5 V / 1024) is 1.1 kPa of an ITV2050."""
+    prof = hp.load()
+    assert prof.monitor_pa(prof.monitor_count(0.0)) == pytest.approx(0.0, abs=1100)
+    assert prof.monitor_count(0.0) == 204  # floor(1 V * 1024 / 5 V)
+    assert prof.monitor_count(900e3) == 1023  # 5 V is the top of the ADC's range
+    assert prof.monitor_resolution_pa == pytest.approx(0.9e6 / (4.0 / (5.0 / 1024)))
+    for p in (0.0, 5e3, 123e3, 400e3, 650e3, 899e3):
+        count = prof.monitor_count(p)
+        # monitor_pa gives the bottom of the count's step: p lies within one step above it.
+        assert 0.0 <= p - prof.monitor_pa(count) < prof.monitor_resolution_pa
+    assert prof.monitor_pa(0) < 0, "no monitor signal must not read as a plausible pressure"
+    itv2010 = hp.load(CONFIG / "hardware_itv2010.yaml")
+    assert itv2010.monitor_resolution_pa == pytest.approx(0.1e6 / 4.0 * 5.0 / 1024)
+
+
+def test_regulator_timing_is_loaded() -> None:
+    for name in ("hardware_itv2050.yaml", "hardware_itv2010.yaml"):
+        prof = hp.load(CONFIG / name)
+        assert 0 < prof.time_constant_s <= prof.settling_time_s
+        assert prof.adc_reference_v == 5.0
 
 
 def test_missing_key_and_missing_file(tmp_path: Path) -> None:

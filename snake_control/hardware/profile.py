@@ -16,7 +16,7 @@ from typing import Any
 import yaml
 
 from snake_control import resources
-from snake_control.hardware.protocol import SIGNAL_FULL_SCALE
+from snake_control.hardware.protocol import MONITOR_FULL_SCALE, SIGNAL_FULL_SCALE
 from snake_msgs_py.contract import N_SEGMENTS, N_VALVES, PA_PER_MPA, REGULATOR_NAMES, CommandError
 
 DEFAULT_PROFILE = "hardware_itv2050.yaml"
@@ -27,6 +27,11 @@ USABLE_PINS = range(2, 20)
 #: Uno pins with hardware PWM.
 PWM_PINS = (3, 5, 6, 9, 10, 11)
 STANDARD_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 250000, 500000, 1000000)
+#: Allowed regulator time constant and settling time, seconds.
+MAX_TIME_CONSTANT_S = 10.0
+MAX_SETTLING_TIME_S = 60.0
+#: The AVR ADC: count = floor(V * ADC_STEPS / reference), at most MONITOR_FULL_SCALE.
+ADC_STEPS = MONITOR_FULL_SCALE + 1
 
 
 class ProfileError(ValueError):
@@ -62,6 +67,35 @@ class HardwareProfile:
     supply_max_pa: float
     output_full_scale_v: float
     limit_max_pa: float
+    #: First-order lag of the delivered pressure behind the setpoint (the virtual Uno's model).
+    time_constant_s: float
+    #: From a setpoint step until the reading is within the pressure monitor's band.
+    settling_time_s: float
+    #: The ADC reference the monitor outputs are read against (the Uno's AVCC, 5 V).
+    adc_reference_v: float
+
+    def monitor_v(self, count: int) -> float:
+        """The monitor voltage a STATUS monitor count stands for (the bottom of its ADC step)."""
+        return count * self.adc_reference_v / ADC_STEPS
+
+    def monitor_pa(self, count: int) -> float:
+        """The delivered pressure (Pa) a STATUS monitor count reads: monitor_range_v mapped
+        linearly onto 0..full scale. Not clipped: a negative value (below the monitor's range,
+        e.g. count 0) means no monitor signal, an unplugged or unpowered regulator."""
+        span = self.monitor_max_v - self.monitor_min_v
+        return (self.monitor_v(count) - self.monitor_min_v) / span * self.full_scale_pa
+
+    def monitor_count(self, pressure_pa: float) -> int:
+        """The count the ADC gives for `pressure_pa` (the inverse of monitor_pa, to one step)."""
+        span = self.monitor_max_v - self.monitor_min_v
+        volts = self.monitor_min_v + span * pressure_pa / self.full_scale_pa
+        return max(0, min(MONITOR_FULL_SCALE, math.floor(volts * ADC_STEPS / self.adc_reference_v)))
+
+    @property
+    def monitor_resolution_pa(self) -> float:
+        """One ADC count in pascals (ITV2050 on a 5 V Uno: 1099 Pa)."""
+        span = self.monitor_max_v - self.monitor_min_v
+        return self.adc_reference_v / ADC_STEPS / span * self.full_scale_pa
 
     @property
     def max_setpoint_pa(self) -> float:
@@ -147,6 +181,12 @@ def from_mapping(data: Any, source: str = "<mapping>") -> HardwareProfile:
     supply = r.number("regulator.supply_max_mpa", low=0.0, strict=True)
     out_fs = r.number("output_stage.full_scale_v", low=s_max)
     limit = r.number("limits.max_pressure_mpa", low=p_min)
+    tau = r.number("regulator.time_constant_s", low=0.0, strict=True, high=MAX_TIME_CONSTANT_S)
+    settling = r.number("regulator.settling_time_s", low=tau, high=MAX_SETTLING_TIME_S)
+    adc_ref = r.number("monitor_input.adc_reference_v", low=0.0, strict=True, high=5.5)
+    if m_min >= adc_ref:
+        r.fail("regulator.monitor_range_v", [m_min, m_max],
+               f"a low end below monitor_input.adc_reference_v ({adc_ref:g} V)")
     baud = r.value("serial.baud")
     if baud not in STANDARD_BAUDS:
         r.fail("serial.baud", baud, f"one of {list(STANDARD_BAUDS)}")
@@ -162,7 +202,8 @@ def from_mapping(data: Any, source: str = "<mapping>") -> HardwareProfile:
         pressure_min_pa=p_min * PA_PER_MPA, pressure_max_pa=p_max * PA_PER_MPA,
         full_scale_pa=full_scale * PA_PER_MPA, signal_min_v=s_min, signal_max_v=s_max,
         monitor_min_v=m_min, monitor_max_v=m_max, supply_max_pa=supply * PA_PER_MPA,
-        output_full_scale_v=out_fs, limit_max_pa=limit * PA_PER_MPA)
+        output_full_scale_v=out_fs, limit_max_pa=limit * PA_PER_MPA, time_constant_s=tau,
+        settling_time_s=settling, adc_reference_v=adc_ref)
 
 
 class _Reader:
@@ -185,11 +226,13 @@ class _Reader:
             node = node[part]
         return node
 
-    def number(self, key: str, low: float, strict: bool = False) -> float:
+    def number(self, key: str, low: float, strict: bool = False,
+               high: float = math.inf) -> float:
         v = self.value(key)
         ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-        if not ok or v < low or (strict and v == low):
-            self.fail(key, v, f"a number {'>' if strict else '>='} {low:g}")
+        if not ok or v < low or (strict and v == low) or v > high:
+            upper = f" and <= {high:g}" if math.isfinite(high) else ""
+            self.fail(key, v, f"a number {'>' if strict else '>='} {low:g}{upper}")
         return float(v)
 
     def pair(self, key: str, low: float) -> tuple[float, float]:
