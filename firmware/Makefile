@@ -101,7 +101,7 @@ HARNESS_CFLAGS := -O2 -Wall -Wextra -std=gnu11 -I/usr/include/simavr -I/usr/incl
 harness: $(BUILD)/fil_harness
 $(BUILD)/fil_harness: harness/fil_harness.c Makefile
 	@mkdir -p $(@D)
-	gcc $(HARNESS_CFLAGS) $< -o $@ -lsimavrparts -lsimavr -lelf -lpthread -lutil
+	gcc $(HARNESS_CFLAGS) $< -o $@ -lsimavrparts -lsimavr -lelf -lpthread -lutil -lm
 
 flash: $(BUILD)/$(SKETCH).hex
 	avrdude -p m328p -c arduino -P $(PORT) -b 115200 -D -U flash:w:$<:i

@@ -1,5 +1,6 @@
 """Python driver of firmware/harness/fil_harness.c: builds it and the firmware, runs them, and
-collects the pin, duty and delimiter reports with their simulated timestamps.
+collects the pin, duty, delimiter and simulated-regulator pressure reports with their simulated
+timestamps.
 
 Used by the firmware-in-the-loop tests and the latency benchmark. No ROS.
 """
@@ -58,8 +59,8 @@ def build(regulator: str = "itv2050", test_hooks: bool = False) -> tuple[Path, P
 @dataclass(frozen=True)
 class Event:
     t_ns: int
-    kind: str          # "pin", "duty", "delim", "reset" or "wall" (value: CLOCK_MONOTONIC ns)
-    pin: int = -1
+    kind: str          # "pin", "duty", "delim", "reset", "wall" (value: CLOCK_MONOTONIC ns) or
+    pin: int = -1      # "pressure" (pin: regulator index 0..2, value: delivered pressure, Pa)
     value: int = 0
 
 
@@ -72,6 +73,12 @@ class FirmwareHarness:
     link: Path
     realtime: bool = True
     wall: bool = False
+    #: The simulated regulators (fil_harness.c): time constant, full scale, monitor range, and the
+    #: simulated second from which the air supply is lost (None: never).
+    tau_s: float | None = None
+    full_scale_pa: float | None = None
+    monitor_v: tuple[float, float] | None = None
+    supply_loss_at_s: float | None = None
     events: list[Event] = field(default_factory=list)
     pty: str = ""
     _proc: subprocess.Popen[str] | None = None
@@ -89,6 +96,14 @@ class FirmwareHarness:
             args.append("--realtime")
         if self.wall:
             args.append("--wall")
+        if self.tau_s is not None:
+            args += ["--tau", repr(self.tau_s)]
+        if self.full_scale_pa is not None:
+            args += ["--full-scale-pa", repr(self.full_scale_pa)]
+        if self.monitor_v is not None:
+            args += ["--monitor-v", f"{self.monitor_v[0]!r},{self.monitor_v[1]!r}"]
+        if self.supply_loss_at_s is not None:
+            args += ["--supply-loss-at", repr(self.supply_loss_at_s)]
         self._proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                                       text=True, bufsize=1)
         self._reader = threading.Thread(target=self._read, daemon=True)
@@ -113,6 +128,9 @@ class FirmwareHarness:
                     # All pins of one line changed at the same simulated instant.
                     self.events += [Event(int(parts[0]), parts[1], int(parts[i]),
                                           int(parts[i + 1])) for i in range(2, len(parts), 2)]
+                elif len(parts) == 5 and parts[1] == "pressure":
+                    self.events += [Event(int(parts[0]), "pressure", i, int(parts[2 + i]))
+                                    for i in range(3)]
                 elif len(parts) == 3 and parts[1] == "wall":
                     self.events.append(Event(int(parts[0]), "wall", value=int(parts[2])))
                 elif len(parts) == 2 and parts[1] in ("delim", "reset"):
@@ -193,6 +211,29 @@ def valves_now(events: Sequence[Event], valve_pins: Sequence[int]) -> tuple[int,
 def duty_now(events: Sequence[Event], pin: int) -> int:
     for ev in reversed(events):
         if ev.kind == "duty" and ev.pin == pin:
+            return ev.value
+    return 0
+
+
+def pressure_range(events: Sequence[Event], regulator: int, t0_ns: int,
+                   t1_ns: int) -> tuple[int, int]:
+    """(lowest, highest) delivered pressure of `regulator` in [t0_ns, t1_ns] (Pa): the value
+    reported last before t0 and every one reported inside the interval."""
+    before, inside = 0, []
+    for ev in events:
+        if ev.kind != "pressure" or ev.pin != regulator:
+            continue
+        if ev.t_ns <= t0_ns:
+            before = ev.value
+        elif ev.t_ns <= t1_ns:
+            inside.append(ev.value)
+    values = [before, *inside]
+    return min(values), max(values)
+
+
+def pressure_now(events: Sequence[Event], regulator: int) -> int:
+    for ev in reversed(events):
+        if ev.kind == "pressure" and ev.pin == regulator:
             return ev.value
     return 0
 

@@ -6,19 +6,36 @@
  *   <t_ns> pin <pin> <0|1> [<pin> <0|1> ...]  digital pins whose driven level changed in one
  *                                   register write (PORT & DDR; an input reads 0, as the driver
  *                                   boards' pull-downs hold it)
- *   <t_ns> duty <arduino pin> <0..255>  a PWM pin's duty changed (sampled every 50 us, from the
- *                                   timer's compare register and COM bits: simavr 1.6 does not
- *                                   notify phase-correct PWM)
+ *   <t_ns> duty <arduino pin> <0..255>  a PWM pin's duty changed (read from the timer's compare
+ *                                   register and COM bit after every write to a timer control,
+ *                                   compare or port register, and every 50 us: simavr 1.6 does
+ *                                   not notify phase-correct PWM)
+ *   <t_ns> pressure <p0> <p1> <p2>  delivered pressures of the simulated regulators (Pa, rounded),
+ *                                   every millisecond of simulated time in which any of them moved
+ *                                   by 1 Pa or more (below)
  *   <t_ns> reset                    the chip was reset (watchdog); seen within 2048 instructions
  *   <t_ns> delim                    the firmware read a frame delimiter (0x00) from UDR0
  *   <t_ns> wall <monotonic_ns>      with --wall, after each pin line: CLOCK_MONOTONIC then
  *                                   (for latency against host timestamps)
  *   exit <reason>                   on the way out
  *
- * Usage: fil_harness FIRMWARE.elf [--realtime] [--wall] [--link PATH]
+ * Usage: fil_harness FIRMWARE.elf [--realtime] [--wall] [--quiet] [--link PATH]
+ *            [--tau S] [--full-scale-pa PA] [--monitor-v LO,HI] [--supply-loss-at S]
  *   --realtime  throttle simulated time to the wall clock (for anything paced by the host clock)
  *   --link PATH make PATH a symlink to the pty slave (a stable port name across restarts);
  *               removed on SIGTERM/SIGINT.
+ *   --quiet     print only the pty and exit lines (for a long-running virtual board)
+ *
+ * The three regulators (firmware/WIRING.md), simulated every 50 us of simulated time from the
+ * PWM duty of D9, D10, D11:
+ *   duty -> 0-5 V pin (100 k pull-down when the pin is not driven) -> two-pole RC ladder (10 k,
+ *   1 uF, 10 k, 1 uF) -> LM358 gain 2 (output 0 .. 22.5 V) = command voltage;
+ *   target pressure = command / 10 V x full scale (clipped to 0 .. full scale), 0 from the supply
+ *   loss on (--supply-loss-at S, simulated seconds since start: the air supply is gone);
+ *   delivered pressure: first-order lag towards the target, time constant --tau S;
+ *   monitor output = LO + (HI - LO) x delivered / full scale volts (--monitor-v, the ITV's
+ *   1-5 V), fed in millivolts to ADC0, ADC1, ADC2 (A0-A2). AVCC = AREF = VCC = 5 V.
+ * Defaults: --tau 0.15 --full-scale-pa 900000 --monitor-v 1,5 (config/hardware_itv2050.yaml).
  * The simulation stands still (no instruction runs, simulated time does not advance) for up to
  * 200 ms at a time while more than 256 bytes wait to go to the host, so a busy host does not lose
  * firmware output; after 200 ms it runs on (a host that stopped reading loses bytes, as it would
@@ -35,6 +52,9 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <math.h>
+
+#include "avr_adc.h"
 #include "avr_extint.h"
 #include "avr_ioport.h"
 #include "avr_uart.h"
@@ -81,10 +101,64 @@ static uint64_t wall_ns(void) {
     return (uint64_t)ts.tv_sec * 1000000000ull + (uint64_t)ts.tv_nsec;
 }
 
+/* The regulator chain of each PWM pin (pwms[3..5] = D9, D10, D11). */
+typedef struct { double v1, v2, pressure; uint32_t monitor_mv; } regulator_t;
+static regulator_t regs[3];
+static double reg_tau = 0.15, full_scale_pa = 900000.0, monitor_lo = 1.0, monitor_hi = 5.0;
+static double supply_loss_at = -1.0;  /* simulated seconds; < 0: never */
+static int quiet;
+static avr_irq_t *adc_irq;
+static double reported[3] = {-1, -1, -1};
+static uint64_t next_report_ns;
+
+enum { STEP_US = 50 };
+static const double R_FILTER = 10e3, C_FILTER = 1e-6, R_PULLDOWN = 100e3, GAIN = 2.0,
+                    OPAMP_MAX_V = 22.5, COMMAND_FULL_SCALE_V = 10.0, PIN_HIGH_V = 5.0;
+
+static void step_regulators(struct avr_t *a, uint64_t t_ns) {
+    const double dt = STEP_US * 1e-6;
+    const double lag = 1.0 - exp(-dt / reg_tau);
+    int supply = supply_loss_at < 0 || (double)t_ns * 1e-9 < supply_loss_at;
+    for (int i = 0; i < 3; i++) {
+        pwm_t *w = &pwms[3 + i];
+        port_t *p = &ports[w->port];
+        regulator_t *r = &regs[i];
+        /* The pin drives duty/255 x 5 V on average (the 490 Hz ripple is filtered out); an
+         * input pin leaves node 1 to discharge through R1 and the 100 k pull-down. */
+        int driven = (a->data[p->ddr] >> w->bit) & 1;
+        double u = driven ? PIN_HIGH_V * (w->last < 0 ? 0 : w->last) / 255.0 : 0.0;
+        double r_in = driven ? R_FILTER : R_FILTER + R_PULLDOWN;
+        double i1 = (u - r->v1) / r_in, i12 = (r->v1 - r->v2) / R_FILTER;
+        r->v1 += (i1 - i12) * dt / C_FILTER;
+        r->v2 += i12 * dt / C_FILTER;
+        double command = fmin(fmax(GAIN * r->v2, 0.0), OPAMP_MAX_V);
+        double target = supply ? fmin(command / COMMAND_FULL_SCALE_V, 1.0) * full_scale_pa : 0.0;
+        r->pressure += (target - r->pressure) * lag;
+        double volts = monitor_lo + (monitor_hi - monitor_lo) * r->pressure / full_scale_pa;
+        uint32_t mv = (uint32_t)lround(volts * 1000.0);
+        if (mv != r->monitor_mv) {
+            r->monitor_mv = mv;
+            avr_raise_irq(adc_irq + ADC_IRQ_ADC0 + i, mv);
+        }
+    }
+    if (quiet || t_ns < next_report_ns) return;
+    int moved = 0;
+    for (int i = 0; i < 3; i++) moved |= fabs(regs[i].pressure - reported[i]) >= 1.0;
+    if (!moved) return;
+    for (int i = 0; i < 3; i++) reported[i] = regs[i].pressure;
+    printf("%llu pressure %.0f %.0f %.0f\n", (unsigned long long)t_ns, regs[0].pressure,
+           regs[1].pressure, regs[2].pressure);
+    next_report_ns = t_ns + 1000000ull;
+}
+
 static void report_port(port_t *p) {
     uint8_t level = avr->data[p->port] & avr->data[p->ddr];
     uint8_t changed = level ^ p->last;
     if (!changed) return;
+    if (quiet) {
+        p->last = level;
+        return;
+    }
     /* One line per write: a reader never sees half of a change that happened at once. */
     char line[160];
     int n = snprintf(line, sizeof line, "%llu pin", (unsigned long long)now_ns());
@@ -99,9 +173,12 @@ static void report_port(port_t *p) {
 }
 
 /* Called after PORT or DDR writes: the data space already holds the new value. */
+static void update_duties(struct avr_t *a, uint64_t t_ns);
+
 static void on_port_write(struct avr_irq_t *irq, uint32_t value, void *param) {
     (void)irq; (void)value;
     report_port((port_t *)param);
+    update_duties(avr, now_ns());
 }
 
 /* UDR0 reads go through the UART's own handler; we wrap it to stamp each 0x00 the firmware
@@ -113,12 +190,15 @@ static void *udr_read_param;
 static uint8_t on_udr_read(struct avr_t *a, avr_io_addr_t addr, void *param) {
     (void)param;
     uint8_t v = udr_read_orig(a, addr, udr_read_param);
-    if (v == 0) printf("%llu delim\n", (unsigned long long)now_ns());
+    if (v == 0 && !quiet) printf("%llu delim\n", (unsigned long long)now_ns());
     return v;
 }
 
-static avr_cycle_count_t sample_pwm(struct avr_t *a, avr_cycle_count_t when, void *param) {
-    (void)param;
+/* The duty each PWM pin shows now: the compare register while the timer drives the pin (COM
+ * bit set), else the port level (0 or 255). Evaluated after every write to a timer's control or
+ * compare register and to a port, so every state the pins pass through is reported, however
+ * briefly it lasted, and on the 50 us sampler as well. */
+static void update_duties(struct avr_t *a, uint64_t t_ns) {
     for (int i = 0; i < 6; i++) {
         pwm_t *w = &pwms[i];
         int duty;
@@ -129,11 +209,40 @@ static avr_cycle_count_t sample_pwm(struct avr_t *a, avr_cycle_count_t when, voi
             duty = ((a->data[p->port] & a->data[p->ddr]) >> w->bit) & 1 ? 255 : 0;
         }
         if (duty != w->last) {
-            printf("%llu duty %d %d\n", (unsigned long long)avr_cycles_to_nsec(a, when), w->pin, duty);
+            if (!quiet) printf("%llu duty %d %d\n", (unsigned long long)t_ns, w->pin, duty);
             w->last = duty;
         }
     }
-    return when + avr_usec_to_cycles(a, 50);
+}
+
+static avr_cycle_count_t sample_pwm(struct avr_t *a, avr_cycle_count_t when, void *param) {
+    (void)param;
+    update_duties(a, avr_cycles_to_nsec(a, when));
+    step_regulators(a, avr_cycles_to_nsec(a, when));
+    return when + avr_usec_to_cycles(a, STEP_US);
+}
+
+/* Timer registers: simavr's own write handler (if any) runs first, then the duties are read. */
+typedef struct { avr_io_write_t c; void *param; } io_write_t;
+static const uint8_t TIMER_REGS[] = {TCCR0A, OCR0A, OCR0B, TCCR1A, OCR1AL, OCR1AL + 1, OCR1BL,
+                                     OCR1BL + 1, TCCR2A, OCR2A, OCR2B};
+static io_write_t timer_orig[sizeof TIMER_REGS];
+
+static void on_timer_write(struct avr_t *a, avr_io_addr_t addr, uint8_t v, void *param) {
+    io_write_t *orig = (io_write_t *)param;
+    if (orig->c) orig->c(a, addr, v, orig->param);
+    else a->data[addr] = v;
+    update_duties(a, avr_cycles_to_nsec(a, a->cycle));
+}
+
+static void wrap_timer_writes(void) {
+    for (size_t i = 0; i < sizeof TIMER_REGS; i++) {
+        int io = AVR_DATA_TO_IO(TIMER_REGS[i]);
+        timer_orig[i].c = avr->io[io].w.c;
+        timer_orig[i].param = avr->io[io].w.param;
+        avr->io[io].w.c = on_timer_write;
+        avr->io[io].w.param = &timer_orig[i];
+    }
 }
 
 static void on_signal(int sig) { (void)sig; stop_requested = 1; }
@@ -156,21 +265,62 @@ static void remove_link(const char *link, const char *target) {
     if (strcmp(buf, target) == 0) unlink(link);  /* only ours: a newer harness may own it */
 }
 
+static const char USAGE[] =
+    "usage: %s FIRMWARE.elf [--realtime] [--wall] [--quiet] [--link PATH] [--tau S]\n"
+    "       [--full-scale-pa PA] [--monitor-v LO,HI] [--supply-loss-at S]\n";
+
+/* A number from argv, or exit 2 with one line naming the option, the value and the range. */
+static double number_arg(const char *option, const char *text, double lo, double hi) {
+    char *end;
+    errno = 0;
+    double v = strtod(text, &end);
+    if (errno || end == text || *end || !(v >= lo && v <= hi)) {
+        fprintf(stderr, "fil_harness: %s %s: allowed a number from %g to %g\n", option, text, lo, hi);
+        exit(2);
+    }
+    return v;
+}
+
 int main(int argc, char **argv) {
     const char *elf = NULL, *link = NULL;
     int realtime = 0;
     for (int i = 1; i < argc; i++) {
+        const char *value = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(argv[i], "--realtime")) realtime = 1;
         else if (!strcmp(argv[i], "--wall")) report_wall = 1;
-        else if (!strcmp(argv[i], "--link") && i + 1 < argc) link = argv[++i];
+        else if (!strcmp(argv[i], "--quiet")) quiet = 1;
+        else if (!strcmp(argv[i], "--link") && value) link = argv[++i];
+        else if (!strcmp(argv[i], "--tau") && value)
+            reg_tau = number_arg(argv[i], argv[i + 1], 1e-4, 100.0), i++;
+        else if (!strcmp(argv[i], "--full-scale-pa") && value)
+            full_scale_pa = number_arg(argv[i], argv[i + 1], 1.0, 1e8), i++;
+        else if (!strcmp(argv[i], "--supply-loss-at") && value)
+            supply_loss_at = number_arg(argv[i], argv[i + 1], 0.0, 1e9), i++;
+        else if (!strcmp(argv[i], "--monitor-v") && value) {
+            char lo[64], *comma;
+            snprintf(lo, sizeof lo, "%s", argv[++i]);
+            comma = strchr(lo, ',');
+            if (!comma) {
+                fprintf(stderr, "fil_harness: --monitor-v %s: allowed LO,HI volts, "
+                        "0 <= LO < HI <= 5\n", argv[i]);
+                return 2;
+            }
+            *comma = 0;
+            monitor_lo = number_arg("--monitor-v LO", lo, 0.0, 5.0);
+            monitor_hi = number_arg("--monitor-v HI", comma + 1, 0.0, 5.0);
+            if (!(monitor_lo < monitor_hi)) {
+                fprintf(stderr, "fil_harness: --monitor-v %s: allowed 0 <= LO < HI <= 5\n", argv[i]);
+                return 2;
+            }
+        }
         else if (argv[i][0] != '-' && !elf) elf = argv[i];
         else {
-            fprintf(stderr, "usage: %s FIRMWARE.elf [--realtime] [--wall] [--link PATH]\n", argv[0]);
+            fprintf(stderr, USAGE, argv[0]);
             return 2;
         }
     }
     if (!elf) {
-        fprintf(stderr, "usage: %s FIRMWARE.elf [--realtime] [--wall] [--link PATH]\n", argv[0]);
+        fprintf(stderr, USAGE, argv[0]);
         return 2;
     }
     setvbuf(stdout, NULL, _IOLBF, 0);
@@ -187,6 +337,13 @@ int main(int argc, char **argv) {
     if (!avr) { fprintf(stderr, "fil_harness: no atmega328p core\n"); return 2; }
     avr_init(avr);
     avr_load_firmware(avr, &fw);
+    avr->vcc = avr->avcc = avr->aref = 5000;  /* mV: the Uno's USB 5 V, the ADC's reference */
+    adc_irq = avr_io_getirq(avr, AVR_IOCTL_ADC_GETIRQ, 0);
+    if (!adc_irq) { fprintf(stderr, "fil_harness: no ADC\n"); return 2; }
+    for (int i = 0; i < 3; i++) {
+        regs[i].monitor_mv = (uint32_t)lround(monitor_lo * 1000.0);
+        avr_raise_irq(adc_irq + ADC_IRQ_ADC0 + i, regs[i].monitor_mv);
+    }
     /* A low level on D2/D3 would otherwise make simavr poll INT0/INT1 every cycle. */
     avr_extint_set_strict_lvl_trig(avr, 0, 0);
     avr_extint_set_strict_lvl_trig(avr, 1, 0);
@@ -203,6 +360,7 @@ int main(int argc, char **argv) {
     udr_read_param = avr->io[AVR_DATA_TO_IO(UDR0)].r.param;
     if (!udr_read_orig) { fprintf(stderr, "fil_harness: no UDR0 read handler\n"); return 2; }
     avr->io[AVR_DATA_TO_IO(UDR0)].r.c = on_udr_read;
+    wrap_timer_writes();
     avr_cycle_timer_register_usec(avr, 50, sample_pwm, NULL);
 
     struct sigaction sa;
@@ -222,7 +380,7 @@ int main(int argc, char **argv) {
             if (stop_requested) break;
             if (!avr_cycle_timer_status(avr, sample_pwm, NULL)) {
                 /* avr_reset (the AVR watchdog) drops every cycle timer: say so, sample on. */
-                printf("%llu reset\n", (unsigned long long)now_ns());
+                if (!quiet) printf("%llu reset\n", (unsigned long long)now_ns());
                 for (int i = 0; i < 6; i++) pwms[i].last = -1;
                 avr_cycle_timer_register_usec(avr, 50, sample_pwm, NULL);
             }
