@@ -10,7 +10,10 @@ from pathlib import Path
 from setuptools import find_packages, setup
 
 PACKAGE = "snake_control"
-EXECUTABLES = ["gait", "bridge", "sim", "bringup"]
+EXECUTABLES = ["gait", "bridge", "sim", "bringup", "valve_check"]
+#: The firmware image, shipped when it was built (`make -C firmware`) before the install;
+#: snake_control.resources.firmware_elf() finds it in share/snake_control/firmware/.
+FIRMWARE_ELF = sorted(glob("firmware/build/snake_firmware.elf"))
 
 setup(
     name=PACKAGE,
@@ -43,6 +46,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"lib/{PACKAGE}", [f"scripts/ros2run/{name}" for name in EXECUTABLES]),
+        *([(f"share/{PACKAGE}/firmware", FIRMWARE_ELF)] if FIRMWARE_ELF else []),
     ],
     entry_points={
         "console_scripts": [
@@ -51,6 +55,7 @@ setup(
             "snake-bridge = snake_control.executables:bridge",
             "snake-sim-node = snake_control.executables:sim",
             "snake-bringup = snake_control.executables:bringup",
+            "snake-valve-check = snake_control.executables:valve_check",
         ],
     },
     zip_safe=False,

@@ -15,6 +15,7 @@ MODULES = {
     "bridge": "snake_control.nodes.bridge",
     "sim": "snake_control.nodes.sim",
     "bringup": "snake_control.bringup.main",
+    "valve_check": "snake_control.nodes.valve_check",
 }
 
 
@@ -42,6 +43,10 @@ def sim() -> int:
 
 def bringup() -> int:
     return run("bringup")
+
+
+def valve_check() -> int:
+    return run("valve_check")
 
 
 if __name__ == "__main__":
