@@ -247,7 +247,9 @@ def test_a_hello_flood_gets_few_readies(sim: fh.FirmwareHarness, client: fh.RawC
 def test_bytes_lost_in_an_overrun_drop_exactly_the_damaged_frame(tmp_path: Path) -> None:
     """A test build busies its loop for 30 ms on frame type 0x7D while the host keeps sending:
     the 128-byte receive ring overflows. The frame that lost bytes is dropped and counted once,
-    as an overrun; no other frame is damaged or counted as a CRC or framing error."""
+    as an overrun; no other frame is damaged or counted as a CRC or framing error. The frames
+    lost are counted exactly: the firmware's good-frame counter (the stall frame is not a good
+    frame: test hooks are not counted) and the patterns that reached the pins agree."""
     elf, harness = fh.build(test_hooks=True)
     # Real time: the 30 ms stall lasts 30 ms of wall time too, so the burst, written at once, is
     # surely in simavr's UART queue by then, whatever else runs on this machine.
@@ -255,6 +257,10 @@ def test_bytes_lost_in_an_overrun_drop_exactly_the_damaged_frame(tmp_path: Path)
         client = fh.RawClient(sim.link)
         try:
             client.handshake()
+            hellos = client.sent.count(P.encode(P.HelloFrame(0)))
+            # Every HELLO is counted before the burst: the good count before it is exact.
+            client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and f.good_frames == hellos,
+                              10.0, f"a status counting the {hellos} HELLOs")
             good = list(range(1, 64))
             burst = bytearray(_raw(V, 0x7D, 1, b""))
             sent = []
@@ -269,12 +275,22 @@ def test_bytes_lost_in_an_overrun_drop_exactly_the_damaged_frame(tmp_path: Path)
                 lambda f: isinstance(f, P.StatusFrame) and f.ack_seq == last, 10.0,
                 "a status acknowledging the last frame of the burst")
             assert isinstance(status, P.StatusFrame)
-            lost = 60 - (status.good_frames - 2)  # good before: the HELLO and the stall frame
+            lost = 60 - (status.good_frames - hellos)
             assert status.overruns == 1, status
             assert (status.crc_errors, status.framing_errors, status.rejected) == (0, 0, 0), status
-            assert lost >= 2, f"{lost} frames lost: the ring did not overflow"
             # The burst's last frame, after the loss, is the state on the pins.
-            sim.wait_until(lambda ev: fh.valves_now(ev, VALVE_PINS) == _bits(good[59]), 5.0,
-                           "the burst's last pattern on the pins")
+            events = sim.wait_until(
+                lambda ev: fh.valves_now(ev, VALVE_PINS) == _bits(good[59]), 5.0,
+                "the burst's last pattern on the pins")
+            # Each burst frame has its own pattern, different from the one before: the frames
+            # applied are the patterns the pins showed.
+            shown = {state for _, state in fh.valve_timeline(events, VALVE_PINS)}
+            applied = [i for i in range(60) if _bits(good[i]) in shown]
+            missing = [i for i in range(60) if i not in applied]
+            assert len(missing) == lost, (missing, lost)
+            # 30 ms of stall is about 345 bytes on the wire; the ring keeps the first 128 (nine
+            # 14-byte frames whole), the rest up to the stall's end is lost: one run of frames.
+            assert missing == list(range(9, 9 + lost)), missing
+            assert lost >= 2, f"{lost} frames lost: the ring did not overflow"
         finally:
             client.close()
