@@ -218,7 +218,8 @@ def test_pwm_shows_only_commanded_duties(built: tuple[Path, Path], tmp_path: Pat
     """Leaving 0 (or 255) a channel goes straight to the new duty: no stale compare value,
     not even for a few instructions (the harness reads the duty after every timer write)."""
     duties = [112, 0, 16, 0, 255, 40, 255, 0, 200]
-    with _harness(built, tmp_path, realtime=False) as sim:
+    # Real time: the commands come one by one, each well inside the 250 ms command watchdog.
+    with _harness(built, tmp_path) as sim:
         client = fh.RawClient(sim.link)
         try:
             client.handshake()
