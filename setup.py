@@ -14,6 +14,15 @@ EXECUTABLES = ["gait", "bridge", "sim", "bringup", "valve_check"]
 #: The firmware image, shipped when it was built (`make -C firmware`) before the install;
 #: snake_control.resources.firmware_elf() finds it in share/snake_control/firmware/.
 FIRMWARE_ELF = sorted(glob("firmware/build/snake_firmware.elf"))
+#: The ITV2010 build, shipped likewise when built (`make -C firmware REGULATOR=itv2010`).
+FIRMWARE_ELF_ITV2010 = sorted(glob("firmware/build-itv2010/snake_firmware.elf"))
+#: The firmware and simavr harness sources, so snake-virtual-uno can build what is not shipped
+#: (into a cache directory) from an install.
+FIRMWARE_SOURCES = [
+    ("firmware", ["firmware/Makefile", "firmware/PROTOCOL.md", "firmware/WIRING.md"]),
+    ("firmware/snake_firmware", sorted(glob("firmware/snake_firmware/*"))),
+    ("firmware/harness", sorted(glob("firmware/harness/*.c"))),
+]
 
 setup(
     name=PACKAGE,
@@ -47,6 +56,9 @@ setup(
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"lib/{PACKAGE}", [f"scripts/ros2run/{name}" for name in EXECUTABLES]),
         *([(f"share/{PACKAGE}/firmware", FIRMWARE_ELF)] if FIRMWARE_ELF else []),
+        *([(f"share/{PACKAGE}/firmware/build-itv2010", FIRMWARE_ELF_ITV2010)]
+          if FIRMWARE_ELF_ITV2010 else []),
+        *[(f"share/{PACKAGE}/{where}", files) for where, files in FIRMWARE_SOURCES],
     ],
     entry_points={
         "console_scripts": [
@@ -56,6 +68,7 @@ setup(
             "snake-sim-node = snake_control.executables:sim",
             "snake-bringup = snake_control.executables:bringup",
             "snake-valve-check = snake_control.executables:valve_check",
+            "snake-virtual-uno = snake_control.hardware.virtual_uno:main",
         ],
     },
     zip_safe=False,
