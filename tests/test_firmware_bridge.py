@@ -307,7 +307,8 @@ def test_wrongly_typed_parameter_is_a_clear_startup_error(procs: rosproc.Process
 def test_each_setpoint_reaches_its_own_regulator_and_is_reported(
         uno: fh.FirmwareHarness, procs: rosproc.ProcessGroup, probe: rosproc.Probe) -> None:
     """Three different setpoints through the bridge: each on its own pin (tail D9, middle D10,
-    head D11), reported back on applied/pressures in the same order, and in /diagnostics."""
+    head D11), measured back on applied/pressures in the same order (the simulated regulators'
+    monitor outputs), and in /diagnostics."""
     diag = probe.record("/diagnostics", DiagnosticArray, COMMAND_QOS)
     applied = probe.record("applied/pressures", Float64MultiArray, COMMAND_QOS)
     _bridge(procs, uno.link)
@@ -318,15 +319,19 @@ def test_each_setpoint_reaches_its_own_regulator_and_is_reported(
     assert len(set(duties)) == 3, duties  # a swap of any two channels would show
     cmd.set(valves_to_msg(pattern), pressures_to_msg(setpoints))
     uno.wait_until(_has(pattern, duties), 15.0, "each setpoint on its own pin")
-    # What the firmware applied, in pascals, channel by channel (one signal step of rounding).
-    want = [PROFILE.from_signal(PROFILE.to_signal(p)) for p in setpoints]
-    rosproc.wait_for(lambda: any(list(m.data) == pytest.approx(want, abs=1.0)
+    # What the regulators deliver, measured, channel by channel: the 8-bit duty's share of the
+    # full scale, to two ADC counts (the ADC's step and simavr's 1023 scaling)
+    want = [d / 255 * PROFILE.full_scale_pa for d in duties]
+    rosproc.wait_for(lambda: any(list(m.data) == pytest.approx(
+                         want, abs=2 * PROFILE.monitor_resolution_pa)
                                  for m in applied.messages()), 10.0,
-                     "applied/pressures with the three setpoints")
+                     "applied/pressures measuring the three setpoints")
     rosproc.wait_for(lambda: _diag(diag).get("link") == "up"
                      and _diag(diag).get("firmware clamped") == "no", 10.0,
                      "/diagnostics with the link up and a firmware status")
     d = _diag(diag)
+    assert d["setpoint MPa"] == " ".join(
+        f"{PROFILE.from_signal(PROFILE.to_signal(p)) / 1e6:.3f}" for p in setpoints)
     assert d["firmware version"] == f"2.0.0 (protocol {P.PROTOCOL_VERSION})"
     assert d["firmware max signal"] == str(PROFILE.max_signal)
     assert 0.0 <= float(d["status age s"]) < 1.0, d["status age s"]

@@ -126,3 +126,18 @@ def test_bad_input_is_refused() -> None:
         PressureMonitor(-1.0)
     with pytest.raises(ValueError, match="exactly 3"):
         PressureMonitor(SETTLE).update(0.0, [0.0] * 2, [0.0] * 3)
+
+
+def test_a_reading_below_the_monitor_range_says_no_signal() -> None:
+    m = PressureMonitor(SETTLE)
+    for k in range(200):
+        m.update(k * DT, [0.0] * 3, [0.0, -0.225 * MPA, 0.0])
+    assert [f.regulator for f in m.faults] == ["middle_regulator"]
+    assert "no monitor signal" in m.summary() and "middle_regulator reads -0.225" in m.summary()
+
+
+def test_a_hair_below_zero_reads_as_zero() -> None:
+    m = PressureMonitor(SETTLE)
+    for k in range(200):
+        m.update(k * DT, [0.55 * MPA] * 3, [-0.001 * MPA] * 3)
+    assert "tail_regulator reads 0.000 MPa, setpoint 0.550 MPa" in m.summary()

@@ -45,7 +45,13 @@ class PressureFault:
 
     def describe(self) -> str:
         """One line naming the regulator, the setpoint and the reading, in MPa."""
-        reading = f"reads {self.measured_pa / PA_PER_MPA:.3f} MPa"
+        if self.measured_pa < -ABS_TOLERANCE_PA:  # below the monitor's range: no signal at all
+            reading = f"reads {self.measured_pa / PA_PER_MPA:.3f} MPa"
+            return (f"{self.regulator} {reading}, below its monitor's range, setpoint "
+                    f"{self.setpoint_pa / PA_PER_MPA:.3f} MPa, for {self.off_for_s:.1f} s: "
+                    "no monitor signal (regulator unplugged or unpowered?)")
+        # a hair below 0 is the ADC's step at the monitor's 1 V: show it as the 0 it is
+        reading = f"reads {max(0.0, self.measured_pa) / PA_PER_MPA:.3f} MPa"
         if self.vented:
             return (f"{self.regulator} {reading} while vented (setpoint 0) for "
                     f"{self.off_for_s:.1f} s: stuck regulator or blocked exhaust?")

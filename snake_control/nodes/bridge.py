@@ -3,11 +3,22 @@
 Subscribes to the gait's `valve_states` and `pressure_setpoints`, refuses (logs, counts, never
 sends) a malformed message or a setpoint outside the hardware profile's regulator range, and
 streams the command to the Uno firmware through snake_control.hardware.serial_link. Publishes
-`applied/valve_states`, `applied/pressures` and /diagnostics through
-snake_control.nodes.actuator_status, exactly as the simulation node does. A lost port is
-reported and reconnected with backoff; on shutdown the last frame sent is the safe state. A
-firmware whose READY max_signal is below the highest signal the profile may command (a build for
-another regulator or limit, PROTOCOL.md) gets only the safe state, and /diagnostics says ERROR.
+`applied/valve_states` (the valves the firmware applies), `applied/pressures` and /diagnostics
+through snake_control.nodes.actuator_status, exactly as the simulation node does.
+
+`applied/pressures` are the MEASURED pressures: the regulators' monitor outputs, read by the
+firmware's ADC and carried in every STATUS, converted to pascals through the profile's monitor
+range (HardwareProfile.monitor_pa; one ADC count is about 1.1 kPa on an ITV2050), clipped at 0.
+snake_control.hardware.pressure_monitor compares them with the setpoints the firmware applies:
+a reading off its setpoint by more than max(10 %, 0.02 MPa) for longer than the profile's
+`settling_time_s` + 1 s (a lost supply, a leak, an unplugged regulator; or a reading that stays up
+while vented) turns /diagnostics to WARN, at once, with a message naming the regulator, the
+setpoint and the reading; the keys `setpoint MPa` and `measured MPa` carry all three of each.
+
+A lost port is reported and reconnected with backoff; on shutdown the last frame sent is the
+safe state. A firmware whose READY max_signal is below the highest signal the profile may
+command (a build for another regulator or limit, PROTOCOL.md) gets only the safe state, and
+/diagnostics says ERROR.
 
 Parameters (read at start):
 
@@ -35,6 +46,7 @@ from rclpy.exceptions import ParameterException
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
 from snake_control.hardware import profile as hardware_profile
+from snake_control.hardware.pressure_monitor import PressureMonitor
 from snake_control.hardware.profile import HardwareProfile, ProfileError, SetpointOutOfRangeError
 from snake_control.hardware.protocol import FLAG_CLAMPED, PROTOCOL_VERSION, ReadyFrame, StatusFrame
 from snake_control.hardware.serial_link import LinkConfig, LinkEvent, LinkState, SerialLink
@@ -42,6 +54,7 @@ from snake_control.nodes.actuator_status import LINK_CONNECTING, LINK_DOWN, LINK
 from snake_control.nodes.runtime import StackNode, StartupError, run_node
 from snake_msgs_py.contract import (
     COMMAND_TIMEOUT_S,
+    PA_PER_MPA,
     TOPIC_PRESSURE_SETPOINTS,
     TOPIC_VALVE_STATES,
     command_to_apply,
@@ -61,11 +74,13 @@ LINK_DOWN_FIRMWARE = "unknown (link down)"
 
 
 class _BridgeStatus(ActuatorStatus):
-    """ActuatorStatus that reads the link's state at every report (not only on link events) and
-    reports a firmware/profile mismatch as ERROR."""
+    """ActuatorStatus that reads the link's state at every report (not only on link events),
+    reports a firmware/profile mismatch as ERROR and a pressure fault as WARN."""
 
     link_source: SerialLink | None = None
     mismatch: str | None = None
+    #: PressureMonitor.summary() of the latest STATUS; "" when every regulator is on target.
+    pressure_fault: str = ""
 
     def status(self) -> DiagnosticStatus:
         if self.link_source is not None:
@@ -73,6 +88,11 @@ class _BridgeStatus(ActuatorStatus):
         report = super().status()
         if self.mismatch is not None and self.link == LINK_UP:
             report.level, report.message = DiagnosticStatus.ERROR, self.mismatch
+        elif self.pressure_fault and self.link == LINK_UP:
+            if report.level == DiagnosticStatus.OK:
+                report.level, report.message = DiagnosticStatus.WARN, self.pressure_fault
+            elif report.level == DiagnosticStatus.WARN:
+                report.message = f"{report.message}; {self.pressure_fault}"
         return report
 
 
@@ -121,6 +141,9 @@ class BridgeNode(StackNode):
             "regulator": self.profile.regulator_model,
             "max setpoint Pa": f"{self.profile.max_setpoint_pa:g}",
         })
+        self.pressure_monitor = PressureMonitor(self.profile.settling_time_s)
+        self._fault_regulators: set[str] = set()
+        self.status.extra_values["pressure check"] = "ok"
         self._valves: tuple[tuple[int, ...], float] | None = None
         self._pressures: tuple[tuple[float, ...], float] | None = None
         # Link thread -> executor: statuses and events, delivered through a guard condition.
@@ -226,6 +249,10 @@ class BridgeNode(StackNode):
                     f"in this profile's scale, above the profile's limit of "
                     f"{self.profile.max_setpoint_pa:g} Pa: the bridge keeps to the profile, but "
                     "check the firmware build (make REGULATOR=...) matches the regulator")
+        if event.kind in ("lost", "no_ready", "firmware_reset"):
+            # a new link or a reset chip: every regulator gets its settling time again
+            self.pressure_monitor = PressureMonitor(self.profile.settling_time_s)
+            self.status.pressure_fault = ""
         if event.kind in ("lost", "no_ready"):
             self.status.firmware_version = LINK_DOWN_FIRMWARE
             self.status.extra_values.pop("firmware max signal", None)
@@ -246,7 +273,10 @@ class BridgeNode(StackNode):
 
     def _on_status(self, frame: StatusFrame) -> None:
         self.status.set_watchdog(frame.watchdog_tripped)
-        self.status.applied(frame.valves, [self.profile.from_signal(s) for s in frame.signals])
+        setpoints = [self.profile.from_signal(s) for s in frame.signals]
+        measured = [self.profile.monitor_pa(c) for c in frame.monitor_counts]
+        self.status.applied(frame.valves, measured)  # clipped at 0 there
+        self._check_pressures(setpoints, measured)
         host = self.link.decoder_counters
         self.status.extra_values.update({
             "firmware good frames": str(frame.good_frames),
@@ -261,6 +291,27 @@ class BridgeNode(StackNode):
             "reconnects": str(self.link.counters.reconnects),
             "firmware resets": str(self.link.counters.firmware_resets),
         })
+
+    def _check_pressures(self, setpoints: list[float], measured: list[float]) -> None:
+        """Feed the pressure monitor; a new or changed fault is reported at once."""
+        self.pressure_monitor.update(time.monotonic(), setpoints, measured)
+        fault = self.pressure_monitor.summary()
+        self.status.extra_values.update({
+            "setpoint MPa": " ".join(f"{p / PA_PER_MPA:.3f}" for p in setpoints),
+            "measured MPa": " ".join(f"{max(0.0, p) / PA_PER_MPA:.3f}" for p in measured),
+            "pressure check": fault or "ok",
+        })
+        if fault != self.status.pressure_fault:
+            changed_regulators = {f.regulator for f in self.pressure_monitor.faults} != \
+                self._fault_regulators
+            self._fault_regulators = {f.regulator for f in self.pressure_monitor.faults}
+            self.status.pressure_fault = fault
+            if changed_regulators:
+                if fault:
+                    self._log.warning(f"pressure check: {fault}")
+                else:
+                    self._log.info("pressure check: every regulator on target again")
+                self.status.publish_diagnostics()
 
     def on_exit(self) -> None:
         """Ctrl-C/SIGTERM: the last frame written is the safe state, then the port closes."""

@@ -85,8 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def settling_time_s(profile: HardwareProfile) -> float:
     """The regulator's settling time from the profile."""
-    value = getattr(profile, "settling_time_s", None)  # TODO: the profile key lands with STATUS
-    return 1.0 if value is None else float(value)
+    return profile.settling_time_s
 
 
 def check_options(args: argparse.Namespace, profile: HardwareProfile) -> tuple[float, float]:
