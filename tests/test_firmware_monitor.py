@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import struct
+import subprocess
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -282,3 +283,19 @@ def test_receive_ring_holds_exactly_128_bytes(tmp_path: Path, extra: int, overru
     assert (end.crc_errors, end.framing_errors, end.rejected) == (0, 0, 0), end
     expected_good = 9 + 2 if extra == 0 else 8 + 1
     assert end.good_frames - hellos == expected_good, end
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--tau", "0"], "--tau 0: allowed a number from 0.0001 to 100"),
+    (["--supply-loss-at", "-2"], "--supply-loss-at -2: allowed a number from 0 to 1e+09"),
+    (["--monitor-v", "5,1"], "--monitor-v 5,1: allowed 0 <= LO < HI <= 5"),
+    (["--full-scale-pa", "lots"], "--full-scale-pa lots: allowed a number"),
+])
+def test_harness_refuses_bad_regulator_options(built: tuple[Path, Path], args: list[str],
+                                               message: str) -> None:
+    elf, harness = built
+    out = subprocess.run([str(harness), str(elf), *args], capture_output=True, text=True,
+                         timeout=30)
+    assert out.returncode == 2 and out.stdout == "", out
+    assert out.stderr.startswith(f"fil_harness: {message}"), out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1, out.stderr
