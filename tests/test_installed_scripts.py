@@ -196,7 +196,7 @@ def test_bringup_simulation(user) -> None:
     assert bringup.wait(3 * START_TIMEOUT_S) == 0, bringup.output()
     out = bringup.stdout()
     assert f"with {SHARE / 'config' / 'bringup.yaml'}" in out, bringup.output()
-    assert "sim (pid" in out and "gait (pid" in out
+    assert "sim (pid" in out and "gait (pid" in out and "gait started at t =" in out
     assert out.count("exited with code 0") == 2, bringup.output()
     assert "undulation speed" in out, bringup.output()
 
@@ -209,7 +209,7 @@ def test_bringup_hardware_with_the_virtual_uno(user) -> None:
     assert bringup.wait(3 * START_TIMEOUT_S) == 0, bringup.output()
     out = bringup.stdout()
     assert f"with {SHARE / 'config' / 'bringup.yaml'}" in out, bringup.output()
-    assert "bridge (pid" in out and "gait (pid" in out
+    assert "bridge (pid" in out and "gait (pid" in out and "gait started at t =" in out
     assert out.count("exited with code 0") == 2, bringup.output()
     assert uno.alive(), uno.output()
     assert uno.stop() == 0, uno.output()

@@ -3,8 +3,10 @@
     snake-valve-check --pressure 0.3 --valve-time 2 --ros-args -r __ns:=/snake
 
 Waits for the bridge (a subscriber on `valve_states`, a publisher on `applied/pressures` that
-reports), refuses to start while any other node publishes `valve_states` (the gait, even
-stopped, repeats its safe state), then runs snake_control.hardware.commissioning's plan: each
+reports, and its actuator report on /diagnostics), refuses to start while any other node
+publishes `valve_states` (the gait, even stopped, repeats its safe state) or while the bridge's
+report says it accepted a command less than 1 s ago (a publisher not discovered yet) or its
+link is not up, then runs snake_control.hardware.commissioning's plan: each
 valve alone in the contract's order with its segment's regulator at the test pressure, then each
 regulator alone to the test pressure with every valve vented. It prints what it commands, what
 the bridge applied (`applied/valve_states`) and what the monitors read back
@@ -51,6 +53,8 @@ NODE_NAME = "valve_check"
 #: Commands are repeated at this rate: the bridge applies only fresh ones (0.5 s).
 REPEAT_HZ = 20.0
 EXIT_FAILED, EXIT_REFUSED, EXIT_INTERRUPTED = 1, 2, 130
+#: A bridge that accepted a command more recently than this is being driven by someone else.
+BUSY_COMMAND_AGE_S = 1.0
 
 
 class RefusedError(Exception):
@@ -107,6 +111,25 @@ def check_options(args: argparse.Namespace, profile: HardwareProfile) -> tuple[f
     return test_pa, hold
 
 
+def refuse_if_commanded(vc: ValveCheck) -> None:
+    """RefusedError if another node publishes commands, or the bridge says it got one lately.
+
+    The graph may not show a node discovered late; the bridge's own `command age s` does.
+    """
+    others = vc.other_command_publishers()
+    if others:
+        raise RefusedError(f"refused: {', '.join(others)} publish(es) {TOPIC_VALVE_STATES}; stop "
+                           "the gait (or that node) first: two command sources would fight")
+    with vc.latest.lock:
+        diag = dict(vc.latest.diagnostics or {})
+    if diag.get("link", "up") != "up":
+        raise RefusedError(f"refused: the bridge's link is {diag['link']} (see /diagnostics)")
+    age = diag.get("command age s", "never")
+    if age != "never" and float(age) < BUSY_COMMAND_AGE_S:
+        raise RefusedError(f"refused: the bridge accepted a command {float(age):.2f} s ago from "
+                           "another node; stop the gait (or that node) first")
+
+
 @dataclass
 class _Latest:
     """The newest applied valves and measured pressures from the bridge."""
@@ -115,6 +138,8 @@ class _Latest:
     valves: tuple[int, ...] | None = None
     pressures: tuple[float, ...] | None = None
     pressure_count: int = 0
+    #: The key/values of the newest actuator report on /diagnostics.
+    diagnostics: dict[str, str] | None = None
 
 
 class ValveCheck:
@@ -122,12 +147,14 @@ class ValveCheck:
 
     def __init__(self, ros_args: Sequence[str]) -> None:
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
         from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
-        from snake_msgs_py.messages import COMMAND_QOS
+        from snake_msgs_py.contract import TOPIC_DIAGNOSTICS
+        from snake_msgs_py.messages import COMMAND_QOS, DIAGNOSTICS_QOS
 
         self.context = Context()
         rclpy.init(args=["snake-valve-check", *ros_args], context=self.context,
@@ -138,6 +165,8 @@ class ValveCheck:
                                       COMMAND_QOS)
         self.node.create_subscription(Float64MultiArray, TOPIC_APPLIED_PRESSURES,
                                       self._on_pressures, COMMAND_QOS)
+        self.node.create_subscription(DiagnosticArray, TOPIC_DIAGNOSTICS, self._on_diagnostics,
+                                      DIAGNOSTICS_QOS)
         self._valves_type, self._pressures_type = UInt8MultiArray, Float64MultiArray
         self._qos = COMMAND_QOS
         self._valves_pub: Any = None
@@ -160,6 +189,14 @@ class ValveCheck:
         with self.latest.lock:
             self.latest.pressures = tuple(float(p) for p in msg.data)
             self.latest.pressure_count += 1
+
+    def _on_diagnostics(self, msg: Any) -> None:
+        from snake_control.nodes.actuator_status import STATUS_NAME
+
+        for status in msg.status:
+            if status.name == STATUS_NAME:
+                with self.latest.lock:
+                    self.latest.diagnostics = {kv.key: kv.value for kv in status.values}
 
     def readings(self) -> tuple[tuple[int, ...] | None, tuple[float, ...] | None]:
         with self.latest.lock:
@@ -344,10 +381,9 @@ def main(argv: list[str] | None = None) -> int:
         vc.wait_for(lambda: vc.latest.pressure_count > 0, args.discovery_timeout,
                     f"the bridge ({', '.join(vc.bridge_nodes())}) published no applied/pressures "
                     "(is its link up? see /diagnostics)")
-        others = vc.other_command_publishers()
-        if others:
-            raise RefusedError(f"refused: {', '.join(others)} publish(es) {TOPIC_VALVE_STATES}; "
-                          "stop the gait (or that node) first: two command sources would fight")
+        vc.wait_for(lambda: vc.latest.diagnostics is not None, args.discovery_timeout,
+                    "no actuator report on /diagnostics")
+        refuse_if_commanded(vc)
         vc.open_publishers()
         vc.wait_for(vc.matched, args.discovery_timeout, "the bridge did not match our publishers")
         say(f"valve_check: bridge {', '.join(vc.bridge_nodes())}; profile {profile.source} "
