@@ -5,6 +5,7 @@ simulated ITV regulators (first-order lag) -> their 1-5 V monitor outputs -> the
 
 from __future__ import annotations
 
+import os
 import re
 from collections.abc import Iterator
 from pathlib import Path
@@ -27,8 +28,10 @@ from tests import rosproc
 pytestmark = [pytest.mark.firmware, pytest.mark.ros]
 _missing = fh.toolchain_missing()
 if _missing:
-    pytest.skip(f"firmware tests need the AVR toolchain and libsimavr: {_missing}",
-                allow_module_level=True)
+    _why = f"firmware tests need the AVR toolchain and libsimavr: {_missing}"
+    if os.environ.get("CI"):  # CI installs the toolchain: a broken CI, not a skip
+        pytest.fail(_why, pytrace=False)
+    pytest.skip(_why, allow_module_level=True)
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402

@@ -5,6 +5,7 @@ the gait runs.
 
 from __future__ import annotations
 
+import os
 import re
 import sys
 from pathlib import Path
@@ -18,8 +19,10 @@ from tests import rosproc
 pytestmark = [pytest.mark.firmware, pytest.mark.ros]
 _missing = fh.toolchain_missing()
 if _missing:
-    pytest.skip(f"valve_check's tests need the AVR toolchain and libsimavr: {_missing}",
-                allow_module_level=True)
+    _why = f"valve_check's tests need the AVR toolchain and libsimavr: {_missing}"
+    if os.environ.get("CI"):  # CI installs the toolchain: a broken CI, not a skip
+        pytest.fail(_why, pytrace=False)
+    pytest.skip(_why, allow_module_level=True)
 
 from std_msgs.msg import UInt8MultiArray  # noqa: E402
 
