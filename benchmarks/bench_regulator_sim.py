@@ -8,9 +8,8 @@ Setpoint steps 0 -> 0.4 -> 0.65 -> 0.4 -> 0.65 -> 0 MPa on all three regulators,
 seconds, streamed at 50 Hz as the bridge does. For each step, from the instant the firmware
 wrote the new duty (the harness's simulated timestamp):
   - settling: the last moment the pressure is outside the pressure monitor's band, max(10 %,
-    0.02 MPa) of the setpoint (what /diagnostics allows), and outside 1 % of the step (for
-    readings at least 2 counts: simavr converts with 1023 / V_ref where the chip and the
-    profile use 1024, which reads up to 0.8 count low, plus the count's own step);
+    0.02 MPa) of the setpoint (what /diagnostics allows), and outside 1 % of the step (at least
+    one ADC count);
     for the delivered pressure (the harness) and for the STATUS readings (the firmware's ADC,
     converted with the profile, timed by STATUS uptime_ms);
   - the ADC resolution: a least-squares slope of delivered pressure against reading counts over
@@ -130,8 +129,7 @@ def main(argv: list[str] | None = None) -> int:
             ts = [(t - t0) / 1e9 for t, _ in series]
             vs = [float(v) for _, v in series]
             band = settle_s(ts, vs, setpoint, band_pa(setpoint))
-            counts = 1 if name == "delivered" else 2
-            one = settle_s(ts, vs, setpoint, max(0.01 * step, counts * prof.monitor_resolution_pa))
+            one = settle_s(ts, vs, setpoint, max(0.01 * step, prof.monitor_resolution_pa))
             print(f"{previous / 1e6:5.2f} -> {setpoint / 1e6:4.2f} {name:>9} {band:13.3f} s"
                   f" {one:12.3f} s")
         previous = setpoint

@@ -9,6 +9,7 @@ each STATUS's readings are checked against them at the STATUS's own `uptime_ms`.
 from __future__ import annotations
 
 import math
+import os
 import struct
 import subprocess
 import threading
@@ -24,8 +25,10 @@ from tests import firmware_harness as fh
 pytestmark = pytest.mark.firmware
 _missing = fh.toolchain_missing()
 if _missing:
-    pytest.skip(f"firmware tests need the AVR toolchain and libsimavr: {_missing}",
-                allow_module_level=True)
+    _why = f"firmware tests need the AVR toolchain and libsimavr: {_missing}"
+    if os.environ.get("CI"):  # CI installs the toolchain: a broken CI, not a skip
+        pytest.fail(_why, pytrace=False)
+    pytest.skip(_why, allow_module_level=True)
 
 PROFILE = hardware_profile.load()
 REG_PINS = PROFILE.regulator_pins
@@ -106,7 +109,8 @@ def _wait_ack(client: fh.RawClient, seq: int) -> P.StatusFrame:
 def _check_readings_follow_the_harness(events: list[fh.Event],
                                        statuses: list[P.StatusFrame]) -> None:
     """Every reading is the ADC count of the delivered pressure at the status's time, to one
-    count (simavr converts with 1023/V_ref where the chip uses 1024/V_ref: under one count)."""
+    count (the harness feeds simavr's ADC so that it converts as the chip does, V x 1024 / V_ref,
+    and the profile's monitor_count models that)."""
     for s in statuses:
         t = s.uptime_ms * 1_000_000
         for i in range(3):

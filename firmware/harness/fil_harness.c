@@ -34,7 +34,8 @@
  *   loss on (--supply-loss-at S, simulated seconds since start: the air supply is gone);
  *   delivered pressure: first-order lag towards the target, time constant --tau S;
  *   monitor output = LO + (HI - LO) x delivered / full scale volts (--monitor-v, the ITV's
- *   1-5 V), fed in millivolts to ADC0, ADC1, ADC2 (A0-A2). AVCC = AREF = VCC = 5 V.
+ *   1-5 V), fed in millivolts to ADC0, ADC1, ADC2 (A0-A2), scaled by 1024/1023 so simavr's
+ *   conversion (x 1023 / AVCC) gives the chip's count (x 1024 / AVCC). AVCC = AREF = VCC = 5 V.
  * Defaults: --tau 0.15 --full-scale-pa 900000 --monitor-v 1,5 (config/hardware_itv2050.yaml).
  * The simulation stands still (no instruction runs, simulated time does not advance) for up to
  * 200 ms at a time while more than 256 bytes wait to go to the host, so a busy host does not lose
@@ -112,6 +113,9 @@ static double reported[3] = {-1, -1, -1};
 static uint64_t next_report_ns;
 
 enum { STEP_US = 50 };
+/* simavr 1.6 converts mV * 1023 / AVCC where the chip converts V * 1024 / AVCC (datasheet):
+ * the monitor voltage goes in scaled by 1024 / 1023, so the firmware reads the chip's count. */
+static const double ADC_SCALE = 1024.0 / 1023.0, AVCC_MV = 5000.0;
 static const double R_FILTER = 10e3, C_FILTER = 1e-6, R_PULLDOWN = 100e3, GAIN = 2.0,
                     OPAMP_MAX_V = 22.5, COMMAND_FULL_SCALE_V = 10.0, PIN_HIGH_V = 5.0;
 
@@ -135,7 +139,8 @@ static void step_regulators(struct avr_t *a, uint64_t t_ns) {
         double target = supply ? fmin(command / COMMAND_FULL_SCALE_V, 1.0) * full_scale_pa : 0.0;
         r->pressure += (target - r->pressure) * lag;
         double volts = monitor_lo + (monitor_hi - monitor_lo) * r->pressure / full_scale_pa;
-        uint32_t mv = (uint32_t)lround(volts * 1000.0);
+        /* At or above AVCC the chip reads 1023 (the pin's clamp diodes hold it near 5 V). */
+        uint32_t mv = (uint32_t)lround(fmin(volts * 1000.0 * ADC_SCALE, AVCC_MV));
         if (mv != r->monitor_mv) {
             r->monitor_mv = mv;
             avr_raise_irq(adc_irq + ADC_IRQ_ADC0 + i, mv);
@@ -337,11 +342,11 @@ int main(int argc, char **argv) {
     if (!avr) { fprintf(stderr, "fil_harness: no atmega328p core\n"); return 2; }
     avr_init(avr);
     avr_load_firmware(avr, &fw);
-    avr->vcc = avr->avcc = avr->aref = 5000;  /* mV: the Uno's USB 5 V, the ADC's reference */
+    avr->vcc = avr->avcc = avr->aref = (uint32_t)AVCC_MV;  /* the Uno's USB 5 V, ADC reference */
     adc_irq = avr_io_getirq(avr, AVR_IOCTL_ADC_GETIRQ, 0);
     if (!adc_irq) { fprintf(stderr, "fil_harness: no ADC\n"); return 2; }
     for (int i = 0; i < 3; i++) {
-        regs[i].monitor_mv = (uint32_t)lround(monitor_lo * 1000.0);
+        regs[i].monitor_mv = (uint32_t)lround(monitor_lo * 1000.0 * ADC_SCALE);
         avr_raise_irq(adc_irq + ADC_IRQ_ADC0 + i, regs[i].monitor_mv);
     }
     /* A low level on D2/D3 would otherwise make simavr poll INT0/INT1 every cycle. */
