@@ -6,6 +6,7 @@ duty reports with simulated timestamps.
 
 from __future__ import annotations
 
+import os
 import random
 import struct
 from collections.abc import Iterator
@@ -20,8 +21,10 @@ from tests import firmware_harness as fh
 pytestmark = pytest.mark.firmware
 _missing = fh.toolchain_missing()
 if _missing:
-    pytest.skip(f"firmware tests need the AVR toolchain and libsimavr: {_missing}",
-                allow_module_level=True)
+    _why = f"firmware tests need the AVR toolchain and libsimavr: {_missing}"
+    if os.environ.get("CI"):  # CI installs the toolchain: a broken CI, not a skip
+        pytest.fail(_why, pytrace=False)
+    pytest.skip(_why, allow_module_level=True)
 
 PROFILE = hardware_profile.load()
 VALVE_PINS = PROFILE.valve_pins

@@ -27,8 +27,10 @@ from tests import firmware_harness as fh
 pytestmark = pytest.mark.firmware
 _missing = fh.toolchain_missing()
 if _missing:
-    pytest.skip(f"the virtual Uno needs the AVR toolchain and libsimavr: {_missing}",
-                allow_module_level=True)
+    _why = f"the virtual Uno needs the AVR toolchain and libsimavr: {_missing}"
+    if os.environ.get("CI"):  # CI installs the toolchain: a broken CI, not a skip
+        pytest.fail(_why, pytrace=False)
+    pytest.skip(_why, allow_module_level=True)
 
 REPO = Path(__file__).resolve().parents[1]
 PROFILE = hardware_profile.load()
