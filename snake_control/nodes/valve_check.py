@@ -353,11 +353,11 @@ class Routine:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from snake_control.bringup.main import split_ros_args
     from snake_control.nodes.runtime import catch_stop_signals, ignore_stop_signals
 
     argv = list(sys.argv if argv is None else argv)
-    own, ros_args = split_ros_args(argv[1:])
+    cut = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    own, ros_args = argv[1:cut], argv[cut:]
     args = build_parser().parse_args(own)
     try:
         profile = hardware_profile.load(args.hardware_profile
