@@ -179,7 +179,8 @@ def test_bridge_with_a_missing_port_says_so(workspace, lab_venv, procs, tmp_path
                 ros_args=("-p", f"hardware_profile:={missing}"))
     assert bad.wait(60) == 2, bad.output()
     assert bad.stderr().strip().splitlines() == \
-        [f"error: hardware profile {missing}: cannot read: No such file or directory"]
+        [f"error: hardware profile {missing}: cannot read: No such file or directory; "
+         "pass another with -p hardware_profile:=FILE"]
 
 
 def test_bringup_runs_the_stack_from_the_installed_config(workspace, lab_venv, procs) -> None:
