@@ -320,7 +320,7 @@ def test_each_setpoint_reaches_its_own_regulator_and_is_reported(
     cmd.set(valves_to_msg(pattern), pressures_to_msg(setpoints))
     uno.wait_until(_has(pattern, duties), 15.0, "each setpoint on its own pin")
     # What the regulators deliver, measured, channel by channel: the 8-bit duty's share of the
-    # full scale, to two ADC counts (the ADC's step and simavr's 1023 scaling)
+    # full scale, to two ADC counts (the ADC's step, and the lag's last approach)
     want = [d / 255 * PROFILE.full_scale_pa for d in duties]
     rosproc.wait_for(lambda: any(list(m.data) == pytest.approx(
                          want, abs=2 * PROFILE.monitor_resolution_pa)

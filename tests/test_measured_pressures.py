@@ -125,8 +125,8 @@ def test_applied_pressures_follow_each_setpoint_with_the_regulator_lag(
                                      ((down, len(series)), (0.40e6, 0.0))):
             between = _rise(series[a:b], _delivered_pa(start), _delivered_pa(end))
             assert len(between) >= 2, f"{name}: {start:g} -> {end:g} Pa jumped: {series[a:b]}"
-        # settled, each reading is the delivered pressure's ADC count, or one below it:
-        # simavr scales by 1023 / V_ref where the chip scales by 1024 (under one count)
+        # settled, each reading is the delivered pressure's ADC count, or one short of it (the
+        # lag approaches its final value from one side, and the last count takes longest)
         for target, at in ((0.55e6, up - 1), (0.40e6, down - 1), (0.0, len(series) - 1)):
             want = PROFILE.monitor_count(_delivered_pa(target))
             got = _count(series[at])
