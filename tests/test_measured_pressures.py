@@ -125,12 +125,14 @@ def test_applied_pressures_follow_each_setpoint_with_the_regulator_lag(
                                      ((down, len(series)), (0.40e6, 0.0))):
             between = _rise(series[a:b], _delivered_pa(start), _delivered_pa(end))
             assert len(between) >= 2, f"{name}: {start:g} -> {end:g} Pa jumped: {series[a:b]}"
-        # settled, each reading is the delivered pressure's ADC count, or one short of it (the
-        # lag approaches its final value from one side, and the last count takes longest)
-        for target, at in ((0.55e6, up - 1), (0.40e6, down - 1), (0.0, len(series) - 1)):
+        # settled, each reading is the delivered pressure's ADC count, or one short of it on
+        # the side it comes from (the lag's last count takes longest)
+        for target, at, rising in ((0.55e6, up - 1, True), (0.40e6, down - 1, False),
+                                   (0.0, len(series) - 1, False)):
             want = PROFILE.monitor_count(_delivered_pa(target))
             got = _count(series[at])
-            assert want - 1 <= got <= want or (target == 0.0 and series[at] == 0.0), \
+            allowed = (want - 1, want) if rising else (want, want + 1)
+            assert allowed[0] <= got <= allowed[1] or (target == 0.0 and series[at] == 0.0), \
                 f"{name} reads {series[at]:.0f} Pa (count {got}) for {_delivered_pa(target):.0f}" \
                 f" Pa (count {want})"
         # and never a value off the ADC's grid
@@ -159,7 +161,7 @@ def _warnings(rec: rosproc.Recorder) -> list[tuple[float, str]]:
 def test_a_lost_supply_warns_naming_the_regulator(built: tuple[Path, Path], tmp_path: Path,
                                                   procs: rosproc.ProcessGroup,
                                                   probe: rosproc.Probe) -> None:
-    loss_at = 15.0  # simulated s: after the gait has the regulators up, on a loaded machine too
+    loss_at = 20.0  # simulated s: after the gait has the regulators up, on a loaded machine too
     uno = _uno(built, tmp_path, supply_loss_at_s=loss_at, wall=True)
     try:
         measured = probe.record(TOPIC_APPLIED_PRESSURES, Float64MultiArray, COMMAND_QOS)
