@@ -52,6 +52,12 @@ def main(argv: list[str] | None = None) -> int:
         valves_to_msg,
     )
 
+    def is_pressure_warn(msg: DiagnosticArray) -> bool:
+        """A WARN of the pressure check (not, say, the watchdog's before the first command)."""
+        status = msg.status[0]
+        return bool(status.level == DiagnosticStatus.WARN
+                    and "_regulator reads" in status.message)
+
     profile = hardware_profile.load(CONFIG / "hardware_itv2050.yaml")
     elf, harness = fh.build()
     off_band, warned = [], []
@@ -79,8 +85,7 @@ def main(argv: list[str] | None = None) -> int:
                         probe.wait_for_matched(ppub, timeout=60)
                         k = 0
                         deadline = time.monotonic() + args.loss_at + 60
-                        while not any(s.msg.status[0].level == DiagnosticStatus.WARN
-                                      for s in diags.snapshot()):
+                        while not any(is_pressure_warn(s.msg) for s in diags.snapshot()):
                             if time.monotonic() > deadline:
                                 raise TimeoutError("no WARN on /diagnostics")
                             vpub.publish(valves_to_msg((k // 4 % 2, 0, 0, 0, 0, 0)))
@@ -100,8 +105,7 @@ def main(argv: list[str] | None = None) -> int:
             band = tolerance_pa(SETPOINT_PA)
             first_off = next(s.t for s in measured.snapshot() if s.t > loss_wall
                              and any(abs(v - SETPOINT_PA) > band for v in s.msg.data))
-            warn = next(s for s in diags.snapshot()
-                        if s.msg.status[0].level == DiagnosticStatus.WARN)
+            warn = next(s for s in diags.snapshot() if is_pressure_warn(s.msg))
             off_band.append(first_off - loss_wall)
             warned.append(warn.t - loss_wall)
             print(f"run {run + 1}: off band after {off_band[-1] * 1e3:.0f} ms, WARN after "

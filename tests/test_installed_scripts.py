@@ -34,6 +34,8 @@ SOURCE_ROOT = Path(__file__).resolve().parents[1]
 MARKER = Path(sys.prefix) / "share/ament_index/resource_index/packages/snake_control"
 #: Generous: the simulation node compiles its model (numba) at its first start on a loaded box.
 START_TIMEOUT_S = 180.0
+#: SIGINT to exit, before the SIGKILL that would fail the test (a bound, not a measurement).
+STOP_TIMEOUT_S = 60.0
 
 
 def script(name: str) -> Path:
@@ -113,7 +115,7 @@ def test_gait(user, uprobe) -> None:
     rosproc.wait_for(lambda: len({bytes(m.data) for m in valves.messages()}) >= 3,
                      START_TIMEOUT_S, "the gait's valve pattern changing")
     assert list(pressures.last().data) == [0.55e6] * 3
-    assert gait.stop() == 0, gait.output()
+    assert gait.stop(STOP_TIMEOUT_S) == 0, gait.output()
 
 
 def _commander(probe: rosproc.Probe) -> tuple[object, object]:
@@ -151,7 +153,7 @@ def test_sim_node(user, uprobe) -> None:
     sim = run(group, cwd, "snake-sim-node")
     v, p = _commander(uprobe)
     _follow(uprobe, v, p, applied, (1, 0, 0, 1, 1, 0), "the sim applying a command")
-    assert sim.stop() == 0, sim.output()
+    assert sim.stop(STOP_TIMEOUT_S) == 0, sim.output()
 
 
 def test_bridge_with_the_virtual_uno(user, uprobe) -> None:
@@ -172,8 +174,8 @@ def test_bridge_with_the_virtual_uno(user, uprobe) -> None:
                      and dict((kv.key, kv.value) for kv in diags.last().status[0].values)
                      .get("link") == "up", 30, "/diagnostics saying link up")
     assert len(measured) > 0
-    assert bridge.stop() == 0, bridge.output()
-    assert uno.stop() == 0, uno.output()
+    assert bridge.stop(STOP_TIMEOUT_S) == 0, bridge.output()
+    assert uno.stop(STOP_TIMEOUT_S) == 0, uno.output()
     # the bridge read the installed default profile, not a source tree's
     assert f"profile {SHARE / 'config' / 'hardware_itv2050.yaml'}" in bridge.stderr(), \
         bridge.output()
@@ -212,4 +214,4 @@ def test_bringup_hardware_with_the_virtual_uno(user) -> None:
     assert "bridge (pid" in out and "gait (pid" in out and "gait started at t =" in out
     assert out.count("exited with code 0") == 2, bringup.output()
     assert uno.alive(), uno.output()
-    assert uno.stop() == 0, uno.output()
+    assert uno.stop(STOP_TIMEOUT_S) == 0, uno.output()

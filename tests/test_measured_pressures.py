@@ -114,7 +114,7 @@ def test_applied_pressures_follow_each_setpoint_with_the_regulator_lag(
     probe.set_parameters("/gait", {"pressure": 0.40})
     rosproc.wait_for(lambda: _settled(measured, 0.40e6), TIMEOUT_S, "readings at 0.40 MPa")
     down = len(measured)
-    assert gait.stop() == 0, gait.output()  # its safe state: every setpoint 0
+    assert gait.stop(60.0) == 0, gait.output()  # its safe state: every setpoint 0
     rosproc.wait_for(lambda: _settled(measured, 0.0), TIMEOUT_S, "readings back at 0")
 
     for i, name in enumerate(REGULATOR_NAMES):
@@ -153,9 +153,11 @@ def _count(pa: float) -> int:
 
 
 def _warnings(rec: rosproc.Recorder) -> list[tuple[float, str]]:
-    """(probe receive time, message) of every WARN /diagnostics report."""
+    """(probe receive time, message) of every pressure WARN on /diagnostics (not, say, the
+    watchdog's before the gait's first command)."""
     return [(s.t, s.msg.status[0].message) for s in rec.snapshot()
-            if s.msg.status[0].level == DiagnosticStatus.WARN]
+            if s.msg.status[0].level == DiagnosticStatus.WARN
+            and "_regulator reads" in s.msg.status[0].message]
 
 
 def test_a_lost_supply_warns_naming_the_regulator(built: tuple[Path, Path], tmp_path: Path,
@@ -169,7 +171,7 @@ def test_a_lost_supply_warns_naming_the_regulator(built: tuple[Path, Path], tmp_
         _bridge(procs, uno.link)
         procs.executable("gait", "-p", "pressure:=0.55", "-p", "period:=1.0")
         rosproc.wait_for(lambda: bool(_warnings(diags)), TIMEOUT_S + loss_at,
-                         "a WARN on /diagnostics")
+                         "a pressure WARN on /diagnostics")
         events = uno.snapshot()
     finally:
         uno.stop()
