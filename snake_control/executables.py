@@ -18,6 +18,7 @@ MODULES = {
     "bridge": "snake_control.nodes.bridge",
     "sim": "snake_control.nodes.sim",
     "bringup": "snake_control.bringup.main",
+    "valve_check": "snake_control.nodes.valve_check",
 }
 
 
@@ -45,6 +46,10 @@ def sim() -> int:
 
 def bringup() -> int:
     return run("bringup")
+
+
+def valve_check() -> int:
+    return run("valve_check")
 
 
 if __name__ == "__main__":
