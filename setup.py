@@ -10,7 +10,19 @@ from pathlib import Path
 from setuptools import find_packages, setup
 
 PACKAGE = "snake_control"
-EXECUTABLES = ["gait", "bridge", "sim", "bringup", "campaign"]
+EXECUTABLES = ["gait", "bridge", "sim", "bringup", "valve_check", "campaign"]
+#: The firmware image, shipped when it was built (`make -C firmware`) before the install;
+#: snake_control.resources.firmware_elf() finds it in share/snake_control/firmware/.
+FIRMWARE_ELF = sorted(glob("firmware/build/snake_firmware.elf"))
+#: The ITV2010 build, shipped likewise when built (`make -C firmware REGULATOR=itv2010`).
+FIRMWARE_ELF_ITV2010 = sorted(glob("firmware/build-itv2010/snake_firmware.elf"))
+#: The firmware and simavr harness sources, so snake-virtual-uno can build what is not shipped
+#: (into a cache directory) from an install.
+FIRMWARE_SOURCES = [
+    ("firmware", ["firmware/Makefile", "firmware/PROTOCOL.md", "firmware/WIRING.md"]),
+    ("firmware/snake_firmware", sorted(glob("firmware/snake_firmware/*"))),
+    ("firmware/harness", sorted(glob("firmware/harness/*.c"))),
+]
 
 setup(
     name=PACKAGE,
@@ -32,12 +44,16 @@ setup(
         "pyyaml>=6",
         "matplotlib>=3.6",
         "pyserial>=3.5",
+        # `snake-sim sensitivity`: Morris and Sobol sampling and analysis
+        "SALib>=1.4.7",
         # snake-campaign's rosbag2 (MCAP) bags; mcap reads them back in the tests
         "rosbags>=0.10",
     ],
     extras_require={
         # Only for machines without ROS 2 from apt: the Jazzy wheels from PyPI.
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
+        # `--scheduler ADDRESS`: sweeps, fits and sensitivity studies on a Dask cluster
+        "cluster": ["dask[distributed]>=2024.1"],
         "test": ["pytest>=7", "hypothesis>=6", "ruff>=0.5", "mypy>=1.8", "types-PyYAML",
                  "mcap>=1.1"],
         # Only for benchmarks/bench_simulator.py: the side-by-side speed ratio against MuJoCo.
@@ -48,6 +64,10 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"lib/{PACKAGE}", [f"scripts/ros2run/{name}" for name in EXECUTABLES]),
+        *([(f"share/{PACKAGE}/firmware", FIRMWARE_ELF)] if FIRMWARE_ELF else []),
+        *([(f"share/{PACKAGE}/firmware/build-itv2010", FIRMWARE_ELF_ITV2010)]
+          if FIRMWARE_ELF_ITV2010 else []),
+        *[(f"share/{PACKAGE}/{where}", files) for where, files in FIRMWARE_SOURCES],
     ],
     entry_points={
         "console_scripts": [
@@ -56,6 +76,8 @@ setup(
             "snake-bridge = snake_control.executables:bridge",
             "snake-sim-node = snake_control.executables:sim",
             "snake-bringup = snake_control.executables:bringup",
+            "snake-valve-check = snake_control.executables:valve_check",
+            "snake-virtual-uno = snake_control.hardware.virtual_uno:main",
             "snake-campaign = snake_control.executables:campaign",
         ],
     },

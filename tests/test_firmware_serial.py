@@ -6,6 +6,7 @@ duty reports with simulated timestamps.
 
 from __future__ import annotations
 
+import os
 import random
 import struct
 from collections.abc import Iterator
@@ -20,12 +21,15 @@ from tests import firmware_harness as fh
 pytestmark = pytest.mark.firmware
 _missing = fh.toolchain_missing()
 if _missing:
-    pytest.skip(f"firmware tests need the AVR toolchain and libsimavr: {_missing}",
-                allow_module_level=True)
+    _why = f"firmware tests need the AVR toolchain and libsimavr: {_missing}"
+    if os.environ.get("CI"):  # CI installs the toolchain: a broken CI, not a skip
+        pytest.fail(_why, pytrace=False)
+    pytest.skip(_why, allow_module_level=True)
 
 PROFILE = hardware_profile.load()
 VALVE_PINS = PROFILE.valve_pins
 REG_PINS = PROFILE.regulator_pins
+V = P.PROTOCOL_VERSION
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +81,7 @@ def _damaged(rng: random.Random, seq: int) -> bytes:
     odd = rng.choice([p for p in range(64) if bin(p).count("1") % 2 == 1])
     sig = [2048 + 4096 * rng.randrange(16) for _ in range(3)]
     body = struct.pack("<B3H", odd, *sig)
-    good_wire = _raw(1, P.TYPE_COMMAND, seq, body)
+    good_wire = _raw(V, P.TYPE_COMMAND, seq, body)
     kind = rng.randrange(6)
     if kind == 0:  # 1 to 3 bit flips anywhere but the delimiter
         wire = bytearray(good_wire[:-1])
@@ -89,14 +93,14 @@ def _damaged(rng: random.Random, seq: int) -> bytes:
     if kind == 2:  # garbage
         return bytes(rng.randrange(1, 256) for _ in range(rng.randint(1, 70))) + b"\x00"
     if kind == 3:  # wrong CRC
-        return _raw(1, P.TYPE_COMMAND, seq, body, crc_xor=rng.randrange(1, 65536))
+        return _raw(V, P.TYPE_COMMAND, seq, body, crc_xor=rng.randrange(1, 65536))
     if kind == 4:  # good CRC, bad length or unknown type or version
-        return rng.choice([_raw(1, P.TYPE_COMMAND, seq, body[:rng.randrange(7)]),
-                           _raw(1, P.TYPE_COMMAND, seq, body + b"\x01"),
-                           _raw(1, 0x55, seq, body),
-                           _raw(2, P.TYPE_COMMAND, seq, body)])
+        return rng.choice([_raw(V, P.TYPE_COMMAND, seq, body[:rng.randrange(7)]),
+                           _raw(V, P.TYPE_COMMAND, seq, body + b"\x01"),
+                           _raw(V, 0x55, seq, body),
+                           _raw(V + 1, P.TYPE_COMMAND, seq, body)])
     # valve bits 6-7 set, otherwise a valid command
-    return _raw(1, P.TYPE_COMMAND, seq, struct.pack("<B3H", odd | 0x80, *sig))
+    return _raw(V, P.TYPE_COMMAND, seq, struct.pack("<B3H", odd | 0x80, *sig))
 
 
 def test_corruption_never_moves_a_pin_and_is_counted(sim: fh.FirmwareHarness,
@@ -199,7 +203,9 @@ def test_hardware_watchdog_resets_a_hung_loop(tmp_path: Path) -> None:
     """A test build hangs its loop on frame type 0x7E; the AVR watchdog must reset the chip,
     which drops every output (pins become inputs) and announces READY again."""
     elf, harness = fh.build(test_hooks=True)
-    with fh.FirmwareHarness(elf, harness, tmp_path / "uno", realtime=False) as sim:
+    # Real time: free-running, a host slowed by a loaded machine lets the command watchdog (not
+    # the hardware one) vent first. The times asserted are simulated either way.
+    with fh.FirmwareHarness(elf, harness, tmp_path / "uno", realtime=True) as sim:
         client = fh.RawClient(sim.link)
         try:
             first = client.handshake()
@@ -209,7 +215,7 @@ def test_hardware_watchdog_resets_a_hung_loop(tmp_path: Path) -> None:
             client.write(P.encode(P.CommandFrame(1, pattern, (30000, 30000, 30000))))
             sim.wait_until(lambda ev: fh.valves_now(ev, VALVE_PINS) == pattern, 5.0, "pattern")
             readies = sum(isinstance(f, P.ReadyFrame) for f in client.frames)
-            client.write(_raw(1, 0x7E, 2, b""))
+            client.write(_raw(V, 0x7E, 2, b""))
             events = sim.wait_until(lambda ev: fh.valves_now(ev, VALVE_PINS) == (0,) * 6
                                     and all(fh.duty_now(ev, p) == 0 for p in REG_PINS),
                                     5.0, "the reset's safe outputs")
@@ -246,7 +252,9 @@ def test_a_hello_flood_gets_few_readies(sim: fh.FirmwareHarness, client: fh.RawC
 def test_bytes_lost_in_an_overrun_drop_exactly_the_damaged_frame(tmp_path: Path) -> None:
     """A test build busies its loop for 30 ms on frame type 0x7D while the host keeps sending:
     the 128-byte receive ring overflows. The frame that lost bytes is dropped and counted once,
-    as an overrun; no other frame is damaged or counted as a CRC or framing error."""
+    as an overrun; no other frame is damaged or counted as a CRC or framing error. The frames
+    lost are counted exactly: the firmware's good-frame counter (the stall frame is not a good
+    frame: test hooks are not counted) and the patterns that reached the pins agree."""
     elf, harness = fh.build(test_hooks=True)
     # Real time: the 30 ms stall lasts 30 ms of wall time too, so the burst, written at once, is
     # surely in simavr's UART queue by then, whatever else runs on this machine.
@@ -254,8 +262,12 @@ def test_bytes_lost_in_an_overrun_drop_exactly_the_damaged_frame(tmp_path: Path)
         client = fh.RawClient(sim.link)
         try:
             client.handshake()
+            hellos = client.sent.count(P.encode(P.HelloFrame(0)))
+            # Every HELLO is counted before the burst: the good count before it is exact.
+            client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and f.good_frames == hellos,
+                              10.0, f"a status counting the {hellos} HELLOs")
             good = list(range(1, 64))
-            burst = bytearray(_raw(1, 0x7D, 1, b""))
+            burst = bytearray(_raw(V, 0x7D, 1, b""))
             sent = []
             for i in range(60):  # 840 bytes, about 73 ms on the wire
                 seq = 2 + i
@@ -268,12 +280,22 @@ def test_bytes_lost_in_an_overrun_drop_exactly_the_damaged_frame(tmp_path: Path)
                 lambda f: isinstance(f, P.StatusFrame) and f.ack_seq == last, 10.0,
                 "a status acknowledging the last frame of the burst")
             assert isinstance(status, P.StatusFrame)
-            lost = 60 - (status.good_frames - 2)  # good before: the HELLO and the stall frame
+            lost = 60 - (status.good_frames - hellos)
             assert status.overruns == 1, status
             assert (status.crc_errors, status.framing_errors, status.rejected) == (0, 0, 0), status
-            assert lost >= 2, f"{lost} frames lost: the ring did not overflow"
             # The burst's last frame, after the loss, is the state on the pins.
-            sim.wait_until(lambda ev: fh.valves_now(ev, VALVE_PINS) == _bits(good[59]), 5.0,
-                           "the burst's last pattern on the pins")
+            events = sim.wait_until(
+                lambda ev: fh.valves_now(ev, VALVE_PINS) == _bits(good[59]), 5.0,
+                "the burst's last pattern on the pins")
+            # Each burst frame has its own pattern, different from the one before: the frames
+            # applied are the patterns the pins showed.
+            shown = {state for _, state in fh.valve_timeline(events, VALVE_PINS)}
+            applied = [i for i in range(60) if _bits(good[i]) in shown]
+            missing = [i for i in range(60) if i not in applied]
+            assert len(missing) == lost, (missing, lost)
+            # 30 ms of stall is about 345 bytes on the wire; the ring keeps the first 128 (nine
+            # 14-byte frames whole), the rest up to the stall's end is lost: one run of frames.
+            assert missing == list(range(9, 9 + lost)), missing
+            assert lost >= 2, f"{lost} frames lost: the ring did not overflow"
         finally:
             client.close()
