@@ -46,7 +46,9 @@ def test_fit_recovers_the_parameters_that_made_the_speeds(tmp_path):
     assert result["rms_residual_m_s"] < 2e-5
     assert all(math.isfinite(v) and v >= 0 for v in result["ci95"].values())
     assert [c["residual_m_s"] for c in result["conditions"]] == pytest.approx([0] * 4, abs=5e-5)
-    assert "RMS" in out.stderr and "left" in out.stderr  # progress on stderr
+    # the fit reports each iterate on stderr; the progress line itself depends on wall time
+    # (at most once a second) and is tested in test_executor
+    assert "RMS" in out.stderr
     # the written file is complete: it loads as parameters (as --params and robot_params do)
     fitted = load_params(tmp_path / "fitted.yaml")
     assert fitted == RobotParams(k_A=result["params"]["k_A"], mu_tb=result["params"]["mu_tb"])
