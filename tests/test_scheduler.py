@@ -40,18 +40,34 @@ def _pulses(states: list[tuple[float, tuple[int, ...]]], valve: int) -> list[flo
     return list(np.diff(changes))
 
 
+def _expected_valves(s: GaitSettings, t: float) -> tuple[int, ...]:
+    """The pattern as model.md states it, written out here (not through snake_sim.gait): a
+    segment's left valve is open while sin(2 pi (t / T - lag)) > 0; the head leads, each
+    segment behind it lags `shift` more (reverse: the tail leads); the right valve is the left's
+    complement (undulation) or twin (peristaltic)."""
+    lag = s.shift_percent / 100.0
+    lags = [2 * lag, lag, 0.0] if s.direction == "forward" else [0.0, lag, 2 * lag]
+    out: list[int] = []
+    for seg_lag in lags:  # tail, middle, head
+        left = int(math.sin(2 * math.pi * (t / s.period_s - seg_lag)) > 0)
+        out += [left, left if s.mode == "peristaltic" else 1 - left]
+    return tuple(out)
+
+
 @given(gait_settings, st.floats(-100.0, 1e5))
 @settings(max_examples=60, deadline=None)
 def test_steady_pattern_is_the_models(s: GaitSettings, start: float) -> None:
     sched = GaitScheduler(s, start)
     for t in np.linspace(start, start + 3 * s.period_s, 97):
-        # away from edges the model's pattern and the scheduler's agree exactly
+        # away from edges the scheduler, the model's pattern and model.md's formula agree
         phase = (t - start) / s.period_s
         lags = np.array(s.lags())
         dist = np.abs(((phase - lags) * 2 + 0.5) % 1.0 - 0.5).min()
         if dist > 1e-6:
-            assert sched.command_at(t).valves == valve_pattern(
-                t - start, s.period_s, s.shift_percent, s.direction, s.mode)
+            got = sched.command_at(t).valves
+            assert got == _expected_valves(s, t - start), (t - start, got)
+            assert got == valve_pattern(t - start, s.period_s, s.shift_percent, s.direction,
+                                        s.mode)
 
 
 @given(gait_settings)
@@ -98,8 +114,10 @@ def test_peristaltic_moves_both_chambers_together() -> None:
 
 def test_setpoints_are_the_pressure_in_pascals() -> None:
     sched = GaitScheduler(GaitSettings(pressure_pa=0.55e6), 0.0)
-    assert sched.command_at(0.3).pressures_pa == (0.55e6,) * 3
-    assert Command.safe().is_safe
+    for t in np.arange(0.0, 4.0, 0.05):  # whatever the valves do
+        assert sched.command_at(t).pressures_pa == (0.55e6,) * 3, t
+    assert Command.safe() == Command((0,) * 6, (0.0,) * 3)
+    assert not Command((0,) * 6, (0.55e6,) * 3).is_safe
 
 
 def test_no_drift_far_from_the_start() -> None:
@@ -122,13 +140,35 @@ def test_change_takes_effect_at_the_next_boundary() -> None:
     for t in np.arange(3.1, 4.0, 0.01):  # nothing changes before the boundary
         assert sched.command_at(t) == reference.command_at(t)
     end = sched.transition_end()
-    assert boundary <= end <= boundary + old.period_s + new.period_s
+    assert boundary <= end <= boundary + old.period_s + 2 * new.period_s
     steady = GaitScheduler(new, boundary)
     for t in np.arange(end, end + 3.0, 0.013):  # afterwards: the new pattern from the boundary
         assert sched.command_at(t) == steady.command_at(t)
-    # the head leads: it switches at the boundary itself
+    # the head leads: it switches at the boundary itself, and every setpoint with it
     assert sched.command_at(boundary).valves[4:6] == (1, 0)
-    assert sched.command_at(boundary).pressures_pa[2] == 6e5
+    assert sched.command_at(boundary).pressures_pa == (6e5,) * 3
+
+
+def test_a_direction_change_never_holds_a_valve_open_past_its_half_period() -> None:
+    """The case measured on the node: 2 s, 33 %, forward -> reverse. The head waits 1.32 s
+    for its new cycle (it lags most in reverse); it waits vented, not with a valve open."""
+    old = GaitSettings(period_s=2.0, shift_percent=33.0)
+    sched = GaitScheduler(old, 0.0)
+    boundary = sched.request(old.with_(direction="reverse"), now=2.5)
+    assert boundary == pytest.approx(4.0)
+    states = _states(sched, 2.5, sched.transition_end() + 4.0)
+    for k in range(6):
+        opened = None
+        for t, v in states:
+            if v[k] and opened is None:
+                opened = t
+            elif not v[k] and opened is not None:
+                assert t - opened <= 1.0 + 1e-9, (k, opened, t)
+                opened = None
+    # the head (valves 4, 5) is vented from the boundary until its reverse cycle starts
+    head = [(t, v[4:6]) for t, v in states if boundary - 1e-9 <= t <= boundary + 1.32 + 1e-9]
+    assert head[0][0] == pytest.approx(boundary) and head[-1][0] == pytest.approx(5.32), head
+    assert all(v == (0, 0) for _, v in head[:-1]) and head[-1][1] == (1, 0), head
 
 
 def test_a_second_request_before_the_boundary_replaces_the_first() -> None:
@@ -161,10 +201,22 @@ def test_no_short_pulse_across_any_changes(first: GaitSettings,
         shortest = min(shortest, s.period_s)
     states += _states(sched, now, sched.transition_end() + 2 * sched.settings.period_s)
     states.sort(key=lambda x: x[0])
+    longest = max([first.period_s] + [s.period_s for s, _ in changes])
     for k in range(6):
         for pulse in _pulses(states, k):
             # pulses that span the start are complete only from the first change on
             assert pulse >= shortest / 2 - 1e-6, (k, pulse, shortest)
+        changes_k = [t for (_, p), (t, v) in itertools.pairwise(states) if v[k] != p[k]]
+        for (t_open, t_close) in itertools.pairwise(changes_k):
+            if sched_open_at(states, k, t_open):
+                # at most an old last half joined to a new first half (undulation ->
+                # peristaltic keeps the right valve open across the switch)
+                assert t_close - t_open <= longest + 1e-6, (k, t_open, t_close, longest)
+
+
+def sched_open_at(states: list[tuple[float, tuple[int, ...]]], k: int, t: float) -> bool:
+    """Whether valve k is open from time t on, in the recorded states."""
+    return bool([v for u, v in states if u <= t][-1][k])
 
 
 def test_settings_are_validated() -> None:

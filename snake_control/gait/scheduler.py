@@ -8,11 +8,17 @@ The scheduler adds what a running robot needs:
 - **Edges from the clock.** The state at time t is computed from t and the anchor (the start
   time), never by counting ticks, and `next_event_after(t)` gives the exact time of the next
   edge, so a caller can wake up for it: no drift, whatever the caller's timer does.
-- **Changes at a period boundary, without short pulses.** `request()` schedules new settings
-  from the next boundary of the leading segment's cycle. Each segment then finishes the cycle
-  it is in, holds its last half (left vented) until the new pattern's next cycle start for that
-  segment, and only then follows the new pattern. So every pulse is at least half of the
-  shorter period; none is cut. A segment's setpoint changes with its pattern.
+- **Changes at a period boundary, without short or long pulses.** `request()` schedules new
+  settings from the next period boundary (a cycle start of the leading segment, the head in
+  forward). At that boundary all three setpoints change together and the leading segment
+  switches to the new pattern. Every other segment finishes the cycle it is in, then waits
+  with both chambers vented until its own first cycle start under the new settings, and only
+  then follows the new pattern; a pause that would be shorter than half of the shorter period
+  waits one new cycle more. So no pulse is cut (every valve stays open or vented at least half
+  of the shorter period), and no valve is open longer than the old cycle's last half joined to
+  the new cycle's first half (so at most the longer period); only a vented pause can be
+  longer. Every segment follows the new settings by `transition_end()`, at most one old and
+  two new periods after the boundary.
 """
 
 from __future__ import annotations
@@ -21,7 +27,7 @@ import math
 from dataclasses import dataclass, replace
 from functools import cached_property
 
-from snake_msgs_py.contract import N_SEGMENTS, PA_PER_MPA, Command
+from snake_msgs_py.contract import N_SEGMENTS, PA_PER_MPA, VALVE_VENTED, Command
 from snake_sim.gait import DIRECTIONS, MODES, segment_lag_fractions, valve_pattern
 
 #: A time this close (s) before an edge or a switch counts as after it. Times are seconds
@@ -33,6 +39,9 @@ _TOL_S = 1e-6
 #: (the gait node's parameter checks and descriptors use them).
 PERIOD_RANGE_S = (0.2, 60.0)
 SHIFT_RANGE_PERCENT = (0.0, 100.0)
+
+#: What a segment waiting for its first cycle under new settings does: both chambers vented.
+_VENTED_SEGMENT = (VALVE_VENTED, VALVE_VENTED)
 
 
 @dataclass(frozen=True)
@@ -128,9 +137,12 @@ class GaitScheduler:
         self._anchor = start_s
         self._settings = settings
         self._pending_boundary: float | None = None
-        self._before_pending: tuple[float, GaitSettings, list[list[_Piece]]] | None = None
+        self._before_pending: tuple[float, GaitSettings, list[list[_Piece]],
+                                    list[tuple[float, float]]] | None = None
         self._pieces: list[list[_Piece]] = [[_Piece(start_s, _Regime(start_s, settings, s))]
                                             for s in range(N_SEGMENTS)]
+        #: (from when, setpoint Pa) of every segment at once: setpoints change at boundaries.
+        self._setpoints: list[tuple[float, float]] = [(start_s, settings.pressure_pa)]
 
     @property
     def settings(self) -> GaitSettings:
@@ -154,8 +166,9 @@ class GaitScheduler:
         """
         if self._pending_boundary is not None and now < self._pending_boundary \
                 and self._before_pending is not None:
-            self._anchor, self._settings, self._pieces = self._before_pending
-        self._before_pending = (self._anchor, self._settings, [list(p) for p in self._pieces])
+            self._anchor, self._settings, self._pieces, self._setpoints = self._before_pending
+        self._before_pending = (self._anchor, self._settings, [list(p) for p in self._pieces],
+                                list(self._setpoints))
         period = self._settings.period_s
         t0 = max(now, self.transition_end())
         k = math.ceil((t0 - self._anchor - _TOL_S) / period)
@@ -170,13 +183,16 @@ class GaitScheduler:
                 # the newest regime would not run a single cycle: it never starts
                 pieces.pop()
             start_new = new.first_cycle_start_at_or_after(end_old)
-            if start_new > end_old:
-                # what the segment does just before end_old goes on until the new cycle begins
-                prev = pieces[-1]
-                held = prev.hold if prev.hold is not None else prev.regime.valves(
-                    end_old - 0.25 * prev.regime.settings.period_s)
-                pieces.append(_Piece(end_old, prev.regime, hold=held))
+            shortest_half = 0.5 * min(old.settings.period_s, settings.period_s)
+            if _TOL_S < start_new - end_old < shortest_half - _TOL_S:
+                # a vented pause this short would be a short pulse: wait one more new cycle
+                start_new = new.first_cycle_start_at_or_after(end_old + shortest_half)
+            if start_new > end_old + _TOL_S:
+                # both chambers vented until the new cycle begins: at end_old the old cycle's
+                # open valve has just had its half period, and no pulse gets longer than that
+                pieces.append(_Piece(end_old, pieces[-1].regime, hold=_VENTED_SEGMENT))
             pieces.append(_Piece(start_new, new))
+        self._setpoints.append((boundary, settings.pressure_pa))
         self._anchor, self._settings = boundary, settings
         self._pending_boundary = boundary
         return boundary
@@ -195,16 +211,25 @@ class GaitScheduler:
     def command_at(self, t: float) -> Command:
         """The six valve states and three setpoints (Pa) at time t."""
         valves: list[int] = []
-        pressures: list[float] = []
         for seg in range(N_SEGMENTS):
             piece, _ = self._piece(seg, t)
             valves += piece.hold if piece.hold is not None else piece.regime.valves(t)
-            pressures.append(piece.regime.settings.pressure_pa)
-        return Command(tuple(valves), tuple(pressures))
+        pressure, _ = self._setpoint(t)
+        return Command(tuple(valves), (pressure,) * N_SEGMENTS)
+
+    def _setpoint(self, t: float) -> tuple[float, float]:
+        """Every segment's setpoint (Pa) at t, and when it next changes (inf if not planned)."""
+        steps = self._setpoints
+        while len(steps) > 1 and steps[1][0] <= t + _TOL_S:
+            steps.pop(0)  # passed for good
+        i = 0
+        while i + 1 < len(steps) and steps[i + 1][0] <= t + _TOL_S:
+            i += 1
+        return steps[i][1], steps[i + 1][0] if i + 1 < len(steps) else math.inf
 
     def next_event_after(self, t: float) -> float:
         """The earliest time after t at which some valve or setpoint may change."""
-        best = math.inf
+        _, best = self._setpoint(t)
         for seg in range(N_SEGMENTS):
             piece, nxt = self._piece(seg, t)
             edge = nxt

@@ -9,42 +9,32 @@ reported and reconnected with backoff; on shutdown the last frame sent is the sa
 firmware whose READY max_signal is below the highest signal the profile may command (a build for
 another regulator or limit, PROTOCOL.md) gets only the safe state, and /diagnostics says ERROR.
 
-Parameters (read at start):
+Parameters: `PARAMETERS` below, the one declaration (docs/parameters.md is generated from it);
+all read at start only.
 
-- `hardware_profile` (string): a config/hardware_*.yaml file; default the ITV2050 profile.
-- `port` (string): serial port; default the profile's `serial.port`.
-- `baud` (integer): default the profile's `serial.baud`.
-- `command_rate_hz` (double): steady command rate, the firmware's heartbeat; default the
-  profile's `serial.command_rate_hz` (50).
-- `hardware_id` (string, default `snake_uno`): the DiagnosticStatus hardware_id.
-- `diagnostics_period_s` (double, default 1.0).
-- `boot_wait_s` (double, default 2.0): after opening the port, listen this long for the READY a
-  real Uno sends after its DTR reset and bootloader before the first HELLO; 0 for a board (or
-  the simulator) that does not reset on open.
+Freshness: the stack's one rule (snake_control.hardware.command_gate): the command streamed is
+valid only until the older of its two halves is 0.5 s old, on the link's own clock.
 """
 
 from __future__ import annotations
 
-import math
 import queue
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
 from snake_control.hardware import profile as hardware_profile
+from snake_control.hardware.command_gate import CommandGate
 from snake_control.hardware.profile import HardwareProfile, ProfileError, SetpointOutOfRangeError
 from snake_control.hardware.protocol import FLAG_CLAMPED, PROTOCOL_VERSION, ReadyFrame, StatusFrame
 from snake_control.hardware.serial_link import LinkConfig, LinkEvent, LinkState, SerialLink
 from snake_control.nodes.actuator_status import LINK_CONNECTING, LINK_DOWN, LINK_UP, ActuatorStatus
+from snake_control.nodes.parameters import ParameterTable, ParamSpec, declare, described
 from snake_control.nodes.runtime import StackNode, StartupError, run_node
-from snake_msgs_py.contract import (
-    COMMAND_TIMEOUT_S,
-    TOPIC_PRESSURE_SETPOINTS,
-    TOPIC_VALVE_STATES,
-    command_to_apply,
-)
+from snake_msgs_py.contract import TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES
 from snake_msgs_py.messages import (
     COMMAND_QOS,
     MalformedCommand,
@@ -57,6 +47,45 @@ _LINK_STATES = {LinkState.UP: LINK_UP, LinkState.DOWN: LINK_DOWN,
                 LinkState.CONNECTING: LINK_CONNECTING}
 NO_FIRMWARE = "unknown (no READY yet)"
 LINK_DOWN_FIRMWARE = "unknown (link down)"
+DIAGNOSTICS_PERIOD_RANGE_S = (0.05, 60.0)
+BOOT_WAIT_RANGE_S = (0.0, 10.0)
+#: The firmware vents after 250 ms without a command: 5 Hz is the slowest useful stream.
+COMMAND_RATE_RANGE_HZ = (5.0, 500.0)
+
+PARAMETERS = ParameterTable(
+    node=NODE_NAME,
+    title="Hardware bridge parameters (`bridge`)",
+    intro="""\
+Every parameter of the bridge is read at start only (read-only at run time). The bridge checks
+the values itself at start: a value outside its range stops it with exit code 2 and a one-line
+error naming the value and the range. `0` or an empty string means the hardware profile's value.""",
+    specs=(
+        ParamSpec("hardware_profile", "",
+                  "a `config/hardware_*.yaml` file (empty: the ITV2050 profile)",
+                  read_only=True, node_checks=True),
+        ParamSpec("port", "", "serial port (empty: the profile's `serial.port`)",
+                  read_only=True, node_checks=True),
+        ParamSpec("baud", 0, "serial baud rate (0: the profile's `serial.baud`)",
+                  allowed="0 or one of " + ", ".join(map(str, hardware_profile.STANDARD_BAUDS)),
+                  read_only=True, node_checks=True),
+        ParamSpec("command_rate_hz", 0.0,
+                  "steady command rate, the firmware's heartbeat (0.0: the profile's "
+                  "`serial.command_rate_hz`, 50)", unit="Hz", low=COMMAND_RATE_RANGE_HZ[0],
+                  high=COMMAND_RATE_RANGE_HZ[1], allowed="0.0, or 5 to 500 Hz",
+                  read_only=True, node_checks=True),
+        ParamSpec("hardware_id", "snake_uno", "hardware_id in /diagnostics", read_only=True,
+                  node_checks=True),
+        ParamSpec("diagnostics_period_s", 1.0, "period of /diagnostics", unit="s",
+                  low=DIAGNOSTICS_PERIOD_RANGE_S[0], high=DIAGNOSTICS_PERIOD_RANGE_S[1],
+                  read_only=True, node_checks=True),
+        ParamSpec("boot_wait_s", 2.0,
+                  "after opening the port, listen this long for the READY a real Uno sends "
+                  "after its DTR reset and bootloader, before the first HELLO; 0 for a board "
+                  "(or the simulator) that does not reset on open", unit="s",
+                  low=BOOT_WAIT_RANGE_S[0], high=BOOT_WAIT_RANGE_S[1], read_only=True,
+                  node_checks=True),
+    ),
+)
 
 
 class _BridgeStatus(ActuatorStatus):
@@ -82,27 +111,26 @@ class BridgeNode(StackNode):
         super().__init__(NODE_NAME)
         self._log = self.get_logger()  # type: ignore[no-untyped-call]
         try:
-            path = self.declare_parameter("hardware_profile", "").value
-            port = self.declare_parameter("port", "").value
-            baud = self.declare_parameter("baud", 0).value
-            rate = self.declare_parameter("command_rate_hz", 0.0).value
-            hardware_id = self.declare_parameter("hardware_id", "snake_uno").value
-            diag_period = self.declare_parameter("diagnostics_period_s", 1.0).value
-            boot_wait = self.declare_parameter("boot_wait_s", 2.0).value
+            declared = declare(self, PARAMETERS)
         except ParameterException as exc:  # e.g. command_rate_hz:=50 (an integer): write 50.0
             raise StartupError(f"{NODE_NAME}: {exc}") from None
-        if not 0.05 <= float(diag_period) <= 60.0:
-            raise StartupError(f"diagnostics_period_s = {diag_period:g}; allowed 0.05 to 60 s")
-        if not 0.0 <= float(boot_wait) <= 10.0:
-            raise StartupError(f"boot_wait_s = {boot_wait:g}; allowed 0 to 10 s")
+        path, port, baud, rate, hardware_id, diag_period, boot_wait = (
+            declared[n] for n in PARAMETERS.names())
+        for name, value, (low, high) in (
+                ("diagnostics_period_s", diag_period, DIAGNOSTICS_PERIOD_RANGE_S),
+                ("boot_wait_s", boot_wait, BOOT_WAIT_RANGE_S)):
+            if not low <= float(value) <= high:
+                raise StartupError(f"{name} = {value:g} s refused: allowed is {low:g} to "
+                                   f"{high:g} s")
         try:
             self.profile: HardwareProfile = hardware_profile.load(path or None)
         except ProfileError as exc:
             raise StartupError(str(exc)) from None
         rate = float(rate) or self.profile.command_rate_hz
-        if not 5.0 <= rate <= 500.0:
-            raise StartupError(f"command_rate_hz = {rate:g}; allowed 5 to 500 Hz (the firmware "
-                               "vents after 250 ms without a command)")
+        low, high = COMMAND_RATE_RANGE_HZ
+        if not low <= rate <= high:
+            raise StartupError(f"command_rate_hz = {rate:g} Hz refused: allowed is {low:g} to "
+                               f"{high:g} Hz (the firmware vents after 250 ms without a command)")
         baud = int(baud) or self.profile.baud
         if baud not in hardware_profile.STANDARD_BAUDS:
             raise StartupError(f"baud = {baud}; allowed: one of "
@@ -119,8 +147,9 @@ class BridgeNode(StackNode):
             "regulator": self.profile.regulator_model,
             "max setpoint Pa": f"{self.profile.max_setpoint_pa:g}",
         })
-        self._valves: tuple[tuple[int, ...], float] | None = None
-        self._pressures: tuple[tuple[float, ...], float] | None = None
+        # Receive times and the link's expiry on one clock: the freshness rule (command_gate).
+        self._link_clock = time.monotonic
+        self._gate = CommandGate(self._link_clock)
         # Link thread -> executor: statuses and events, delivered through a guard condition.
         self._inbox: queue.SimpleQueue[StatusFrame | LinkEvent] = queue.SimpleQueue()
         self._wake = self.create_guard_condition(self._drain_inbox)
@@ -131,7 +160,7 @@ class BridgeNode(StackNode):
         self.create_subscription(Float64MultiArray, TOPIC_PRESSURE_SETPOINTS, self._on_pressures,
                                  COMMAND_QOS)
         self.link = SerialLink(self.link_config, on_status=self._from_link,
-                               on_event=self._from_link)
+                               on_event=self._from_link, clock=self._link_clock)
         self.status.link_source = self.link
         self.link.start()
         self._log.info(
@@ -148,7 +177,7 @@ class BridgeNode(StackNode):
             self.status.command_refused(exc.kind, str(exc))
             return
         self.status.command_accepted()
-        self._valves = (valves, time.monotonic())
+        self._gate.valves(valves)
         self._push()
 
     def _on_pressures(self, msg: Float64MultiArray) -> None:
@@ -162,21 +191,25 @@ class BridgeNode(StackNode):
             self.status.command_refused(exc.kind, str(exc))
             return
         self.status.command_accepted()
-        self._pressures = (pressures, time.monotonic())
+        self._gate.pressures(pressures)
         self._push()
 
     def _explain(self, reason: str) -> str:
         return f"{reason} ({self.profile.regulator_model} profile {self.profile.source})"
 
     def _push(self) -> None:
-        """Send the newest valves and pressures, or the safe state (contract.command_to_apply)."""
-        now = time.monotonic()
-        cmd = command_to_apply(self._valves[0] if self._valves else None,
-                               now - self._valves[1] if self._valves else math.inf,
-                               self._pressures[0] if self._pressures else None,
-                               now - self._pressures[1] if self._pressures else math.inf)
+        """Stream the newest command until its older half is stale (command_gate), or the safe
+        state."""
+        cmd, valid_for_s = self._gate.command()
         signals = [self.profile.to_signal(p) for p in cmd.pressures_pa]
-        self.link.set_command(cmd.valves, signals, valid_for_s=COMMAND_TIMEOUT_S)
+        self.link.set_command(cmd.valves, signals, valid_for_s=valid_for_s)
+
+    def describe_parameter(self, name: str) -> ParameterDescriptor:
+        """The declared descriptor, with the range the bridge checks itself (for tools)."""
+        return self.describe_parameters([name])[0]
+
+    def describe_parameters(self, names: list[str]) -> list[ParameterDescriptor]:
+        return described(self, PARAMETERS, names)
 
     # --- link -> topics -------------------------------------------------------------------------
 

@@ -5,24 +5,11 @@ valve edge, on a timer of its own for that edge (the time comes from snake_contr
 computed from the node's clock, so edges do not drift and `use_sim_time` works), and at
 `publish_rate_hz` in between, which is what keeps the actuators' 0.5 s watchdog fed.
 
-Parameters (all but max_pressure and use_sim_time can change at run time; a change takes
-effect at the next period boundary; a refused value leaves the old one running, is logged as a
-warning, and the reason names the value, its unit and the allowed range). The checks are
-check_gait_values' (with the scheduler's GaitSettings), not rclpy's: the stored descriptors carry
-no ranges, and describe_parameters reports them for introspection.
-
-- `pressure` (double, MPa, default 0.55): every regulator's setpoint; above 0, at most
-  max_pressure. Topics carry it in pascals.
-- `max_pressure` (double, MPa, default 0.65, read-only): the highest pressure allowed.
-- `period` (double, s, default 2.0, 0.2 to 60).
-- `shift_percent` (integer, % of period, default 33, 0 to 100): lag of each segment.
-- `direction` (string, default forward): `forward` (head leads) or `reverse` (the head's and
-  the tail's signals swapped, as in the paper's experiment).
-- `mode` (string, default undulation): `undulation` (left/right in antiphase) or `peristaltic`
-  (both chambers of a segment together, the paper's section 3.2 test).
-- `publish_rate_hz` (integer, Hz, default 20, 1 to 1000): repeat rate between edges.
-- `autostart` (bool, default true): run from the start, or wait for `~/enable`. In sim time the
-  start waits for the first non-zero /clock, so the pattern is not anchored at t = 0.
+Parameters: `PARAMETERS` below, the one declaration (docs/parameters.md is generated from it).
+A run-time change is checked in the on-set callback (check_gait_values: a refusal names the
+value, its unit and the range, is logged, and leaves the old values running) and applied in the
+post-set callback, once rclpy has stored it; the scheduler then runs it from the next period
+boundary (snake_control.gait.scheduler says exactly how each segment switches over).
 
 Service `~/enable` (std_srvs/SetBool): true starts (the response message gives the start time on
 the node clock; in sim time before the first /clock it answers success = false, so the caller
@@ -35,13 +22,7 @@ from __future__ import annotations
 import math
 import time
 
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.parameter import Parameter
@@ -54,15 +35,8 @@ from snake_control.gait.scheduler import (
     GaitScheduler,
     GaitSettings,
 )
-from snake_control.nodes.runtime import (
-    StackNode,
-    StartupError,
-    double_param,
-    integer_param,
-    logger,
-    run_node,
-    string_param,
-)
+from snake_control.nodes.parameters import ParameterTable, ParamSpec, declare, described
+from snake_control.nodes.runtime import StackNode, StartupError, logger, run_node
 from snake_msgs_py.contract import PA_PER_MPA, TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES, Command
 from snake_msgs_py.messages import COMMAND_QOS, pressures_to_msg, valves_to_msg
 from snake_sim.gait import DIRECTIONS, MODES
@@ -78,8 +52,66 @@ CLOCK_JUMP_BACK_S = 0.5
 EDGE_LEAD_S = 0.002
 
 
-#: The parameters the gait checks itself (check_gait_values), and their documented ranges.
+#: The parameters the gait checks itself (check_gait_values) and can change at run time.
 GAIT_KEYS = ("pressure", "period", "shift_percent", "direction", "mode", "publish_rate_hz")
+#: Those of them that change the pattern (the rest change only the repeat rate).
+PATTERN_KEYS = frozenset(GAIT_KEYS) - {"publish_rate_hz"}
+
+PARAMETERS = ParameterTable(
+    node=NODE_NAME,
+    title="Gait parameters (`gait`)",
+    intro="""\
+A run-time change is checked first (a refused value is logged as a warning, gets a reason naming
+the value, its unit and the allowed range, and the old values keep running: the gait's own
+check, not rclpy's, so `describe_parameters` reports the ranges without rclpy enforcing them)
+and then applied. A change of `pressure`, `period`, `shift_percent`, `direction` or `mode`
+takes effect at the next period boundary (a start of the leading segment's cycle: the head's in
+forward, the tail's in reverse): there all three setpoints change together and the leading
+segment switches to the new pattern. Each other segment finishes the cycle it is in, waits with
+both chambers vented until its own first cycle start under the new settings (a pause shorter than
+half the shorter period waits one new cycle more), then follows the new pattern. So no valve
+pulse is cut short (none lasts less than half the shorter period), no valve stays open longer
+than the old cycle's last half and the new cycle's first half together, and every segment runs
+the new pattern at most one old and two new periods after the boundary. The node logs the
+boundary (`new gait ... from t = ... s`). `publish_rate_hz` takes effect at once.""",
+    specs=(
+        ParamSpec("pressure", 0.55, "every regulator's setpoint, gauge (topics carry Pa)",
+                  unit="MPa", low=0.0, high=REGULATOR_LIMIT_MPA,
+                  allowed="above 0, at most `max_pressure`", node_checks=True),
+        ParamSpec("max_pressure", 0.65, "the highest `pressure` allowed (set at start only)",
+                  unit="MPa", low=0.0, high=REGULATOR_LIMIT_MPA,
+                  allowed=f"above 0, at most {REGULATOR_LIMIT_MPA:g} MPa (the regulators')",
+                  read_only=True, node_checks=True),
+        ParamSpec("period", 2.0, "gait period T", unit="s", low=PERIOD_RANGE_S[0],
+                  high=PERIOD_RANGE_S[1], node_checks=True),
+        ParamSpec("shift_percent", 33, "lag of each segment behind the one ahead, in % of T",
+                  unit="%", low=SHIFT_RANGE_PERCENT[0], high=SHIFT_RANGE_PERCENT[1],
+                  node_checks=True),
+        ParamSpec("direction", "forward",
+                  "`forward`: the head leads; `reverse`: the head's and the tail's signals "
+                  "swapped (the paper's experiment)", choices=DIRECTIONS, node_checks=True),
+        ParamSpec("mode", "undulation",
+                  "`undulation`: left and right in antiphase; `peristaltic`: both chambers of "
+                  "a segment together (the paper's section 3.2)", choices=MODES,
+                  node_checks=True),
+        ParamSpec("publish_rate_hz", 20,
+                  "commands are repeated at this rate between edges (feeds the 0.5 s watchdog)",
+                  unit="Hz", low=PUBLISH_RATE_RANGE_HZ[0], high=PUBLISH_RATE_RANGE_HZ[1],
+                  node_checks=True),
+        ParamSpec("autostart", True,
+                  "run at once (in sim time: at the first non-zero `/clock`, so the pattern is "
+                  "not anchored at t = 0), or wait for `~/enable`"),
+        ParamSpec("use_sim_time", False,
+                  "follow `/clock`; read at start only (the pattern's times are on that "
+                  "clock): a run-time change is refused", read_only=True, rclpy_declares=True),
+    ),
+    notes="""\
+`-p pressure:=1` is an integer and is refused: write `1.0`. Service `~/enable`
+(std_srvs/SetBool, relative to the namespace: `snake_msgs_py.messages.SERVICE_GAIT_ENABLE`):
+true starts (in sim time it answers success = false until the first `/clock` arrives: ask
+again), false stops (every valve vented, every setpoint zero, published at once and repeated).
+Ctrl-C and SIGTERM send the same safe state as the last messages.""",
+)
 
 
 def check_gait_values(values: dict[str, object], max_pressure_mpa: float) -> str | None:
@@ -116,33 +148,21 @@ def settings_from(values: dict[str, object]) -> GaitSettings:
                         pressure_pa=float(values["pressure"]) * PA_PER_MPA)  # type: ignore[arg-type]
 
 
-def _with_range(descriptor: ParameterDescriptor, low: float, high: float) -> ParameterDescriptor:
-    """A copy of `descriptor` that states the range [low, high] for introspection."""
-    out = ParameterDescriptor(type=descriptor.type, description=descriptor.description,
-                              read_only=descriptor.read_only,
-                              additional_constraints=descriptor.additional_constraints)
-    if descriptor.type == ParameterType.PARAMETER_DOUBLE:
-        out.floating_point_range = [FloatingPointRange(from_value=float(low),
-                                                       to_value=float(high), step=0.0)]
-    else:
-        out.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
-    return out
-
-
 class GaitNode(StackNode):
     """Wires the scheduler to the command topics, the parameters and the enable service."""
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
         try:
-            self._declare()
+            declared = declare(self, PARAMETERS)
         except (InvalidParameterValueException, ParameterException) as exc:
             raise StartupError(f"{self.get_name()}: {exc}") from None
+        self._max_pressure_mpa = float(declared["max_pressure"])
         if not 0.0 < self._max_pressure_mpa <= REGULATOR_LIMIT_MPA:
             raise StartupError(f"{self.get_name()}: max_pressure = {self._max_pressure_mpa!r} "
                                f"MPa refused: allowed is above 0 MPa and at most "
                                f"{REGULATOR_LIMIT_MPA:g} MPa (the regulators' limit)")
-        values = {n: self.get_parameter(n).value for n in GAIT_KEYS}
+        values = {n: declared[n] for n in GAIT_KEYS}
         reason = check_gait_values(values, self._max_pressure_mpa)
         if reason is not None:
             raise StartupError(f"{self.get_name()}: {reason}")
@@ -161,70 +181,27 @@ class GaitNode(StackNode):
         self._edge_timer = self.create_timer(1.0, self._on_edge, autostart=False)
         self._repeat_timer = self.create_timer(1.0 / int(values["publish_rate_hz"]),  # type: ignore[call-overload]
                                                self._on_repeat)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         self.create_service(SetBool, "~/enable", self._on_enable)
-        if self.get_parameter("autostart").value:
+        if declared["autostart"]:
             self.start_when_clock_runs()
         else:
             self._publish(Command.safe())
 
     # --- parameters ---------------------------------------------------------------------------
 
-    def _declare(self) -> None:
-        """Declare the parameters. The ranges are not in the stored descriptors, so that a
-        refusal comes from check_gait_values (a reason with value, unit and range, and a
-        warning) rather than from rclpy's own range check; describe_parameters reports them."""
-        max_p = self.declare_parameter(
-            "max_pressure", 0.65,
-            double_param("Highest pressure setpoint allowed, MPa (read-only; set at start "
-                         f"only); above 0, at most {REGULATOR_LIMIT_MPA:g}",
-                         read_only=True)).value
-        self._max_pressure_mpa = float(max_p)
-        self.declare_parameter(
-            "pressure", 0.55,
-            double_param("Setpoint of every regulator, MPa gauge (topics carry pascals); "
-                         "above 0, at most max_pressure"))
-        self.declare_parameter(
-            "period", 2.0, double_param(f"Gait period T, s, {PERIOD_RANGE_S[0]:g} to "
-                                        f"{PERIOD_RANGE_S[1]:g}"))
-        self.declare_parameter(
-            "shift_percent", 33,
-            integer_param("Lag of each segment behind the one ahead, % of the period, 0 to 100"))
-        self.declare_parameter(
-            "direction", "forward",
-            string_param("forward: the head leads; reverse: head and tail signals swapped",
-                         constraints="one of: " + ", ".join(DIRECTIONS)))
-        self.declare_parameter(
-            "mode", "undulation",
-            string_param("undulation: left/right in antiphase; peristaltic: both chambers of a "
-                         "segment together (paper section 3.2)",
-                         constraints="one of: " + ", ".join(MODES)))
-        self.declare_parameter(
-            "publish_rate_hz", 20,
-            integer_param("Commands are repeated at this rate between edges, Hz, "
-                          f"{PUBLISH_RATE_RANGE_HZ[0]} to {PUBLISH_RATE_RANGE_HZ[1]}"))
-        self.declare_parameter(
-            "autostart", True,
-            ParameterDescriptor(type=ParameterType.PARAMETER_BOOL,
-                                description="Start the gait at once (else wait for ~/enable)"))
-
-    def _ranges(self) -> dict[str, tuple[float, float]]:
-        return {"max_pressure": (0.0, REGULATOR_LIMIT_MPA),
-                "pressure": (0.0, self._max_pressure_mpa),
-                "period": PERIOD_RANGE_S,
-                "shift_percent": SHIFT_RANGE_PERCENT,
-                "publish_rate_hz": PUBLISH_RATE_RANGE_HZ}
-
     def describe_parameter(self, name: str) -> ParameterDescriptor:
-        """The descriptor, with the range check_gait_values enforces (for introspection)."""
-        descriptor = super().describe_parameter(name)
-        limits = self._ranges().get(name)
-        return descriptor if limits is None else _with_range(descriptor, *limits)
+        """The declared descriptor, with the range the gait checks itself (for tools)."""
+        return self.describe_parameters([name])[0]
 
     def describe_parameters(self, names: list[str]) -> list[ParameterDescriptor]:
-        return [self.describe_parameter(n) for n in names]
+        return described(self, PARAMETERS, names,
+                         bounds={"pressure": (0.0, self._max_pressure_mpa)})
 
-    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+    def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Validation only (rclpy's on-set callback): the values are applied after rclpy has
+        stored them, in _apply_parameters."""
         changed = {p.name: p.value for p in params}
         if "use_sim_time" in changed:
             why = (f"use_sim_time = {changed['use_sim_time']!r} refused: it is read at start "
@@ -236,21 +213,24 @@ class GaitNode(StackNode):
         if reason is not None:
             logger(self).warn(f"{reason}; keeping the running values")
             return SetParametersResult(successful=False, reason=reason)
-        gait_keys = {"pressure", "period", "shift_percent", "direction", "mode"}
-        if gait_keys & changed.keys():
-            self._settings = settings_from(merged)
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        """Run what was just stored (rclpy's post-set callback, after _check_parameters)."""
+        changed = {p.name for p in params}
+        if PATTERN_KEYS & changed:
+            self._settings = settings_from({n: self.get_parameter(n).value for n in GAIT_KEYS})
             if self._sched is not None:
                 now = self._now()
                 boundary = self._sched.request(self._settings, now)
                 logger(self).info(
                     f"new gait {self._describe(self._settings)} from t = "
-                    f"{self._clock_text(boundary)} s "
-                    f"(the next period boundary)")
+                    f"{self._clock_text(boundary)} s (the next period boundary)")
                 self._arm(now)
         if "publish_rate_hz" in changed:
-            self._repeat_timer.timer_period_ns = int(1e9 / int(changed["publish_rate_hz"]))  # type: ignore[call-overload]
+            rate = int(self.get_parameter("publish_rate_hz").value)  # type: ignore[call-overload]
+            self._repeat_timer.timer_period_ns = int(1e9 / rate)
             self._repeat_timer.reset()
-        return SetParametersResult(successful=True)
 
     @staticmethod
     def _describe(s: GaitSettings) -> str:

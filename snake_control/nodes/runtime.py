@@ -16,12 +16,6 @@ from types import FrameType
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-)
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -56,33 +50,6 @@ def ignore_stop_signals() -> None:
     """SIGINT and SIGTERM are ignored from now on: an ordered stop must not be cut short."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-
-
-# --- parameter descriptors, shared by the nodes --------------------------------------------------
-
-
-def double_param(description: str, low: float | None = None, high: float | None = None, *,
-                 read_only: bool = False) -> ParameterDescriptor:
-    """A double parameter; with `low`/`high`, rclpy enforces that closed range itself."""
-    ranges = ([] if low is None or high is None
-              else [FloatingPointRange(from_value=low, to_value=high, step=0.0)])
-    return ParameterDescriptor(type=ParameterType.PARAMETER_DOUBLE, description=description,
-                               read_only=read_only, floating_point_range=ranges)
-
-
-def integer_param(description: str, low: int | None = None, high: int | None = None, *,
-                  read_only: bool = False) -> ParameterDescriptor:
-    """An integer parameter; with `low`/`high`, rclpy enforces that closed range itself."""
-    ranges = ([] if low is None or high is None
-              else [IntegerRange(from_value=low, to_value=high, step=1)])
-    return ParameterDescriptor(type=ParameterType.PARAMETER_INTEGER, description=description,
-                               read_only=read_only, integer_range=ranges)
-
-
-def string_param(description: str, *, read_only: bool = False,
-                 constraints: str = "") -> ParameterDescriptor:
-    return ParameterDescriptor(type=ParameterType.PARAMETER_STRING, description=description,
-                               read_only=read_only, additional_constraints=constraints)
 
 
 class StackNode(Node):

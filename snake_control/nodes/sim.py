@@ -24,14 +24,8 @@ per kind, counted in /diagnostics and never applied.
 The node does not follow /clock itself (it is the clock): with use_sim_time it drops rclpy's
 /clock subscription and stamps everything, /diagnostics included, from the simulation's time.
 
-Parameters, all read at start only (every one is read-only; so is `use_sim_time`, which is
-refused at run time): `use_sim_time` (bool, false), `real_time_factor` (double, 1.0, 0.1 to
-1000), `step_s` (double, s, 0.005, 0.001 to 0.05), `clock_rate_hz` (double, 1000, 10 to 5000),
-`state_rate_hz` (integer, Hz of wall time, 50, 1 to 1000, for odom, link_poses, joint_states
-and applied/*), `marker_rate_hz` (integer, Hz of wall time, 10), `max_pressure` (double, MPa,
-0.65: setpoints above are refused), `command_timeout_s` (double, s, 0.5),
-`robot_params` (string, a robot YAML for snake_sim.params, empty for Table 1), `hardware_id`
-(string, "snake_sim").
+Parameters: `PARAMETERS` below, the one declaration (docs/parameters.md is generated from it);
+every one is read at start only.
 """
 
 from __future__ import annotations
@@ -55,15 +49,8 @@ from visualization_msgs.msg import MarkerArray
 
 from snake_control.nodes.actuator_status import LINK_UP, ActuatorStatus
 from snake_control.nodes.markers import MarkerBuilder
-from snake_control.nodes.runtime import (
-    StackNode,
-    StartupError,
-    double_param,
-    integer_param,
-    logger,
-    run_node,
-    string_param,
-)
+from snake_control.nodes.parameters import ParameterTable, ParamSpec, declare
+from snake_control.nodes.runtime import StackNode, StartupError, logger, run_node
 from snake_msgs_py.contract import (
     COMMAND_TIMEOUT_S,
     N_SEGMENTS,
@@ -96,6 +83,42 @@ NODE_NAME = "sim"
 #: Behind the wall clock by more than this, the sim stops trying to catch up (it runs slower).
 MAX_LAG_S = 0.1
 
+PARAMETERS = ParameterTable(
+    node=NODE_NAME,
+    title="Simulation node parameters (`sim`)",
+    intro="""\
+Every parameter of the simulation node is read at start only (read-only at run time, and a
+run-time change of `use_sim_time` is refused); rclpy enforces the ranges, so a value outside
+one stops the node at start with rclpy's reason. With `use_sim_time` the node is the clock: it
+publishes `/clock` and does not subscribe to it.""",
+    specs=(
+        ParamSpec("use_sim_time", False,
+                  "publish `/clock` and stamp everything in simulated time",
+                  read_only=True, rclpy_declares=True),
+        ParamSpec("real_time_factor", 1.0,
+                  "simulated s per wall s, with `use_sim_time` (without it only 1.0)",
+                  low=0.1, high=1000.0, read_only=True),
+        ParamSpec("step_s", 0.005, "simulated time between command updates and /clock ticks",
+                  unit="s", low=0.001, high=0.05, read_only=True),
+        ParamSpec("clock_rate_hz", 1000.0,
+                  "most ticks (and /clock messages) per wall second; a tick is one or more "
+                  "whole steps", unit="Hz", low=10.0, high=5000.0, read_only=True),
+        ParamSpec("state_rate_hz", 50,
+                  "rate of odom, link_poses, joint_states and applied/*, in wall time",
+                  unit="Hz", low=1, high=1000, read_only=True),
+        ParamSpec("marker_rate_hz", 10, "rate of the RViz markers, in wall time", unit="Hz",
+                  low=1, high=1000, read_only=True),
+        ParamSpec("max_pressure", 0.65, "highest setpoint accepted; higher ones are refused",
+                  unit="MPa", low=0.0, high=0.9, read_only=True),
+        ParamSpec("command_timeout_s", COMMAND_TIMEOUT_S,
+                  "commands older than this (simulated time) vent every chamber", unit="s",
+                  low=0.01, high=10.0, read_only=True),
+        ParamSpec("robot_params", "", "robot YAML for snake_sim.params (empty: Table 1)",
+                  read_only=True),
+        ParamSpec("hardware_id", "snake_sim", "hardware_id in /diagnostics", read_only=True),
+    ),
+)
+
 
 def _version() -> str:
     try:
@@ -110,12 +133,12 @@ class SimNode(StackNode):
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
         try:
-            self._declare()
+            declared = declare(self, PARAMETERS)
         except (InvalidParameterValueException, ParameterException) as exc:
             raise StartupError(f"{self.get_name()}: {exc}") from None
         gp = self.get_parameter
-        self.sim_time = bool(gp("use_sim_time").value)
-        self.rtf = float(gp("real_time_factor").value)
+        self.sim_time = bool(declared["use_sim_time"])
+        self.rtf = float(declared["real_time_factor"])
         if not self.sim_time and self.rtf != 1.0:
             raise StartupError(f"{self.get_name()}: real_time_factor = {self.rtf:g} refused: "
                                "without use_sim_time only 1.0 is allowed (the wall clock is "
@@ -185,31 +208,6 @@ class SimNode(StackNode):
                 logger(self).warn(f"{reason}; keeping use_sim_time = {self.sim_time}")
                 return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
-
-    def _declare(self) -> None:
-        self.declare_parameter("real_time_factor", 1.0, double_param(
-            "Simulated seconds per wall second, with use_sim_time (the sim publishes /clock)",
-            0.1, 1000.0, read_only=True))
-        self.declare_parameter("step_s", 0.005, double_param(
-            "Simulation step between commands and /clock ticks, s of simulated time",
-            0.001, 0.05, read_only=True))
-        self.declare_parameter("clock_rate_hz", 1000.0, double_param(
-            "Most simulation ticks (and /clock messages) per wall second; each tick is one or "
-            "more whole steps", 10.0, 5000.0, read_only=True))
-        self.declare_parameter("state_rate_hz", 50, integer_param(
-            "Rate of odom, link_poses, joint_states and applied/*, Hz of wall time", 1, 1000,
-            read_only=True))
-        self.declare_parameter("marker_rate_hz", 10, integer_param(
-            "Rate of the RViz markers, Hz of wall time", 1, 1000, read_only=True))
-        self.declare_parameter("max_pressure", 0.65, double_param(
-            "Highest setpoint accepted, MPa; higher ones are refused", 0.0, 0.9, read_only=True))
-        self.declare_parameter("command_timeout_s", COMMAND_TIMEOUT_S, double_param(
-            "Commands older than this (simulated time) vent the chambers, s", 0.01, 10.0,
-            read_only=True))
-        self.declare_parameter("robot_params", "", string_param(
-            "Robot parameter YAML for snake_sim (empty: Table 1 defaults)", read_only=True))
-        self.declare_parameter("hardware_id", "snake_sim", string_param(
-            "hardware_id in /diagnostics", read_only=True))
 
     # --- commands -----------------------------------------------------------------------------
 
