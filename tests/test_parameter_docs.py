@@ -4,6 +4,7 @@ with it (snake_control.nodes.parameters)."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -33,7 +34,7 @@ def test_every_table_lists_each_declared_parameter_once() -> None:
         assert len(set(table.names())) == len(table.specs)
 
 
-def _describe(probe: rosproc.Probe, node: str, names: list[str]) -> list:
+def _describe(probe: rosproc.Probe, node: str, names: list[str]) -> list[Any]:
     from rcl_interfaces.srv import DescribeParameters, ListParameters
 
     # the first answer can wait for the node's start (the simulation compiles its model first)
@@ -44,7 +45,7 @@ def _describe(probe: rosproc.Probe, node: str, names: list[str]) -> list:
                            DescribeParameters.Request(names=names)).descriptors)
 
 
-def _check(table: ParameterTable, got: list, bounds: dict[str, tuple[float, float]]) -> None:
+def _check(table: ParameterTable, got: list[Any], bounds: dict[str, tuple[float, float]]) -> None:
     for spec, d in zip(table.specs, got, strict=True):
         assert d.name == spec.name, (table.node, spec.name, d.name)  # issue: names were empty
         if spec.rclpy_declares:
