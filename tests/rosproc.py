@@ -10,6 +10,8 @@ Shared by the tests and the benchmarks (and free for the bridge's tests):
 - `Probe`: an rclpy node inside the test process, in its own context and domain, that records
   messages with receive timestamps, publishes, calls services and sets remote parameters, and
   waits for discovery by polling publisher/subscriber counts (never a fixed sleep).
+- `SteppedClock`: /clock from the probe in lock-step with a node's replies, so that a node's
+  timing is measured in simulated time, independent of the machine's load.
 - `shm_clean()`: `fastdds shm clean`, for the segments a killed process leaves in /dev/shm.
 """
 
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import math
 import os
 import random
 import shutil
@@ -221,11 +224,13 @@ class NodeProcess:
 
 @dataclass
 class Sample:
-    """A message and when the probe got it: time.monotonic and time.time (system clock), s."""
+    """A message and when the probe got it: time.monotonic and time.time (system clock), s,
+    and, on a recorder driven by a SteppedClock, the simulated time it belongs to."""
 
     t: float
     msg: Any
     wall: float = 0.0
+    sim: float = math.nan
 
 
 @dataclass
@@ -235,10 +240,16 @@ class Recorder:
     topic: str
     samples: list[Sample] = field(default_factory=list)
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    #: Set by SteppedClock: stamps each sample with the simulated time, then is told of it.
+    sim_clock: Callable[[], float] | None = None
+    on_add: Callable[[], None] | None = None
 
     def add(self, msg: Any) -> None:
+        sim = self.sim_clock() if self.sim_clock is not None else math.nan
         with self._lock:
-            self.samples.append(Sample(time.monotonic(), msg, time.time()))
+            self.samples.append(Sample(time.monotonic(), msg, time.time(), sim))
+        if self.on_add is not None:
+            self.on_add()
 
     def snapshot(self) -> list[Sample]:
         with self._lock:
@@ -295,6 +306,8 @@ class Probe:
         else:
             self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
+        #: Called first on close() (a SteppedClock's stop), newest first.
+        self.on_close: list[Callable[[], None]] = []
         self._thread = threading.Thread(target=self._spin, name=f"{name}-spin", daemon=True)
         self._thread.start()
 
@@ -381,6 +394,9 @@ class Probe:
     def close(self) -> None:
         import rclpy
 
+        for stop in reversed(self.on_close):
+            stop()
+        self.on_close.clear()
         if self.context.ok():
             rclpy.shutdown(context=self.context)
         self._thread.join(timeout=5)
@@ -392,6 +408,84 @@ class Probe:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class SteppedClock:
+    """/clock from the probe in lock-step with a node that answers every tick.
+
+    Publishes t, waits until `replies` (a Recorder of a topic the node publishes on each tick:
+    the gait with publish_rate_hz 1000 and 5 ms steps) has a new message, then publishes
+    t + step_s. Every reply is stamped with the simulated time it answers (Sample.sim), so the
+    node's timing is measured in its own time, exactly to one step, however slowly the machine
+    runs: a stall of either process only stretches the wall time. /clock is best effort: a tick
+    not answered within `resend_s` of wall time is sent again (the same time, so nothing moves).
+
+    A node's second message of the same tick may arrive after the next tick is out and be
+    stamped one step late; it carries the same state as the first, so a change of state is
+    always stamped with the tick that caused it.
+    """
+
+    def __init__(self, probe: Probe, replies: Recorder, start_s: float, step_s: float = 0.005,
+                 resend_s: float = 0.5) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        from snake_msgs_py.messages import CLOCK_QOS
+
+        self._msg = Clock
+        self._pub = probe.publisher("/clock", Clock, CLOCK_QOS)
+        self.step_ns = round(step_s * 1e9)
+        self._t_ns = round(start_s * 1e9)
+        self._jump_to_ns: int | None = None
+        self._resend_s = resend_s
+        self._lock = threading.Lock()
+        self._replied = threading.Event()
+        self._stop = threading.Event()
+        self._replies = replies
+        replies.sim_clock = self.now
+        replies.on_add = self._replied.set
+        self._thread = threading.Thread(target=self._run, name="stepped-clock", daemon=True)
+        probe.on_close.append(self.stop)
+
+    def start(self) -> SteppedClock:
+        self._thread.start()
+        return self
+
+    def now(self) -> float:
+        """The simulated time last published, s."""
+        with self._lock:
+            return self._t_ns * 1e-9
+
+    def jump_to(self, t_s: float) -> None:
+        """Make the next tick t_s (a restarted simulation: a jump back)."""
+        with self._lock:
+            self._jump_to_ns = round(t_s * 1e9)
+
+    def _publish(self) -> None:
+        from builtin_interfaces.msg import Time
+
+        with self._lock:
+            ns = self._t_ns
+        self._pub.publish(self._msg(clock=Time(sec=ns // 1_000_000_000,
+                                               nanosec=ns % 1_000_000_000)))
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self._replied.clear()
+            self._publish()
+            while not self._replied.wait(self._resend_s):
+                if self._stop.is_set():
+                    return
+                self._publish()
+            with self._lock:
+                if self._jump_to_ns is not None:
+                    self._t_ns, self._jump_to_ns = self._jump_to_ns, None
+                else:
+                    self._t_ns += self.step_ns
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._replied.set()
+        self._thread.join(timeout=5)
 
 
 class ProcessGroup:

@@ -1,6 +1,14 @@
-"""The gait node in its own process, measured from its topics."""
+"""The gait node in its own process, measured from its topics in its own (simulated) time.
+
+The gait runs on /clock from the probe, in lock-step (rosproc.SteppedClock, 5 ms steps; the gait
+answers every step at publish_rate_hz 1000): each valve message is stamped with the simulated
+time it answers, so the pattern's timing is measured exactly to a step, however loaded the
+machine is. Edge jitter on the system clock is a benchmark's (benchmarks/bench_gait_timing.py).
+"""
 
 from __future__ import annotations
+
+import re
 
 import numpy as np
 import pytest
@@ -14,12 +22,17 @@ pytestmark = pytest.mark.ros
 PERIOD = 1.0
 #: 2 x 20 % is 40 %, not 60 %: a head-tail swap cannot look like the forward pattern.
 SHIFT = 20
-#: Edge times are measured where the probe receives them: allow for delivery and scheduling.
-TOL_S = 0.04
+#: The simulated clock's step. Edges fall on steps (anchor, period and lags are multiples).
+STEP_S = 0.005
+#: An edge is stamped with the step that published it or, when a message overtakes the
+#: lock-step, with the next one: each edge time is exact to one step.
+TOL_S = 1.5 * STEP_S
+#: Where the clock starts: not at 0, as a simulation's clock does not either.
+CLOCK_START_S = 100.0
 
 
 class GaitWatch:
-    """A running gait and what the probe records of it."""
+    """A running gait on the probe's stepped clock, and what the probe records of it."""
 
     def __init__(self, procs: rosproc.ProcessGroup, probe: rosproc.Probe, *args: str) -> None:
         from std_msgs.msg import Float64MultiArray, UInt8MultiArray
@@ -30,25 +43,39 @@ class GaitWatch:
         self.valves = probe.record(TOPIC_VALVE_STATES, UInt8MultiArray, COMMAND_QOS)
         self.pressures = probe.record(TOPIC_PRESSURE_SETPOINTS, Float64MultiArray, COMMAND_QOS)
         self.proc = procs.executable("gait", "-p", f"period:={PERIOD}",
-                                     "-p", f"shift_percent:={SHIFT}", *args)
+                                     "-p", f"shift_percent:={SHIFT}", "-p", "use_sim_time:=true",
+                                     "-p", "publish_rate_hz:=1000", *args)
+        probe.wait_for_node_subscribed("/clock", "/gait")
         probe.wait_for_publishers(TOPIC_VALVE_STATES)
-        probe.wait_for_messages(self.valves, 1)
+        self.clock = rosproc.SteppedClock(probe, self.valves, CLOCK_START_S, STEP_S).start()
+        probe.wait_for_messages(self.valves, 1, timeout=60)
+
+    def now(self) -> float:
+        """Simulated time of the newest valve message."""
+        return float(self.valves.snapshot()[-1].sim)
 
     def wait_periods(self, n: float) -> None:
-        """Until n more periods of messages have arrived (the gait's own pace)."""
-        start = len(self.valves)
-        first = self.valves.snapshot()[-1].t
-        rosproc.wait_for(lambda: len(self.valves) > start
-                         and self.valves.snapshot()[-1].t - first >= n * PERIOD,
-                         timeout=n * PERIOD * 3 + 10, what=f"{n} periods of valve states")
+        """Until n more periods of simulated time have been answered."""
+        first = self.now()
+        rosproc.wait_for(lambda: self.now() - first >= n * PERIOD,
+                         timeout=60 + 30 * n, what=f"{n} periods of valve states")
 
-    def samples(self, since: float = 0.0) -> list[tuple[float, tuple[int, ...]]]:
-        return [(s.t, tuple(bytes(s.msg.data))) for s in self.valves.snapshot() if s.t >= since]
+    def samples(self, since: float = -np.inf) -> list[tuple[float, tuple[int, ...]]]:
+        """(simulated time, valves) of every message from `since` on."""
+        return [(s.sim, tuple(bytes(s.msg.data))) for s in self.valves.snapshot()
+                if s.sim >= since]
+
+    def logged_boundary(self, after: int = 0) -> float:
+        """The boundary of the `after`-th logged change (`new gait ... from t = X s`)."""
+        found = re.findall(r"new gait .* from t = ([0-9.]+) s", self.proc.stderr())
+        assert len(found) > after, self.proc.output()
+        return float(found[after])
 
 
 def edges(samples: list[tuple[float, tuple[int, ...]]], k: int, rising: bool = True
           ) -> list[float]:
-    """Receive times at which valve k opened (or vented)."""
+    """Simulated times at which valve k opened (or vented): changes only, never the first
+    message (which is the start, not an edge)."""
     return [t for (t, v), (_, p) in zip(samples[1:], samples[:-1], strict=True)
             if v[k] != p[k] and bool(v[k]) == rising]
 
@@ -83,8 +110,9 @@ def test_valve_pattern_setpoints_and_reverse(procs, probe) -> None:
     assert {tuple(m.data) for m in gait.pressures.messages()} == {(0.55e6,) * 3}
     res = probe.set_parameters("/gait", {"direction": "reverse"})
     assert res[0].successful, res[0].reason
-    start = gait.valves.snapshot()[-1].t + 2 * PERIOD  # after the switch-over
-    gait.wait_periods(5.5)
+    # every segment runs the new pattern at most one old and two new periods after it
+    start = gait.logged_boundary() + 3 * PERIOD
+    rosproc.wait_for(lambda: gait.now() >= start + 3.2 * PERIOD, 200, "3 reverse periods")
     check_pattern(gait.samples(since=start), leader=0, lagger=2)  # the tail leads
 
 
@@ -99,10 +127,12 @@ def test_period_change_at_a_boundary_without_short_pulses(procs, probe) -> None:
     new_period = 0.6
     gait = GaitWatch(procs, probe)
     gait.wait_periods(2.2)
-    requested = gait.valves.snapshot()[-1].t
+    requested = gait.now()
     (res,) = probe.set_parameters("/gait", {"period": new_period})
     assert res.successful, res.reason
-    gait.wait_periods(4.5)
+    boundary = gait.logged_boundary()
+    rosproc.wait_for(lambda: gait.now() >= boundary + PERIOD + 4 * new_period, 200,
+                     "four new periods after the switch-over")
     samples = gait.samples()
     # every pulse (open or vented) at least half of the shorter period
     for k in range(6):
@@ -113,18 +143,35 @@ def test_period_change_at_a_boundary_without_short_pulses(procs, probe) -> None:
         assert pulses.min() >= new_period / 2 - TOL_S, (k, pulses.round(3).tolist())
     # the head leads (lag 0): its openings are the old schedule's period boundaries
     head_ups = edges(samples, 4, True)
-    old = [u for u in head_ups if u < requested]
+    old = [u for u in head_ups if u < boundary - TOL_S]
     assert len(old) >= 2 and np.allclose(np.diff(old), PERIOD, atol=TOL_S), old
-    later = [u for u in head_ups if u > requested]
-    spacing = np.diff(later)
-    first_new = next(u for u, d in zip(later, spacing, strict=False)
-                     if abs(d - new_period) <= TOL_S)
-    phase = (first_new - old[0]) / PERIOD
-    assert abs(phase - round(phase)) * PERIOD <= TOL_S, (first_new, old, phase)
-    assert requested < first_new <= requested + PERIOD + TOL_S, (requested, first_new)
+    # the switch is at the first old boundary after the request, and the head opens there
+    phase = (boundary - old[0]) / PERIOD
+    assert abs(phase - round(phase)) * PERIOD <= TOL_S, (boundary, old)
+    assert requested - TOL_S <= boundary, (requested, boundary)
+    assert any(abs(u - boundary) <= TOL_S for u in head_ups), (boundary, head_ups)
     # and from there on the new period
-    after = [u for u in later if u >= first_new - TOL_S]
+    after = [u for u in head_ups if u >= boundary - TOL_S]
     assert len(after) >= 4 and np.allclose(np.diff(after), new_period, atol=TOL_S), after
+    # all three setpoints are one value at every moment (they change together)
+    assert all(len(set(m.data)) == 1 for m in gait.pressures.messages())
+
+
+def test_a_setpoint_change_reaches_every_segment_at_the_boundary(procs, probe) -> None:
+    """The README's promise: a change takes effect at the next period boundary. Measured on the
+    node: every setpoint changes there, none before, together (no mixed setpoints)."""
+    gait = GaitWatch(procs, probe, "-p", "pressure:=0.55")
+    gait.wait_periods(1.2)
+    (res,) = probe.set_parameters("/gait", {"pressure": 0.6})
+    assert res.successful, res.reason
+    boundary = gait.logged_boundary()
+    rosproc.wait_for(lambda: gait.now() >= boundary + 0.2, 100, "the boundary to pass")
+    # pressures are published right after valves, from the same tick: pair them in order
+    pairs = list(zip(gait.valves.snapshot(), gait.pressures.snapshot(), strict=False))
+    seen = {tuple(p.msg.data) for _, p in pairs}
+    assert seen == {(0.55e6,) * 3, (0.6e6,) * 3}, seen  # never mixed
+    first_new = next(v.sim for v, p in pairs if tuple(p.msg.data) == (0.6e6,) * 3)
+    assert abs(first_new - boundary) <= TOL_S, (first_new, boundary)
 
 
 def test_refused_parameters_leave_the_pattern_running(procs, probe) -> None:
@@ -154,7 +201,7 @@ def test_refused_parameters_leave_the_pattern_running(procs, probe) -> None:
             desc[1].floating_point_range[0].to_value) == (0.2, 60.0)
     assert probe.get_parameters("/gait", ["pressure", "period", "direction"]) == {
         "pressure": 0.5, "period": PERIOD, "direction": "forward"}
-    since = gait.valves.snapshot()[-1].t
+    since = gait.now()
     gait.wait_periods(3.2)
     check_pattern(gait.samples(since=since), leader=2, lagger=0)
     assert gait.pressures.last().data.tolist() == [0.5e6] * 3
@@ -184,7 +231,7 @@ def test_stop_and_start_by_service_and_safe_on_sigint(procs, probe) -> None:
     assert all(not any(m.data) for m in pressures)
     res = probe.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=True))
     assert res.success and "anchored" in res.message, res.message
-    since = gait.valves.snapshot()[-1].t
+    since = gait.now()
     gait.wait_periods(3.2)
     check_pattern(gait.samples(since=since), leader=2, lagger=0)
     n_before = len(gait.valves)
@@ -194,81 +241,55 @@ def test_stop_and_start_by_service_and_safe_on_sigint(procs, probe) -> None:
     assert not any(gait.pressures.last().data), "last setpoints are not all zero"
 
 
-class FakeClock:
-    """/clock from the probe: `t` s, advanced by 5 ms every 5 ms of wall time."""
-
-    STEP_S = 0.005
-
-    def __init__(self, probe: rosproc.Probe, start_s: float) -> None:
-        from rosgraph_msgs.msg import Clock
-
-        from snake_msgs_py.messages import CLOCK_QOS
-
-        self.t = start_s
-        self._msg = Clock
-        self._pub = probe.publisher("/clock", Clock, CLOCK_QOS)
-        self._timer = probe.node.create_timer(self.STEP_S, self._tick)
-
-    def _tick(self) -> None:
-        from builtin_interfaces.msg import Time
-
-        self.t += self.STEP_S
-        ns = round(self.t * 1e9)
-        self._pub.publish(self._msg(clock=Time(sec=ns // 1_000_000_000,
-                                               nanosec=ns % 1_000_000_000)))
-
-    def stop(self) -> None:
-        self._timer.cancel()
-
-
 def test_sim_time_autostart_waits_for_the_clock_and_survives_a_jump_back(procs, probe) -> None:
-    import re
-
     from std_msgs.msg import UInt8MultiArray
 
     from snake_msgs_py.messages import COMMAND_QOS
 
-    head_ups: list[float] = []
-    clock: list[FakeClock] = []
-    last: list[int] = [0]
-
-    def on_valves(msg: UInt8MultiArray) -> None:
-        head = bytes(msg.data)[4]
-        if head and not last[0] and clock:
-            head_ups.append(clock[0].t)  # the fake clock's time at receipt
-        last[0] = head
-
-    probe.node.create_subscription(UInt8MultiArray, TOPIC_VALVE_STATES, on_valves, COMMAND_QOS)
-    gait = procs.executable("gait", "-p", "use_sim_time:=true", "-p", f"period:={PERIOD}")
+    valves = probe.record(TOPIC_VALVE_STATES, UInt8MultiArray, COMMAND_QOS)
+    gait = procs.executable("gait", "-p", "use_sim_time:=true", "-p", f"period:={PERIOD}",
+                            "-p", "publish_rate_hz:=1000")
     probe.wait_for_node_subscribed("/clock", "/gait")
     probe.wait_for_publishers(TOPIC_VALVE_STATES)
     rosproc.wait_for(lambda: "waiting for /clock" in gait.stderr(), 15,
                      "the gait to wait for /clock")
-    clock.append(FakeClock(probe, 100.0))
-    rosproc.wait_for(lambda: "anchored at t =" in gait.stderr(), 15, "the gait to start")
+    assert len(valves) <= 1 and not any(bytes(m.data) for m in valves.messages()), \
+        "a valve opened before the clock ran"
+    clock = rosproc.SteppedClock(probe, valves, CLOCK_START_S, STEP_S).start()
+    rosproc.wait_for(lambda: "anchored at t =" in gait.stderr(), 60, "the gait to start")
     started = re.search(r"anchored at t = ([0-9.]+) s", gait.stderr())
     assert started, gait.output()
     anchor = float(started.group(1))
-    assert 100.0 < anchor < 101.0, anchor  # at the clock's start, not at t = 0
-    rosproc.wait_for(lambda: len(head_ups) >= 3, 60, "three head openings")
-    assert np.allclose(np.diff(head_ups[:3]), PERIOD, atol=TOL_S), head_ups
-    # a restarted simulation: the clock jumps back; the pattern restarts and its edges come on
-    # time from its own timer again (not only from the 20 Hz repeat)
-    n_before = len(head_ups)
-    clock[0].t = 10.0
-    rosproc.wait_for(lambda: "clock jumped back" in gait.stderr(), 15, "the restart")
-    rosproc.wait_for(lambda: len(head_ups) >= n_before + 4, 60, "head openings after the jump")
-    after = [u for u in head_ups[n_before:] if u < 50.0]
-    assert len(after) >= 4, after
-    # the edge timer follows the restarted pattern: edges on its grid, not 20 Hz ticks
+    # at the clock's start (its first tick or the next), not at t = 0
+    assert CLOCK_START_S <= anchor <= CLOCK_START_S + 2 * STEP_S, anchor
+
+    def head_ups() -> list[float]:
+        samples = [(s.sim, tuple(bytes(s.msg.data))) for s in valves.snapshot()]
+        return edges(samples, 4, True)  # changes only: the start message is no edge
+
+    rosproc.wait_for(lambda: len(head_ups()) >= 3, 120, "three head openings")
+    ups = head_ups()
+    # the head leads: it opens at the anchor and every period after (the first opening counted
+    # is the anchor's own only if the start message was vented, which it is not: so anchor + T)
+    assert np.allclose(np.diff(ups[:3]), PERIOD, atol=TOL_S), ups
+    assert all(abs((u - anchor) / PERIOD - round((u - anchor) / PERIOD)) * PERIOD <= TOL_S
+               for u in ups[:3]), (anchor, ups)
+    # a restarted simulation: the clock jumps back; the pattern restarts there, on its grid
+    n_before = len(ups)
+    clock.jump_to(10.0)
+    rosproc.wait_for(lambda: "clock jumped back" in gait.stderr(), 60, "the restart")
+    rosproc.wait_for(lambda: len([u for u in head_ups() if u < 50.0]) >= 4, 120,
+                     "head openings after the jump")
     jumped = re.search(r"clock jumped back from [0-9.]+ s to ([0-9.]+) s", gait.stderr())
     assert jumped, gait.output()
     restart = float(jumped.group(1))
+    assert 10.0 <= restart <= 10.0 + 2 * STEP_S, restart
+    after = [u for u in head_ups()[n_before:] if u < 50.0]
+    assert len(after) >= 4, after
     phases = [(u - restart) / PERIOD for u in after]
-    assert all(p > -TOL_S and abs(p - round(p)) * PERIOD <= TOL_S for p in phases), \
+    assert all(p > 0 and abs(p - round(p)) * PERIOD <= TOL_S for p in phases), \
         (restart, after)
     assert np.allclose(np.diff(after), PERIOD, atol=TOL_S), (restart, after)
-    clock[0].stop()
 
 
 def test_bad_start_values_are_refused_with_the_range(ros_env) -> None:
