@@ -96,7 +96,8 @@ def test_gait_and_sim_move_as_the_offline_run(procs, probe, direction, offline) 
 
 
 def test_sigkill_of_the_gait_vents_within_the_watchdog_in_sim_time(procs, probe) -> None:
-    """The gait dies without a word: the sim's watchdog vents within 0.5 s of sim time."""
+    """The gait dies without a word: the sim's watchdog vents 0.5 s of sim time after the last
+    command, measured in the sim's own time (its log), so a slow machine cannot fail it."""
     import os
     import signal
 
@@ -110,6 +111,7 @@ def test_sigkill_of_the_gait_vents_within_the_watchdog_in_sim_time(procs, probe)
         TOPIC_DIAGNOSTICS,
     )
     from snake_msgs_py.messages import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS
+    from tests.test_sim_node import VENT_LOG, max_tick_s
 
     clock = probe.record("/clock", Clock, CLOCK_QOS)
     applied = probe.record(TOPIC_APPLIED_VALVES, UInt8MultiArray, COMMAND_QOS)
@@ -120,29 +122,22 @@ def test_sigkill_of_the_gait_vents_within_the_watchdog_in_sim_time(procs, probe)
         last = clock.last()
         return -1.0 if last is None else last.clock.sec + 1e-9 * last.clock.nanosec
 
-    # sim time (as the probe sees /clock) at each gait command: the last is the watchdog's start
-    cmd_at: list[float] = []
-    probe.node.create_subscription(UInt8MultiArray, TOPIC_VALVE_STATES,
-                                   lambda _msg: cmd_at.append(now()), COMMAND_QOS)
     anchor = start_closed_loop(procs, probe)
     rosproc.wait_for(lambda: now() >= anchor + 1.0 and any(bytes(applied.last().data)), 60,
                      "the gait driving the sim")
+    sim = next(p for p in procs.procs if p.label == "sim")
     gait = next(p for p in procs.procs if p.label == "gait")
+    trips_before = len(VENT_LOG.findall(sim.stderr()))
     os.kill(gait.pid, signal.SIGKILL)
     assert gait.wait(30) == -signal.SIGKILL
-    vented_at: list[float] = []
-
-    def vented() -> bool:
-        if not any(bytes(applied.last().data)):
-            vented_at.append(now())
-            return True
-        return False
-
-    rosproc.wait_for(vented, 30, "every applied valve vented")
-    silence = vented_at[0] - cmd_at[-1]
-    # 0.5 s after the last command, as the probe sees it: the applied state comes at 50 wall
-    # Hz (0.08 s of sim time at 4x), /clock and commands with their delivery
-    assert 0.4 <= silence <= 0.5 + 0.25, (cmd_at[-1], vented_at[0])
+    rosproc.wait_for(lambda: not any(bytes(applied.last().data)), 30,
+                     "every applied valve vented")
+    rosproc.wait_for(lambda: len(VENT_LOG.findall(sim.stderr())) > trips_before, 30,
+                     "the sim's watchdog to log the vent")
+    vented, last = map(float, VENT_LOG.findall(sim.stderr())[-1])
+    # 0.5 s after the last command, checked once a tick (at most max_tick_s of sim time)
+    assert 0.5 < vented - last <= 0.5 + max_tick_s(RTF) + 1e-9, (last, vented)
+    assert vented >= anchor + 1.0, (anchor, vented)  # this trip, not one before the gait ran
     rosproc.wait_for(lambda: max(applied_pressures.last().data) < 1e3, 10, "setpoints at zero")
 
     def tripped() -> bool:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-import time
+import re
 
 import pytest
 
@@ -120,10 +120,13 @@ def test_malformed_commands_are_refused_counted_and_logged_once(procs, probe) ->
     d = sim.wait_diag(lambda d: int(d["commands refused"]) >= 15, "15 refusals counted")
     for kind, _, _ in bad:
         assert d[f"refused {kind}"] == "3", (kind, d)
-    assert d["watchdog"] == "ok"
+    assert int(d["commands accepted"]) > 0
     feeding.cancel()
-    # never applied: the valves stayed as commanded, the pressure never rose past the good one
-    assert all(list(m.data) == OPEN_LEFT for m in sim.applied_valves.messages()[-20:])
+    # never applied: the valves only ever as commanded (or vented, should this process's
+    # feeding timer have stalled past the watchdog: the sim's safe state, not a malformed
+    # command), and the pressure never above the good one
+    seen = {tuple(m.data) for m in sim.applied_valves.messages()}
+    assert seen <= {tuple(OPEN_LEFT), (0,) * 6} and tuple(OPEN_LEFT) in seen, seen
     assert max(max(m.data) for m in sim.applied_pa.messages()) <= GOOD_PA[0] + 1.0
     log = sim.proc.stop() == 0 and sim.proc.stderr() + sim.proc.stdout()
     assert log, sim.proc.output()
@@ -139,12 +142,10 @@ def test_silence_vents_the_chambers(procs, probe) -> None:
     sim.wait_diag(lambda d: d["commands accepted"] != "0", "a report while commands flow")
     assert sim.diagnostics()["watchdog"] == "ok"
     feeding.cancel()
-    silent_from = time.monotonic()
     rosproc.wait_for(lambda: not any(sim.applied_valves.last().data), 10, "the chambers vented")
-    vented_after = time.monotonic() - silent_from
-    # 0.5 s of silence, seen through 50 Hz applied state and a 10 ms poll: a watchdog of
-    # another length (or none) fails one bound or the other
-    assert 0.4 <= vented_after <= 0.75, f"vented {vented_after:.3f} s into the silence, not 0.5 s"
+    # 0.5 s of silence in the simulation's own time (a stall of this process only delays what
+    # it sees): a watchdog of another length, or none, fails
+    assert 0.5 < _silence_before_vent(sim) <= 0.5 + max_tick_s(1.0) + 1e-9
     rosproc.wait_for(lambda: max(sim.applied_pa.last().data) < 1e3, 10, "pressures at zero")
     d = sim.wait_diag(lambda d: d["watchdog"].startswith("tripped"), "the watchdog reported")
     assert sim.diag.last().status[0].level == b"\x01"  # WARN
@@ -157,48 +158,44 @@ def test_silence_vents_the_chambers(procs, probe) -> None:
     assert d["commands refused"] == "0"
 
 
-def _clock_s(msg) -> float:
-    return float(msg.clock.sec) + 1e-9 * float(msg.clock.nanosec)
+#: The watchdog's log line: when it vented, and when the older half of the last command came.
+VENT_LOG = re.compile(r"watchdog vented .* at t = ([0-9.]+) s \(simulated; the older half of "
+                       r"the last command came at t = ([0-9.]+) s\)")
+
+
+def _silence_before_vent(sim: SimWatch) -> float:
+    """Simulated seconds from the last command to the latest watchdog vent, as the node logs
+    them (its own clock: the times the watchdog itself compares)."""
+    rosproc.wait_for(lambda: bool(VENT_LOG.search(sim.proc.stderr())), 10, "the watchdog's log")
+    vented, last = map(float, VENT_LOG.findall(sim.proc.stderr())[-1])
+    return vented - last
+
+
+def max_tick_s(rtf: float, step_s: float = 0.005, clock_rate_hz: float = 1000.0) -> float:
+    """The most simulated time one tick of the sim node covers (sim.py's _max_steps): the
+    watchdog is checked once a tick, so it vents within this of the timeout."""
+    return math.ceil(4 * rtf / clock_rate_hz / step_s) * step_s
 
 
 def test_silence_vents_after_half_a_second_of_sim_time(procs, probe) -> None:
-    """At 10x real time the watchdog counts simulated seconds, measured here on /clock."""
-    from rosgraph_msgs.msg import Clock
-
-    from snake_msgs_py.messages import CLOCK_QOS
-
-    clock = probe.record("/clock", Clock, CLOCK_QOS)
-    # applied/* at up to 500 wall Hz: at 10x one message per 0.02 s of sim time at most
+    """At 10x real time the watchdog counts simulated seconds: 0.5 s of them, in the node's
+    time. The feeding comes from this process: should it stall past 0.05 s of wall time (0.5 s
+    of sim time), the watchdog trips then too, rightly; only the last trip, after the feeding
+    stopped, is measured."""
     sim = SimWatch(procs, probe, "-p", "use_sim_time:=true", "-p", "real_time_factor:=10.0",
                    "-p", "state_rate_hz:=500")
-    probe.wait_for_messages(clock, 1)
-    last_send = {"clock": -1.0, "on": True}
-
-    def feed() -> None:
-        if last_send["on"]:
-            sim.send(OPEN_LEFT, GOOD_PA)
-            last_send["clock"] = _clock_s(clock.last())
-
-    # every 10 ms of wall time is 0.1 s of sim time: well inside the 0.5 s timeout
-    feeding = probe.node.create_timer(0.01, feed)
+    feeding = probe.node.create_timer(0.01, lambda: sim.send(OPEN_LEFT, GOOD_PA))
     rosproc.wait_for(lambda: list(sim.applied_valves.last().data) == OPEN_LEFT
                      and min(sim.applied_pa.last().data) > 0.1e6, 10, "the command applied")
     sim.wait_diag(lambda d: d["watchdog"] == "ok" and d["commands accepted"] != "0",
                   "a report while commands flow")
-    last_send["on"] = False
     feeding.cancel()
-    vented_at: list[float] = []
-
-    def vented() -> bool:
-        if not any(sim.applied_valves.last().data):
-            vented_at.append(_clock_s(clock.last()))
-            return True
-        return False
-
-    rosproc.wait_for(vented, 10, "the chambers vented")
-    silence = vented_at[0] - last_send["clock"]
-    # the probe's /clock lags the sim's by its delivery only; state comes every <= 0.02 s
-    assert 0.45 <= silence <= 0.5 + 0.25, f"vented {silence:.3f} s of sim time into the silence"
+    trips_before = sim.proc.stderr().count("watchdog vented")
+    rosproc.wait_for(lambda: sim.proc.stderr().count("watchdog vented") > trips_before, 30,
+                     "the watchdog to trip after the feeding stopped")
+    rosproc.wait_for(lambda: not any(sim.applied_valves.last().data), 10, "the chambers vented")
+    silence = _silence_before_vent(sim)
+    assert 0.5 < silence <= 0.5 + max_tick_s(10.0) + 1e-9, silence
     d = sim.wait_diag(lambda d: d["watchdog"].startswith("tripped"), "the watchdog reported")
     assert d["commands refused"] == "0"
 

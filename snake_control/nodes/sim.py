@@ -250,8 +250,11 @@ class SimNode(StackNode):
         if self._ever_commanded and not self.status.watchdog_tripped and not self._fresh():
             self.sim.vent()
             self.status.set_watchdog(True)
+            older = min(self._valves_at, self._pressures_at)
             logger(self).warn(f"no command for {self.timeout_s:g} s: watchdog vented every "
-                                   "chamber and zeroed every setpoint")
+                              f"chamber and zeroed every setpoint at t = {self.sim.time:.4f} s "
+                              f"(simulated; the older half of the last command came at "
+                              f"t = {older:.4f} s)")
 
     # --- stepping -----------------------------------------------------------------------------
 
