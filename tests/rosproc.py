@@ -332,6 +332,11 @@ class Probe:
         wait_for(lambda: self.node.count_publishers(topic) >= count, timeout,
                  f"{count} publisher(s) on {topic}")
 
+    def wait_for_publishers_gone(self, topic: str, timeout: float = 15.0) -> None:
+        """Until no publisher on `topic` is left (its process ended and DDS noticed)."""
+        wait_for(lambda: self.node.count_publishers(topic) == 0, timeout,
+                 f"the publishers on {topic} to go")
+
     def wait_for_subscribers(self, topic: str, count: int = 1, timeout: float = 15.0) -> None:
         wait_for(lambda: self.node.count_subscribers(topic) >= count, timeout,
                  f"{count} subscriber(s) on {topic}")

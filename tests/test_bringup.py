@@ -79,7 +79,12 @@ def test_ctrl_c_stops_everything(procs, probe) -> None:
                      "the gait opening valves")
     pids = child_pids(proc.stdout())
     assert proc.stop() == 0, proc.output()
-    assert "speed" in proc.stdout() or "no speed" in proc.stderr(), proc.output()
+    # the run so far is reported (the gait ran, so there is odometry since its start): the
+    # distance, and the speed or why it cannot be measured over so short a run
+    assert re.search(r"^ran [0-9.]+ s: centre of mass moved [0-9.]+ cm; undulation speed "
+                     r"([-0-9.]+ cm/s|not measurable \(.+\))$", proc.stdout(), re.M), \
+        proc.output()
+    assert "no speed" not in proc.stderr(), proc.output()
     rosproc.wait_for(lambda: all(gone(p) for p in pids), 10, "the children to exit")
     assert os.getpid() not in pids
     # the gait went first, cleanly, and its last messages are the safe state; nothing comes

@@ -85,11 +85,12 @@ def test_the_link_streams_exactly_what_the_contract_says(valves_at: float, press
     clock = FakeClock()
     base = clock.t
     gate, link = CommandGate(clock), _link(clock)
-    for at, feed in sorted([(valves_at, lambda: gate.valves(VALVES)),
-                            (pressures_at, lambda: gate.pressures(PRESSURES))],
-                           key=lambda x: x[0]):
+    for at, half in sorted([(valves_at, "valves"), (pressures_at, "pressures")]):
         clock.t = base + at
-        feed()
+        if half == "valves":
+            gate.valves(VALVES)
+        else:
+            gate.pressures(PRESSURES)
         _push(gate, link)
     clock.t = base + max(valves_at, pressures_at) + later
     v_age, p_age = clock.t - (base + valves_at), clock.t - (base + pressures_at)

@@ -43,5 +43,9 @@ def test_probe_sees_a_publisher_in_another_process(ros_env, procs, probe) -> Non
     probe.wait_for_publishers("chatter")
     probe.wait_for_messages(rec, 5)
     assert rec.last().data == "hi"
-    assert talker.stop() == 0, talker.output()
-    assert not os.path.exists(f"/proc/{talker.pid}/status") or talker.returncode is not None
+    assert talker.alive() and talker.returncode is None
+    assert talker.stop() == 0, talker.output()  # SIGINT: the talker ends cleanly
+    # stopped and reaped by its own pid: the exit code is known and no process is left behind
+    assert talker.returncode == 0 and not talker.alive()
+    assert not os.path.exists(f"/proc/{talker.pid}"), f"pid {talker.pid} still exists"
+    probe.wait_for_publishers_gone("chatter")

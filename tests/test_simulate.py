@@ -3,19 +3,30 @@
 import numpy as np
 import pytest
 
+from snake_sim.params import RobotParams
 from snake_sim.simulate import run_tanh
 from snake_sim.sweep import DEFAULT_AMPLITUDES, sweep
+
+SWEPT = ("forward", "reverse-friction", "reverse-signals")
+#: The physical experiments' pressures (paper section 3.3), as forces of this model (k_A).
+EXPERIMENT_FORCES_N = (RobotParams().k_A * 0.40, RobotParams().k_A * 0.65)
 
 
 @pytest.fixture(scope="module")
 def default_sweep():
-    points = sweep(directions=("forward", "reverse-friction", "reverse-signals"), jobs=2)
+    points = sweep(directions=SWEPT, jobs=2)
     return {(p.direction, p.amplitude_N): p.speed_m_s for p in points}
 
 
 def test_sweep_covers_the_default_amplitudes(default_sweep):
-    assert DEFAULT_AMPLITUDES == (5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0)
-    assert len(default_sweep) == 3 * len(DEFAULT_AMPLITUDES)
+    # one point per direction and amplitude, every one a finite speed
+    assert set(default_sweep) == {(d, a) for d in SWEPT for a in DEFAULT_AMPLITUDES}
+    assert len(default_sweep) == len(SWEPT) * len(DEFAULT_AMPLITUDES)
+    assert all(np.isfinite(v) for v in default_sweep.values())
+    # increasing amplitudes that span the forces of the physical experiments
+    assert list(DEFAULT_AMPLITUDES) == sorted(set(DEFAULT_AMPLITUDES))
+    low, high = EXPERIMENT_FORCES_N
+    assert DEFAULT_AMPLITUDES[0] <= low and DEFAULT_AMPLITUDES[-1] >= high
 
 
 @pytest.mark.parametrize("amplitude", DEFAULT_AMPLITUDES)
@@ -23,10 +34,17 @@ def test_forward_friction_beats_reverse_friction_head_first(default_sweep, ampli
     assert default_sweep[("forward", amplitude)] > default_sweep[("reverse-friction", amplitude)]
 
 
-@pytest.mark.parametrize("amplitude", DEFAULT_AMPLITUDES)
-def test_reverse_signals_differ_from_forward(default_sweep, amplitude):
-    forward = default_sweep[("forward", amplitude)]
-    assert abs(forward - default_sweep[("reverse-signals", amplitude)]) > 1e-4
+@pytest.mark.parametrize("amplitude", [a for a in DEFAULT_AMPLITUDES
+                                       if EXPERIMENT_FORCES_N[0] <= a <= EXPERIMENT_FORCES_N[1]])
+def test_reverse_signals_are_slower_than_forward_at_the_experiments_forces(default_sweep,
+                                                                           amplitude):
+    """The physical robot's reverse undulation (head and tail signals swapped) is slower than
+    its forward one (paper section 3.3), here at the forces its pressures give. Outside that
+    range the model is not asked: at 5-15 N the forward gait hardly moves."""
+    assert default_sweep[("reverse-signals", amplitude)] < default_sweep[("forward", amplitude)]
+    # the scales still favour head first: faster than with them swapped
+    assert default_sweep[("reverse-signals", amplitude)] > \
+        default_sweep[("reverse-friction", amplitude)]
 
 
 def test_sweep_matches_single_runs(default_sweep):
