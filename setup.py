@@ -36,7 +36,9 @@ setup(
     extras_require={
         # Only for machines without ROS 2 from apt: the Jazzy wheels from PyPI.
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
-        "test": ["pytest>=7", "hypothesis>=6", "ruff>=0.5", "mypy>=1.8", "types-PyYAML"],
+        # pytest-timeout: a per-test timeout (pyproject.toml); cobs: the COBS oracle of the tests
+        "test": ["pytest>=7", "pytest-timeout>=2.1", "hypothesis>=6", "cobs>=1.2", "ruff>=0.5",
+                 "mypy>=1.8", "types-PyYAML"],
     },
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),

@@ -1,18 +1,52 @@
 """Fixtures for tests that run real nodes: an isolated ROS environment per test, a probe node in
-this process, and processes that are always stopped by pid (then /dev/shm is cleaned)."""
+this process, and processes that are always stopped by pid (then /dev/shm is cleaned).
+
+With `CI` set nothing may skip: a skipped test or module (no rclpy, no AVR toolchain) is
+reported as a failure naming the reason, so a CI without them cannot pass.
+"""
 
 from __future__ import annotations
 
 import importlib.util
+import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from tests import rosproc
 
 HAVE_RCLPY = importlib.util.find_spec("rclpy") is not None
+
+
+def _no_skips() -> bool:
+    return bool(os.environ.get("CI"))
+
+
+def _skip_to_failure(report: Any) -> None:
+    """Turn a skip report into a failure that says what was missing."""
+    reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+    report.outcome = "failed"
+    report.longrepr = f"skipped with CI set, and nothing may skip in CI: {reason}"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]
+                              ) -> Generator[None, Any, None]:
+    outcome = yield
+    report = outcome.get_result()
+    if _no_skips() and report.skipped and not hasattr(report, "wasxfail"):
+        _skip_to_failure(report)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector: pytest.Collector) -> Generator[None, Any, None]:
+    outcome = yield
+    report = outcome.get_result()
+    if _no_skips() and report.skipped:
+        _skip_to_failure(report)
 
 
 @pytest.fixture(scope="session", autouse=True)

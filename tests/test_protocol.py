@@ -26,6 +26,27 @@ frames = st.one_of(commands, statuses, readies, st.builds(P.HelloFrame, seqs))
 
 def test_crc_is_ccitt_false() -> None:
     assert P.crc16(b"123456789") == 0x29B1  # the catalogue check value
+    assert P.crc16(b"") == 0xFFFF
+
+
+def _crc16_bitwise(data: bytes) -> int:
+    """CRC-16/CCITT-FALSE bit by bit, as the catalogue defines it: an oracle for P.crc16."""
+    crc = 0xFFFF
+    for byte in data:
+        crc ^= byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
+    return crc
+
+
+@given(st.binary(max_size=300))
+def test_crc_matches_the_definition_and_the_standard_library(data: bytes) -> None:
+    import binascii
+
+    assert P.crc16(data) == _crc16_bitwise(data) == binascii.crc_hqx(data, 0xFFFF)
+    # chaining: the CRC of a whole is the CRC of its second part from the first part's CRC
+    half = len(data) // 2
+    assert P.crc16(data[half:], P.crc16(data[:half])) == P.crc16(data)
 
 
 @given(st.binary(max_size=600))
@@ -33,6 +54,47 @@ def test_cobs_round_trip_has_no_zero(data: bytes) -> None:
     enc = P.cobs_encode(data)
     assert 0 not in enc
     assert P.cobs_decode(enc) == data
+
+
+def _ends_in_a_full_block(data: bytes) -> bool:
+    """Whether `data` ends with a zero-free run of a multiple of 254 bytes (not empty)."""
+    run = len(data) - (data.rfind(0) + 1)
+    return run > 0 and run % 254 == 0
+
+
+@given(st.one_of(st.binary(max_size=600),
+                 st.lists(st.sampled_from([0, 1, 0xFF]), max_size=600).map(bytes),
+                 st.integers(1, 3).map(lambda n: b"\x07" * (254 * n))))
+@settings(max_examples=300)
+def test_cobs_matches_the_pypi_cobs_package(data: bytes) -> None:
+    """The PyPI `cobs` package as the oracle: the same encoding (ours adds one empty block,
+    0x01, after a final full 254-byte block: a valid encoding both decoders read), and each
+    decoder reads the other's output."""
+    from cobs import cobs
+
+    ours, theirs = P.cobs_encode(data), cobs.encode(data)
+    if _ends_in_a_full_block(data):
+        assert ours == theirs + b"\x01", data
+    else:
+        assert ours == theirs, data
+    assert cobs.decode(ours) == data
+    assert P.cobs_decode(theirs) == data
+
+
+@given(st.lists(st.sampled_from([0, 1, 2, 3, 5, 0xFE, 0xFF, 7]), max_size=16).map(bytes))
+@settings(max_examples=500)
+def test_cobs_refuses_exactly_what_the_pypi_package_refuses(block: bytes) -> None:
+    from cobs import cobs
+
+    try:
+        expected: bytes | None = cobs.decode(block)
+    except cobs.DecodeError:
+        expected = None
+    if expected is None:
+        with pytest.raises(P.FramingError):
+            P.cobs_decode(block)
+    else:
+        assert P.cobs_decode(block) == expected
 
 
 @given(frames)

@@ -8,6 +8,7 @@ hardware profile maps pascals to it.
 
 from __future__ import annotations
 
+import binascii
 import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -57,13 +58,12 @@ class RejectedFrameError(ProtocolError):
 
 
 def crc16(data: bytes | bytearray, crc: int = 0xFFFF) -> int:
-    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF): detects every 1-, 2- and odd-bit error."""
-    for byte in data:
-        crc ^= byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
-            crc &= 0xFFFF
-    return crc
+    """CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF): detects every 1-, 2- and odd-bit error.
+
+    The standard library's binascii.crc_hqx is this CRC (XMODEM's table, here with init
+    0xFFFF), in C.
+    """
+    return binascii.crc_hqx(bytes(data), crc)
 
 
 def cobs_encode(data: bytes | bytearray) -> bytes:
