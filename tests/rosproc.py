@@ -421,17 +421,21 @@ class SteppedClock:
     Publishes t, waits until `replies` (a Recorder of a topic the node publishes on each tick:
     the gait with publish_rate_hz 1000 and 5 ms steps) has a new message, then publishes
     t + step_s. Every reply is stamped with the simulated time it answers (Sample.sim), so the
-    node's timing is measured in its own time, exactly to one step, however slowly the machine
-    runs: a stall of either process only stretches the wall time. /clock is best effort: a tick
-    not answered within `resend_s` of wall time is sent again (the same time, so nothing moves).
+    node's timing is measured in its own time, to a step or two, however slowly the machine
+    runs: a stall of either process only stretches the wall time.
 
-    A node's second message of the same tick may arrive after the next tick is out and be
-    stamped one step late; it carries the same state as the first, so a change of state is
-    always stamped with the tick that caused it.
+    A tick that gets no answer within `give_up_s` of wall time is followed by the next one
+    anyway: /clock is best effort (a tick can be lost), a reply can be lost before the node's
+    writer has matched this subscription, and after a jump back a node's timers wait a period.
+    Sending the same time again would wake no timer. A lost tick makes the node see the next
+    one: what it does then is stamped one step late. So is, rarely, a node's second message of
+    one tick that arrives after the next tick is out; it carries the same state as the first,
+    so it moves no change of state.
     """
 
     def __init__(self, probe: Probe, replies: Recorder, start_s: float, step_s: float = 0.005,
-                 resend_s: float = 0.5) -> None:
+                 give_up_s: float = 0.5, also_stamp: Sequence[Recorder] = ()) -> None:
+        """`also_stamp`: more recorders whose samples get the simulated time (Sample.sim)."""
         from rosgraph_msgs.msg import Clock
 
         from snake_msgs_py.messages import CLOCK_QOS
@@ -441,13 +445,17 @@ class SteppedClock:
         self.step_ns = round(step_s * 1e9)
         self._t_ns = round(start_s * 1e9)
         self._jump_to_ns: int | None = None
-        self._resend_s = resend_s
+        self._give_up_s = give_up_s
+        #: Ticks that got no answer in time (lost, or nothing due): for diagnosis.
+        self.unanswered = 0
         self._lock = threading.Lock()
         self._replied = threading.Event()
         self._stop = threading.Event()
         self._replies = replies
         replies.sim_clock = self.now
         replies.on_add = self._replied.set
+        for rec in also_stamp:
+            rec.sim_clock = self.now
         self._thread = threading.Thread(target=self._run, name="stepped-clock", daemon=True)
         probe.on_close.append(self.stop)
 
@@ -477,10 +485,8 @@ class SteppedClock:
         while not self._stop.is_set():
             self._replied.clear()
             self._publish()
-            while not self._replied.wait(self._resend_s):
-                if self._stop.is_set():
-                    return
-                self._publish()
+            if not self._replied.wait(self._give_up_s):
+                self.unanswered += 1
             with self._lock:
                 if self._jump_to_ns is not None:
                     self._t_ns, self._jump_to_ns = self._jump_to_ns, None

@@ -8,6 +8,7 @@ machine is. Edge jitter on the system clock is a benchmark's (benchmarks/bench_g
 
 from __future__ import annotations
 
+import math
 import re
 
 import numpy as np
@@ -24,9 +25,9 @@ PERIOD = 1.0
 SHIFT = 20
 #: The simulated clock's step. Edges fall on steps (anchor, period and lags are multiples).
 STEP_S = 0.005
-#: An edge is stamped with the step that published it or, when a message overtakes the
-#: lock-step, with the next one: each edge time is exact to one step.
-TOL_S = 1.5 * STEP_S
+#: An edge is stamped with the step that published it, or rarely a step later (a /clock tick
+#: lost on the way, a message that overtakes the lock-step: rosproc.SteppedClock).
+TOL_S = 2 * STEP_S
 #: Where the clock starts: not at 0, as a simulation's clock does not either.
 CLOCK_START_S = 100.0
 
@@ -47,29 +48,56 @@ class GaitWatch:
                                      "-p", "publish_rate_hz:=1000", *args)
         probe.wait_for_node_subscribed("/clock", "/gait")
         probe.wait_for_publishers(TOPIC_VALVE_STATES)
-        self.clock = rosproc.SteppedClock(probe, self.valves, CLOCK_START_S, STEP_S).start()
-        probe.wait_for_messages(self.valves, 1, timeout=60)
+        self.clock = rosproc.SteppedClock(probe, self.valves, CLOCK_START_S, STEP_S,
+                                          also_stamp=[self.pressures]).start()
+        rosproc.wait_for(lambda: self.now() >= CLOCK_START_S, 60, "the gait to answer the clock")
 
     def now(self) -> float:
-        """Simulated time of the newest valve message."""
-        return float(self.valves.snapshot()[-1].sim)
+        """Simulated time of the newest valve message that answers a tick (the gait's first,
+        sent when it starts and before the clock runs, answers none: its time is NaN)."""
+        return next((s.sim for s in reversed(self.valves.snapshot()) if s.sim == s.sim),
+                    -math.inf)
 
     def wait_periods(self, n: float) -> None:
         """Until n more periods of simulated time have been answered."""
-        first = self.now()
-        rosproc.wait_for(lambda: self.now() - first >= n * PERIOD,
-                         timeout=60 + 30 * n, what=f"{n} periods of valve states")
+        self.wait_until(self.now() + n * PERIOD, timeout=60 + 30 * n)
+
+    def wait_until(self, t: float, timeout: float) -> None:
+        """Until the gait has answered the clock up to simulated time t."""
+        try:
+            rosproc.wait_for(lambda: self.now() >= t, timeout, f"valve states up to t = {t:g} s")
+        except TimeoutError as exc:
+            raise TimeoutError(f"{exc}: {len(self.valves)} messages, the last at t = "
+                               f"{self.now():g} s; clock at {self.clock.now():g} s, "
+                               f"{self.clock.unanswered} ticks unanswered; gait alive: "
+                               f"{self.proc.alive()}\n{self.proc.output()[-2000:]}") from None
+
+    def setpoints(self) -> list[tuple[float, tuple[float, ...]]]:
+        """(simulated time, setpoints) of the running gait (as `running` for the valves: the
+        zero setpoints sent while it waited for /clock are dropped)."""
+        out = [(s.sim, tuple(s.msg.data)) for s in self.pressures.snapshot() if s.sim == s.sim]
+        first = next((i for i, (_, p) in enumerate(out) if any(p)), len(out))
+        return out[first:]
 
     def samples(self, since: float = -np.inf) -> list[tuple[float, tuple[int, ...]]]:
-        """(simulated time, valves) of every message from `since` on."""
-        return [(s.sim, tuple(bytes(s.msg.data))) for s in self.valves.snapshot()
-                if s.sim >= since]
+        """(simulated time, valves) of every message of the running gait from `since` on."""
+        return [x for x in running(self.valves) if x[0] >= since]
 
     def logged_boundary(self, after: int = 0) -> float:
         """The boundary of the `after`-th logged change (`new gait ... from t = X s`)."""
         found = re.findall(r"new gait .* from t = ([0-9.]+) s", self.proc.stderr())
         assert len(found) > after, self.proc.output()
         return float(found[after])
+
+
+def running(rec: rosproc.Recorder) -> list[tuple[float, tuple[int, ...]]]:
+    """(simulated time, valves) from the gait's start on. The safe state the gait sends once
+    while it waits for /clock can arrive after the clock has started (DDS matches late under
+    load) and get a tick's time: it is dropped. At its start the leading segment opens, so
+    the running pattern begins with a valve open."""
+    out = [(s.sim, tuple(bytes(s.msg.data))) for s in rec.snapshot() if s.sim == s.sim]
+    first = next((i for i, (_, v) in enumerate(out) if any(v)), len(out))
+    return out[first:]
 
 
 def edges(samples: list[tuple[float, tuple[int, ...]]], k: int, rising: bool = True
@@ -107,12 +135,12 @@ def test_valve_pattern_setpoints_and_reverse(procs, probe) -> None:
     gait = GaitWatch(procs, probe, "-p", "pressure:=0.55")
     gait.wait_periods(3.2)
     check_pattern(gait.samples(), leader=2, lagger=0)
-    assert {tuple(m.data) for m in gait.pressures.messages()} == {(0.55e6,) * 3}
+    assert {p for _, p in gait.setpoints()} == {(0.55e6,) * 3}
     res = probe.set_parameters("/gait", {"direction": "reverse"})
     assert res[0].successful, res[0].reason
     # every segment runs the new pattern at most one old and two new periods after it
     start = gait.logged_boundary() + 3 * PERIOD
-    rosproc.wait_for(lambda: gait.now() >= start + 3.2 * PERIOD, 200, "3 reverse periods")
+    gait.wait_until(start + 3.2 * PERIOD, 200)
     check_pattern(gait.samples(since=start), leader=0, lagger=2)  # the tail leads
 
 
@@ -131,8 +159,7 @@ def test_period_change_at_a_boundary_without_short_pulses(procs, probe) -> None:
     (res,) = probe.set_parameters("/gait", {"period": new_period})
     assert res.successful, res.reason
     boundary = gait.logged_boundary()
-    rosproc.wait_for(lambda: gait.now() >= boundary + PERIOD + 4 * new_period, 200,
-                     "four new periods after the switch-over")
+    gait.wait_until(boundary + PERIOD + 4 * new_period, 200)
     samples = gait.samples()
     # every pulse (open or vented) at least half of the shorter period
     for k in range(6):
@@ -154,7 +181,7 @@ def test_period_change_at_a_boundary_without_short_pulses(procs, probe) -> None:
     after = [u for u in head_ups if u >= boundary - TOL_S]
     assert len(after) >= 4 and np.allclose(np.diff(after), new_period, atol=TOL_S), after
     # all three setpoints are one value at every moment (they change together)
-    assert all(len(set(m.data)) == 1 for m in gait.pressures.messages())
+    assert all(len(set(p)) == 1 for _, p in gait.setpoints())
 
 
 def test_a_setpoint_change_reaches_every_segment_at_the_boundary(procs, probe) -> None:
@@ -165,13 +192,14 @@ def test_a_setpoint_change_reaches_every_segment_at_the_boundary(procs, probe) -
     (res,) = probe.set_parameters("/gait", {"pressure": 0.6})
     assert res.successful, res.reason
     boundary = gait.logged_boundary()
-    rosproc.wait_for(lambda: gait.now() >= boundary + 0.2, 100, "the boundary to pass")
-    # pressures are published right after valves, from the same tick: pair them in order
-    pairs = list(zip(gait.valves.snapshot(), gait.pressures.snapshot(), strict=False))
-    seen = {tuple(p.msg.data) for _, p in pairs}
+    gait.wait_until(boundary + 0.2, 100)
+    setpoints = gait.setpoints()
+    seen = {p for _, p in setpoints}
     assert seen == {(0.55e6,) * 3, (0.6e6,) * 3}, seen  # never mixed
-    first_new = next(v.sim for v, p in pairs if tuple(p.msg.data) == (0.6e6,) * 3)
+    first_new = next(t for t, p in setpoints if p == (0.6e6,) * 3)
     assert abs(first_new - boundary) <= TOL_S, (first_new, boundary)
+    assert all(p == (0.6e6,) * 3 for t, p in setpoints if t > first_new), "went back"
+    assert all(p == (0.55e6,) * 3 for t, p in setpoints if t < boundary - TOL_S)
 
 
 def test_refused_parameters_leave_the_pattern_running(procs, probe) -> None:
@@ -253,7 +281,7 @@ def test_sim_time_autostart_waits_for_the_clock_and_survives_a_jump_back(procs, 
     probe.wait_for_publishers(TOPIC_VALVE_STATES)
     rosproc.wait_for(lambda: "waiting for /clock" in gait.stderr(), 15,
                      "the gait to wait for /clock")
-    assert len(valves) <= 1 and not any(bytes(m.data) for m in valves.messages()), \
+    assert len(valves) <= 1 and not any(any(bytes(m.data)) for m in valves.messages()), \
         "a valve opened before the clock ran"
     clock = rosproc.SteppedClock(probe, valves, CLOCK_START_S, STEP_S).start()
     rosproc.wait_for(lambda: "anchored at t =" in gait.stderr(), 60, "the gait to start")
@@ -264,8 +292,7 @@ def test_sim_time_autostart_waits_for_the_clock_and_survives_a_jump_back(procs, 
     assert CLOCK_START_S <= anchor <= CLOCK_START_S + 2 * STEP_S, anchor
 
     def head_ups() -> list[float]:
-        samples = [(s.sim, tuple(bytes(s.msg.data))) for s in valves.snapshot()]
-        return edges(samples, 4, True)  # changes only: the start message is no edge
+        return edges(running(valves), 4, True)  # changes only: the start message is no edge
 
     rosproc.wait_for(lambda: len(head_ups()) >= 3, 120, "three head openings")
     ups = head_ups()
