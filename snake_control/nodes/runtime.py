@@ -88,6 +88,11 @@ def run_node(argv: list[str] | None, make: Callable[[], StackNode]) -> int:
         node.spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except SystemError as exc:
+        # A signal that lands inside a numba-compiled call (the simulation's step) comes out as
+        # SystemError caused by our KeyboardInterrupt: the same ordered stop, not a crash.
+        if not isinstance(exc.__cause__, KeyboardInterrupt):
+            raise
     finally:
         # A second Ctrl-C during the safe stop must not cut it short.
         ignore_stop_signals()
