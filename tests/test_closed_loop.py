@@ -17,7 +17,10 @@ pytestmark = pytest.mark.ros
 DURATION_S = 20.0
 PRESSURE_MPA = 0.55
 #: Simulated seconds per wall second in these tests (the benchmark measures how far it goes).
-RTF = 4.0
+#: The gait's commands reach the sim one wall latency late, which is RTF times that in sim time:
+#: on a loaded machine 4x put the path 13 % off the offline run (scripts/stress-test); 2x halves
+#: that. Only a lock-step of the sim with the gait would make the comparison load-proof.
+RTF = 2.0
 #: The offline run's gait, passed to the node explicitly (not left to the node's defaults).
 ROBOT = RobotParams()
 
@@ -111,7 +114,7 @@ def test_sigkill_of_the_gait_vents_within_the_watchdog_in_sim_time(procs, probe)
         TOPIC_DIAGNOSTICS,
     )
     from snake_msgs_py.messages import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS
-    from tests.test_sim_node import VENT_LOG, max_tick_s
+    from tests.test_sim_node import LOG_RESOLUTION_S, VENT_LOG, max_tick_s
 
     clock = probe.record("/clock", Clock, CLOCK_QOS)
     applied = probe.record(TOPIC_APPLIED_VALVES, UInt8MultiArray, COMMAND_QOS)
@@ -136,7 +139,8 @@ def test_sigkill_of_the_gait_vents_within_the_watchdog_in_sim_time(procs, probe)
                      "the sim's watchdog to log the vent")
     vented, last = map(float, VENT_LOG.findall(sim.stderr())[-1])
     # 0.5 s after the last command, checked once a tick (at most max_tick_s of sim time)
-    assert 0.5 < vented - last <= 0.5 + max_tick_s(RTF) + 1e-9, (last, vented)
+    assert 0.5 - LOG_RESOLUTION_S <= vented - last <= 0.5 + max_tick_s(RTF) + LOG_RESOLUTION_S, \
+        (last, vented)
     assert vented >= anchor + 1.0, (anchor, vented)  # this trip, not one before the gait ran
     rosproc.wait_for(lambda: max(applied_pressures.last().data) < 1e3, 10, "setpoints at zero")
 

@@ -105,19 +105,30 @@ def test_malformed_commands_are_refused_counted_and_logged_once(procs, probe) ->
     feeding = probe.node.create_timer(0.05, lambda: sim.send(OPEN_LEFT, GOOD_PA))
     rosproc.wait_for(lambda: list(sim.applied_valves.last().data) == OPEN_LEFT, 10,
                      "the good command applied")
+    from rclpy.qos import QoSProfile
     from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
-    bad = [("valve_states wrong length", sim.valves_pub, UInt8MultiArray(data=[1, 1, 1])),
-           ("valve_states out of range", sim.valves_pub, UInt8MultiArray(data=[2, 1, 1, 1, 1, 1])),
-           ("pressure_setpoints wrong length", sim.pa_pub, Float64MultiArray(data=[1e5])),
-           ("pressure_setpoints not finite", sim.pa_pub,
+    from snake_msgs_py.messages import COMMAND_QOS
+
+    # The burst goes out on writers of its own that keep all 15 until acknowledged: on the
+    # feeding writers (KEEP_LAST 10) a slow reader would lose some to the 20 Hz feed.
+    deep = QoSProfile(depth=100, reliability=COMMAND_QOS.reliability,
+                      durability=COMMAND_QOS.durability, history=COMMAND_QOS.history)
+    bad_valves = probe.publisher(TOPIC_VALVE_STATES, UInt8MultiArray, deep)
+    bad_pa = probe.publisher(TOPIC_PRESSURE_SETPOINTS, Float64MultiArray, deep)
+    probe.wait_for_matched(bad_valves)
+    probe.wait_for_matched(bad_pa)
+    bad = [("valve_states wrong length", bad_valves, UInt8MultiArray(data=[1, 1, 1])),
+           ("valve_states out of range", bad_valves, UInt8MultiArray(data=[2, 1, 1, 1, 1, 1])),
+           ("pressure_setpoints wrong length", bad_pa, Float64MultiArray(data=[1e5])),
+           ("pressure_setpoints not finite", bad_pa,
             Float64MultiArray(data=[math.nan, 1e5, 1e5])),
-           ("pressure_setpoints out of range", sim.pa_pub,
+           ("pressure_setpoints out of range", bad_pa,
             Float64MultiArray(data=[0.9e6, 0.9e6, 0.9e6]))]
     for _, pub, msg in bad:
         for _ in range(3):
             pub.publish(msg)
-    d = sim.wait_diag(lambda d: int(d["commands refused"]) >= 15, "15 refusals counted")
+    d = sim.wait_diag(lambda d: int(d["commands refused"]) >= 15, "15 refusals counted", 60.0)
     for kind, _, _ in bad:
         assert d[f"refused {kind}"] == "3", (kind, d)
     assert int(d["commands accepted"]) > 0
@@ -145,7 +156,8 @@ def test_silence_vents_the_chambers(procs, probe) -> None:
     rosproc.wait_for(lambda: not any(sim.applied_valves.last().data), 10, "the chambers vented")
     # 0.5 s of silence in the simulation's own time (a stall of this process only delays what
     # it sees): a watchdog of another length, or none, fails
-    assert 0.5 < _silence_before_vent(sim) <= 0.5 + max_tick_s(1.0) + 1e-9
+    silence = _silence_before_vent(sim)
+    assert 0.5 - LOG_RESOLUTION_S <= silence <= 0.5 + max_tick_s(1.0) + LOG_RESOLUTION_S, silence
     rosproc.wait_for(lambda: max(sim.applied_pa.last().data) < 1e3, 10, "pressures at zero")
     d = sim.wait_diag(lambda d: d["watchdog"].startswith("tripped"), "the watchdog reported")
     assert sim.diag.last().status[0].level == b"\x01"  # WARN
@@ -169,6 +181,10 @@ def _silence_before_vent(sim: SimWatch) -> float:
     rosproc.wait_for(lambda: bool(VENT_LOG.search(sim.proc.stderr())), 10, "the watchdog's log")
     vented, last = map(float, VENT_LOG.findall(sim.proc.stderr())[-1])
     return vented - last
+
+
+#: The log's times are rounded to 0.1 ms: a difference of exactly 0.5 s can print as 0.4999.
+LOG_RESOLUTION_S = 2e-4
 
 
 def max_tick_s(rtf: float, step_s: float = 0.005, clock_rate_hz: float = 1000.0) -> float:
@@ -195,7 +211,8 @@ def test_silence_vents_after_half_a_second_of_sim_time(procs, probe) -> None:
                      "the watchdog to trip after the feeding stopped")
     rosproc.wait_for(lambda: not any(sim.applied_valves.last().data), 10, "the chambers vented")
     silence = _silence_before_vent(sim)
-    assert 0.5 < silence <= 0.5 + max_tick_s(10.0) + 1e-9, silence
+    assert 0.5 - LOG_RESOLUTION_S <= silence <= 0.5 + max_tick_s(10.0) + LOG_RESOLUTION_S, \
+        silence
     d = sim.wait_diag(lambda d: d["watchdog"].startswith("tripped"), "the watchdog reported")
     assert d["commands refused"] == "0"
 

@@ -114,8 +114,11 @@ class BridgeNode(StackNode):
             declared = declare(self, PARAMETERS)
         except ParameterException as exc:  # e.g. command_rate_hz:=50 (an integer): write 50.0
             raise StartupError(f"{NODE_NAME}: {exc}") from None
-        path, port, baud, rate, hardware_id, diag_period, boot_wait = (
-            declared[n] for n in PARAMETERS.names())
+        path, port, baud, rate = (declared["hardware_profile"], declared["port"],
+                                  declared["baud"], declared["command_rate_hz"])
+        hardware_id, diag_period, boot_wait = (declared["hardware_id"],
+                                               declared["diagnostics_period_s"],
+                                               declared["boot_wait_s"])
         for name, value, (low, high) in (
                 ("diagnostics_period_s", diag_period, DIAGNOSTICS_PERIOD_RANGE_S),
                 ("boot_wait_s", boot_wait, BOOT_WAIT_RANGE_S)):
