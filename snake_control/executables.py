@@ -18,6 +18,8 @@ MODULES = {
     "bridge": "snake_control.nodes.bridge",
     "sim": "snake_control.nodes.sim",
     "bringup": "snake_control.bringup.main",
+    "valve_check": "snake_control.nodes.valve_check",
+    "campaign": "snake_control.campaign.runner",
 }
 
 
@@ -45,6 +47,14 @@ def sim() -> int:
 
 def bringup() -> int:
     return run("bringup")
+
+
+def valve_check() -> int:
+    return run("valve_check")
+
+
+def campaign() -> int:
+    return run("campaign")
 
 
 if __name__ == "__main__":
