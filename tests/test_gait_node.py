@@ -27,7 +27,7 @@ SHIFT = 20
 STEP_S = 0.005
 #: An edge is stamped with the step that published it, or rarely a step later (a /clock tick
 #: lost on the way, a message that overtakes the lock-step: rosproc.SteppedClock).
-TOL_S = 2 * STEP_S
+TOL_S = 2 * STEP_S + 1e-6  # (plus float rounding of the stamps)
 #: Where the clock starts: not at 0, as a simulation's clock does not either.
 CLOCK_START_S = 100.0
 
