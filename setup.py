@@ -54,8 +54,9 @@ setup(
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         # `--scheduler ADDRESS`: sweeps, fits and sensitivity studies on a Dask cluster
         "cluster": ["dask[distributed]>=2024.1"],
-        "test": ["pytest>=7", "hypothesis>=6", "ruff>=0.5", "mypy>=1.8", "types-PyYAML",
-                 "mcap>=1.1"],
+        # pytest-timeout: a per-test timeout (pyproject.toml); cobs: the COBS oracle of the tests
+        "test": ["pytest>=7", "pytest-timeout>=2.1", "hypothesis>=6", "cobs>=1.2", "ruff>=0.5",
+                 "mypy>=1.8", "types-PyYAML", "mcap>=1.1"],
         # Only for benchmarks/bench_simulator.py: the side-by-side speed ratio against MuJoCo.
         "bench": ["mujoco>=3.2"],
     },

@@ -10,6 +10,8 @@ Shared by the tests and the benchmarks (and free for the bridge's tests):
 - `Probe`: an rclpy node inside the test process, in its own context and domain, that records
   messages with receive timestamps, publishes, calls services and sets remote parameters, and
   waits for discovery by polling publisher/subscriber counts (never a fixed sleep).
+- `SteppedClock`: /clock from the probe in lock-step with a node's replies, so that a node's
+  timing is measured in simulated time, independent of the machine's load.
 - `shm_clean()`: `fastdds shm clean`, for the segments a killed process leaves in /dev/shm.
 """
 
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import math
 import os
 import random
 import shutil
@@ -221,11 +224,13 @@ class NodeProcess:
 
 @dataclass
 class Sample:
-    """A message and when the probe got it: time.monotonic and time.time (system clock), s."""
+    """A message and when the probe got it: time.monotonic and time.time (system clock), s,
+    and, on a recorder driven by a SteppedClock, the simulated time it belongs to."""
 
     t: float
     msg: Any
     wall: float = 0.0
+    sim: float = math.nan
 
 
 @dataclass
@@ -235,10 +240,16 @@ class Recorder:
     topic: str
     samples: list[Sample] = field(default_factory=list)
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    #: Set by SteppedClock: stamps each sample with the simulated time, then is told of it.
+    sim_clock: Callable[[], float] | None = None
+    on_add: Callable[[], None] | None = None
 
     def add(self, msg: Any) -> None:
+        sim = self.sim_clock() if self.sim_clock is not None else math.nan
         with self._lock:
-            self.samples.append(Sample(time.monotonic(), msg, time.time()))
+            self.samples.append(Sample(time.monotonic(), msg, time.time(), sim))
+        if self.on_add is not None:
+            self.on_add()
 
     def snapshot(self) -> list[Sample]:
         with self._lock:
@@ -295,6 +306,8 @@ class Probe:
         else:
             self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
+        #: Called first on close() (a SteppedClock's stop), newest first.
+        self.on_close: list[Callable[[], None]] = []
         self._thread = threading.Thread(target=self._spin, name=f"{name}-spin", daemon=True)
         self._thread.start()
 
@@ -318,6 +331,11 @@ class Probe:
     def wait_for_publishers(self, topic: str, count: int = 1, timeout: float = 15.0) -> None:
         wait_for(lambda: self.node.count_publishers(topic) >= count, timeout,
                  f"{count} publisher(s) on {topic}")
+
+    def wait_for_publishers_gone(self, topic: str, timeout: float = 15.0) -> None:
+        """Until no publisher on `topic` is left (its process ended and DDS noticed)."""
+        wait_for(lambda: self.node.count_publishers(topic) == 0, timeout,
+                 f"the publishers on {topic} to go")
 
     def wait_for_subscribers(self, topic: str, count: int = 1, timeout: float = 15.0) -> None:
         wait_for(lambda: self.node.count_subscribers(topic) >= count, timeout,
@@ -381,6 +399,9 @@ class Probe:
     def close(self) -> None:
         import rclpy
 
+        for stop in reversed(self.on_close):
+            stop()
+        self.on_close.clear()
         if self.context.ok():
             rclpy.shutdown(context=self.context)
         self._thread.join(timeout=5)
@@ -392,6 +413,90 @@ class Probe:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class SteppedClock:
+    """/clock from the probe in lock-step with a node that answers every tick.
+
+    Publishes t, waits until `replies` (a Recorder of a topic the node publishes on each tick:
+    the gait with publish_rate_hz 1000 and 5 ms steps) has a new message, then publishes
+    t + step_s. Every reply is stamped with the simulated time it answers (Sample.sim), so the
+    node's timing is measured in its own time, to a step or two, however slowly the machine
+    runs: a stall of either process only stretches the wall time.
+
+    A tick that gets no answer within `give_up_s` of wall time is followed by the next one
+    anyway: /clock is best effort (a tick can be lost), a reply can be lost before the node's
+    writer has matched this subscription, and after a jump back a node's timers wait a period.
+    Sending the same time again would wake no timer. A lost tick makes the node see the next
+    one: what it does then is stamped one step late. So is, rarely, a node's second message of
+    one tick that arrives after the next tick is out; it carries the same state as the first,
+    so it moves no change of state.
+    """
+
+    def __init__(self, probe: Probe, replies: Recorder, start_s: float, step_s: float = 0.005,
+                 give_up_s: float = 0.5, also_stamp: Sequence[Recorder] = ()) -> None:
+        """`also_stamp`: more recorders whose samples get the simulated time (Sample.sim)."""
+        from rosgraph_msgs.msg import Clock
+
+        from snake_msgs_py.messages import CLOCK_QOS
+
+        self._msg = Clock
+        self._pub = probe.publisher("/clock", Clock, CLOCK_QOS)
+        self.step_ns = round(step_s * 1e9)
+        self._t_ns = round(start_s * 1e9)
+        self._jump_to_ns: int | None = None
+        self._give_up_s = give_up_s
+        #: Ticks that got no answer in time (lost, or nothing due): for diagnosis.
+        self.unanswered = 0
+        self._lock = threading.Lock()
+        self._replied = threading.Event()
+        self._stop = threading.Event()
+        self._replies = replies
+        replies.sim_clock = self.now
+        replies.on_add = self._replied.set
+        for rec in also_stamp:
+            rec.sim_clock = self.now
+        self._thread = threading.Thread(target=self._run, name="stepped-clock", daemon=True)
+        probe.on_close.append(self.stop)
+
+    def start(self) -> SteppedClock:
+        self._thread.start()
+        return self
+
+    def now(self) -> float:
+        """The simulated time last published, s."""
+        with self._lock:
+            return self._t_ns * 1e-9
+
+    def jump_to(self, t_s: float) -> None:
+        """Make the next tick t_s (a restarted simulation: a jump back)."""
+        with self._lock:
+            self._jump_to_ns = round(t_s * 1e9)
+
+    def _publish(self) -> None:
+        from builtin_interfaces.msg import Time
+
+        with self._lock:
+            ns = self._t_ns
+        self._pub.publish(self._msg(clock=Time(sec=ns // 1_000_000_000,
+                                               nanosec=ns % 1_000_000_000)))
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self._replied.clear()
+            self._publish()
+            if not self._replied.wait(self._give_up_s):
+                self.unanswered += 1
+            with self._lock:
+                if self._jump_to_ns is not None:
+                    self._t_ns, self._jump_to_ns = self._jump_to_ns, None
+                else:
+                    self._t_ns += self.step_ns
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._replied.set()
+        self._thread.join(timeout=5)
 
 
 class ProcessGroup:

@@ -24,6 +24,8 @@ ROS_MODULES = frozenset({
     "snake_control.nodes.bridge",
     "snake_control.nodes.gait",
     "snake_control.nodes.markers",
+    "snake_control.nodes.parameter_docs",
+    "snake_control.nodes.parameters",
     "snake_control.nodes.runtime",
     "snake_control.nodes.sim",
     "snake_control.bringup.recorder",
