@@ -63,6 +63,15 @@ COMMAND_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=10,
 )
+#: gait/next_event: only the newest announcement matters, and a simulation whose subscription
+#: is matched after the gait announced its first edge must still get it (transient local, as a
+#: latched topic), else its first hold in lockstep is missed.
+NEXT_EVENT_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+)
 #: Odometry, poses, joint states, markers: what RViz subscribes to by default.
 STATE_QOS = COMMAND_QOS
 #: /diagnostics, as diagnostic_aggregator and rqt_robot_monitor expect it.
@@ -136,7 +145,7 @@ TOPICS: tuple[TopicSpec, ...] = (
               "m; links, chambers (red = pressurized), path", "sim", "RViz"),
     TopicSpec("/clock", "rosgraph_msgs/Clock", "best effort, volatile, last 1",
               "s (sim time), only with use_sim_time", "sim", "every node"),
-    TopicSpec(TOPIC_GAIT_NEXT_EVENT, "std_msgs/Header", "reliable, volatile, last 10",
+    TopicSpec(TOPIC_GAIT_NEXT_EVENT, "std_msgs/Header", "reliable, transient local, last 1",
               "s (sim time): stamp = the gait's next edge, 0 when stopped; only with "
               "use_sim_time", "gait", "sim with lockstep"),
 )

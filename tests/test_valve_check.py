@@ -132,7 +132,11 @@ def test_refuses_while_the_gait_publishes(procs, probe) -> None:
     check = _valve_check(procs)
     assert check.wait(TIMEOUT_S) == 2, check.output()
     err = check.stderr()
-    assert "valve_check: refused: /gait publish(es) valve_states" in err, check.output()
+    # Either guard may see the gait first: the graph (once discovery has shown valve_check the
+    # gait's publisher) or the bridge's own command age on /diagnostics. Both refuse, naming it.
+    assert ("valve_check: refused: /gait publish(es) valve_states" in err
+            or re.search(r"valve_check: refused: the bridge accepted a command [0-9.]+ s ago from "
+                         r"another node; stop the gait", err)), check.output()
     assert _lines(check, "valve ") == [], check.output()
     # valve_check never commanded anything: no applied state had one valve alone open
     assert not any(sum(m.data) == 1 for m in applied.messages())

@@ -48,7 +48,7 @@ from snake_msgs_py.contract import (
     TOPIC_VALVE_STATES,
     Command,
 )
-from snake_msgs_py.messages import COMMAND_QOS, pressures_to_msg, valves_to_msg
+from snake_msgs_py.messages import COMMAND_QOS, NEXT_EVENT_QOS, pressures_to_msg, valves_to_msg
 from snake_sim.gait import DIRECTIONS, MODES
 
 NODE_NAME = "gait"
@@ -185,7 +185,7 @@ class GaitNode(StackNode):
         # simulation holds its clock there until this node's command for that time arrives).
         # std_msgs/Header, unbounded like the commands: Fast DDS delivers it on their path
         # and in their order (a bounded type such as rosgraph_msgs/Clock could overtake them)
-        self._next_event_pub = (self.create_publisher(Header, TOPIC_GAIT_NEXT_EVENT, COMMAND_QOS)
+        self._next_event_pub = (self.create_publisher(Header, TOPIC_GAIT_NEXT_EVENT, NEXT_EVENT_QOS)
                                 if self.get_parameter("use_sim_time").value else None)
         self._sched: GaitScheduler | None = None
         self._epoch_ns = int(self.get_clock().now().nanoseconds)

@@ -35,9 +35,15 @@ def logger(node: Node) -> Any:
     return node.get_logger()
 
 
+#: The stop signal this process received, if any (set before KeyboardInterrupt is raised).
+stop_signal: str | None = None
+
+
 def interrupt(signum: int, frame: FrameType | None) -> None:
     """A SIGINT/SIGTERM handler that raises KeyboardInterrupt (shared with bringup)."""
-    raise KeyboardInterrupt(signal.Signals(signum).name)
+    global stop_signal
+    stop_signal = signal.Signals(signum).name
+    raise KeyboardInterrupt(stop_signal)
 
 
 def catch_stop_signals() -> None:
@@ -88,10 +94,12 @@ def run_node(argv: list[str] | None, make: Callable[[], StackNode]) -> int:
         node.spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except SystemError as exc:
-        # A signal that lands inside a numba-compiled call (the simulation's step) comes out as
-        # SystemError caused by our KeyboardInterrupt: the same ordered stop, not a crash.
-        if not isinstance(exc.__cause__, KeyboardInterrupt):
+    except Exception:
+        # A KeyboardInterrupt raised while compiled code runs comes out as another exception:
+        # SystemError from a numba-compiled call (the simulation's step), RuntimeError "Unable
+        # to convert call argument" from a pybind11 call inside rclpy's executor (seen on the
+        # gait's stop). After a stop signal that is the same ordered stop, not a crash.
+        if stop_signal is None:
             raise
     finally:
         # A second Ctrl-C during the safe stop must not cut it short.

@@ -85,6 +85,7 @@ from snake_msgs_py.contract import (
 from snake_msgs_py.messages import (
     CLOCK_QOS,
     COMMAND_QOS,
+    NEXT_EVENT_QOS,
     STATE_QOS,
     MalformedCommand,
     joint_state_msg,
@@ -236,7 +237,7 @@ class SimNode(StackNode):
         self._stale_given_up = False
         if self.lockstep:
             self.create_subscription(Header, TOPIC_GAIT_NEXT_EVENT, self._on_next_event,
-                                     COMMAND_QOS)
+                                     NEXT_EVENT_QOS)
 
         self._valves: tuple[int, ...] = (VALVE_VENTED,) * N_VALVES
         self._pressures: tuple[float, ...] = (0.0,) * N_SEGMENTS
