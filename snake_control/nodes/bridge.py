@@ -34,7 +34,6 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import ParameterException
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
 from snake_control.hardware import profile as hardware_profile
@@ -129,10 +128,7 @@ class BridgeNode(StackNode):
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
         self._log = self.get_logger()  # type: ignore[no-untyped-call]
-        try:
-            declared = declare(self, PARAMETERS)
-        except ParameterException as exc:  # e.g. command_rate_hz:=50 (an integer): write 50.0
-            raise StartupError(f"{NODE_NAME}: {exc}") from None
+        declared = declare(self, PARAMETERS)  # StartupError for a refused value
         path, port, baud, rate = (declared["hardware_profile"], declared["port"],
                                   declared["baud"], declared["command_rate_hz"])
         hardware_id, diag_period, boot_wait = (declared["hardware_id"],

@@ -28,7 +28,6 @@ import time
 from builtin_interfaces.msg import Time as TimeMsg
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, Header, UInt8MultiArray
 from std_srvs.srv import SetBool
@@ -163,10 +162,7 @@ class GaitNode(StackNode):
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
-        try:
-            declared = declare(self, PARAMETERS)
-        except (InvalidParameterValueException, ParameterException) as exc:
-            raise StartupError(f"{self.get_name()}: {exc}") from None
+        declared = declare(self, PARAMETERS)  # StartupError for a refused value
         self._max_pressure_mpa = float(declared["max_pressure"])
         if not 0.0 < self._max_pressure_mpa <= REGULATOR_LIMIT_MPA:
             raise StartupError(f"{self.get_name()}: max_pressure = {self._max_pressure_mpa!r} "
@@ -292,13 +288,17 @@ class GaitNode(StackNode):
 
     def stop(self) -> None:
         """Safe state at once: every valve vented, every setpoint zero."""
+        self._send_safe_state()
+        logger(self).info("gait stopped: all valves vented, setpoints zero")
+
+    def _send_safe_state(self) -> None:
+        """Forget the schedule, cancel the next edge, publish the safe state and `no edge`."""
         self._sched = None
         self._start_pending = False
         self._edge_timer.cancel()
         self._next_event = math.inf
         self._publish(Command.safe())
         self._publish_next_event()
-        logger(self).info("gait stopped: all valves vented, setpoints zero")
 
     def _arm(self, after: float) -> None:
         """Wake up exactly at the first edge after node-clock time `after`."""
@@ -381,12 +381,7 @@ class GaitNode(StackNode):
 
     def on_exit(self) -> None:
         """The last messages out are the safe state, delivered before the process ends."""
-        self._sched = None
-        self._start_pending = False
-        self._edge_timer.cancel()
-        self._next_event = math.inf
-        self._publish(Command.safe())
-        self._publish_next_event()
+        self._send_safe_state()
         for pub in (self._valves_pub, self._pressures_pub):
             pub.wait_for_all_acked(Duration(seconds=1.0))
 

@@ -25,7 +25,10 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     ParameterType,
 )
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
+
+from snake_control.nodes.runtime import StartupError
 
 Value = bool | int | float | str
 
@@ -162,11 +165,15 @@ class ParameterTable:
 def declare(node: Node, table: ParameterTable) -> dict[str, Any]:
     """Declare every parameter of `table` on `node`; their values after overrides, by name.
 
-    Raises rclpy's InvalidParameterValueException / ParameterException for a value that the
-    stored descriptor refuses (a wrong type, or outside an rclpy-enforced range).
+    A value that the stored descriptor refuses (a wrong type, such as `-p pressure:=1` for a
+    double, or outside an rclpy-enforced range) raises StartupError naming the node and rclpy's
+    reason, so every node refuses to start the same way.
     """
     own = [s for s in table.specs if not s.rclpy_declares]
-    params = node.declare_parameters("", [(s.name, s.default, s.descriptor()) for s in own])
+    try:
+        params = node.declare_parameters("", [(s.name, s.default, s.descriptor()) for s in own])
+    except ParameterException as exc:  # InvalidParameterValueException is one too
+        raise StartupError(f"{node.get_name()}: {exc}") from None
     values = {s.name: p.value for s, p in zip(own, params, strict=True)}
     for s in table.specs:
         if s.rclpy_declares:

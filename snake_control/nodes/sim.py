@@ -52,7 +52,6 @@ from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.executors import Executor
 from rclpy.parameter import Parameter
 from rclpy.time import Time
@@ -164,10 +163,7 @@ class SimNode(StackNode):
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
-        try:
-            declared = declare(self, PARAMETERS)
-        except (InvalidParameterValueException, ParameterException) as exc:
-            raise StartupError(f"{self.get_name()}: {exc}") from None
+        declared = declare(self, PARAMETERS)  # StartupError for a refused value
         gp = self.get_parameter
         self.sim_time = bool(declared["use_sim_time"])
         self.rtf = float(declared["real_time_factor"])
