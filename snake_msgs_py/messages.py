@@ -51,6 +51,7 @@ from snake_msgs_py.contract import (
     VALVE_NAMES,
     VALVE_OPEN,
     VALVE_VENTED,
+    Command,
     CommandError,
     check_pressures,
     check_valves,
@@ -65,7 +66,7 @@ COMMAND_QOS = QoSProfile(
 )
 #: gait/next_event: only the newest announcement matters, and a simulation whose subscription
 #: is matched after the gait announced its first edge must still get it (transient local, as a
-#: latched topic), else its first hold in lockstep is missed.
+#: latched topic).
 NEXT_EVENT_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -145,9 +146,11 @@ TOPICS: tuple[TopicSpec, ...] = (
               "m; links, chambers (red = pressurized), path", "sim", "RViz"),
     TopicSpec("/clock", "rosgraph_msgs/Clock", "best effort, volatile, last 1",
               "s (sim time), only with use_sim_time", "sim", "every node"),
-    TopicSpec(TOPIC_GAIT_NEXT_EVENT, "std_msgs/Header", "reliable, transient local, last 1",
-              "s (sim time): stamp = the gait's next edge, 0 when stopped; only with "
-              "use_sim_time", "gait", "sim with lockstep"),
+    TopicSpec(TOPIC_GAIT_NEXT_EVENT, "std_msgs/Float64MultiArray",
+              "reliable, transient local, last 1",
+              "s (sim time), 0/1, Pa: [the gait's next edge (0 when stopped), the 6 valve "
+              "states and 3 setpoints it has just sent]; only with use_sim_time", "gait",
+              "sim with lockstep"),
 )
 
 
@@ -203,6 +206,45 @@ def pressures_from_msg(msg: Float64MultiArray, max_pa: float) -> tuple[float, ..
         else:
             kind = "pressure_setpoints out of range"
         raise MalformedCommand(kind, str(exc)) from None
+
+
+# --- the gait's announcement (sim time, for the simulation's lockstep) ----------------------
+
+#: gait/next_event's entries: the next edge's time, then the command just sent for this one.
+NEXT_EVENT_LABELS = ("next_edge_s", VALVE_LABEL, PRESSURE_LABEL)
+NEXT_EVENT_SIZE = 1 + N_VALVES + N_SEGMENTS
+
+
+@dataclass(frozen=True)
+class NextEvent:
+    """When the gait's command changes next (node-clock s, inf when stopped) and the command it
+    has just published: the simulation holds its clock at the next edge until it has received
+    that command there (content, not arrival order, tells it the answer is in)."""
+
+    next_edge_s: float
+    sent: Command
+
+
+def next_event_to_msg(event: NextEvent) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=size) for label, size
+                      in zip(NEXT_EVENT_LABELS, (1, N_VALVES, N_SEGMENTS), strict=True)]
+    t = event.next_edge_s if math.isfinite(event.next_edge_s) else 0.0
+    msg.data = [t, *map(float, event.sent.valves), *event.sent.pressures_pa]
+    return msg
+
+
+def next_event_from_msg(msg: Float64MultiArray) -> NextEvent:
+    """The announcement in `msg` (0 s: stopped, no next edge); CommandError if malformed."""
+    values = [float(v) for v in msg.data]
+    if len(values) != NEXT_EVENT_SIZE:
+        raise CommandError(f"gait/next_event has {len(values)} entries: allowed is exactly "
+                           f"{NEXT_EVENT_SIZE} (next edge s, {N_VALVES} valves, "
+                           f"{N_SEGMENTS} setpoints Pa)")
+    valves = check_valves([round(v) for v in values[1:1 + N_VALVES]])
+    pressures = check_pressures(values[1 + N_VALVES:], math.inf)
+    t = values[0]
+    return NextEvent(t if t > 0.0 else math.inf, Command(valves, pressures))
 
 
 # --- robot state (simulation node; a future state estimator publishes the same) --------------
@@ -271,6 +313,7 @@ __all__ = [
     "CLOCK_QOS",
     "COMMAND_QOS",
     "DIAGNOSTICS_QOS",
+    "NEXT_EVENT_QOS",
     "REFUSAL_KINDS",
     "SERVICE_GAIT_ENABLE",
     "STATE_QOS",
@@ -279,9 +322,12 @@ __all__ = [
     "VALVE_VENTED",
     "CommandError",
     "MalformedCommand",
+    "NextEvent",
     "TopicSpec",
     "joint_state_msg",
     "link_poses_msg",
+    "next_event_from_msg",
+    "next_event_to_msg",
     "odometry_msg",
     "pressures_from_msg",
     "pressures_to_msg",

@@ -24,6 +24,8 @@ pytestmark = pytest.mark.ros
 CI_PROTOCOL = {"pressures_MPa": [0.40, 0.60], "directions": ["forward", "reverse"],
                "trials": 2, "duration_s": 12.0, "real_time_factor": 50.0}
 EDGES_PER_PERIOD = 6
+#: How close a lockstep trial is to the offline run_valves (measured: about 1e-7).
+LOCKSTEP_REL = 1e-3
 SIM_TOPICS = {"valve_states", "pressure_setpoints", "applied/valve_states", "applied/pressures",
               "/diagnostics", "odom", "link_poses", "joint_states"}
 
@@ -101,11 +103,14 @@ def test_ci_campaign_on_the_simulation(ros_env: rosproc.RosEnv, tmp_path: Path) 
         assert (r["status"], r["source"], r["duration_s"]) == ("complete", "odom", "12.0"), r
         model = float(summary[(r["direction"], r["pressure_MPa"])]["model_speed_m_s"])
         assert abs(model) > 0.004, model  # the model moves: there is something to compare
-        assert float(r["speed_m_s"]) == pytest.approx(model, rel=0.02), (r, model)
+        # the issue's bound is 2 %; lockstep makes every trial the offline run to about 1e-7,
+        # and a missed edge costs 0.1 % to several %, so 0.1 % is what tells the two apart
+        assert float(r["speed_m_s"]) == pytest.approx(model, rel=LOCKSTEP_REL), (r, model)
         assert float(r["distance_m"]) > 0.03, r
     for s in summary.values():
         assert s["n"] == "2"
-        assert float(s["mean_speed_m_s"]) == pytest.approx(float(s["model_speed_m_s"]), rel=0.02)
+        assert float(s["mean_speed_m_s"]) == pytest.approx(float(s["model_speed_m_s"]),
+                                                           rel=LOCKSTEP_REL)
         assert float(s["std_speed_m_s"]) >= 0.0
     assert (out / "campaign.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     for r in trials:
@@ -134,10 +139,9 @@ def test_ci_campaign_on_the_simulation(ros_env: rosproc.RosEnv, tmp_path: Path) 
 def test_sigint_then_resume_runs_only_the_rest(ros_env: rosproc.RosEnv, tmp_path: Path) -> None:
     """Ctrl-C in the middle of a trial: it is marked incomplete and the campaign stops (130);
     --resume reruns it and the trials not run, leaves the complete ones (and their bags) alone,
-    and ends with the rows of an uninterrupted run: the same rows, every speed within the 2 %
-    of the offline model that the CI campaign allows. (Known defect, docs/campaigns.md: the
-    first trial of a freshly started stack has come out up to 1.4 % off the same trial run
-    later in a stack, so the two runs' speeds are not compared with each other at 1 %.)"""
+    and ends with the rows of an uninterrupted run (at another real-time factor): the same
+    rows, the same speeds; the first trial of a freshly started stack included (it once came
+    out 1.4 % off, from edges the lockstep missed)."""
     protocol = {"pressures_MPa": [0.5], "directions": ["forward", "reverse"], "trials": 2,
                 "duration_s": 12.0, "real_time_factor": 4.0}
     out = tmp_path / "cut"
@@ -184,9 +188,10 @@ def test_sigint_then_resume_runs_only_the_rest(ros_env: rosproc.RosEnv, tmp_path
             assert a[column] == b[column], (a, b)
     model = {(r["direction"], r["pressure_MPa"]): float(r["model_speed_m_s"])
              for r in rows(out / "summary.csv")}
-    for r in (*resumed, *whole):
-        assert float(r["speed_m_s"]) == pytest.approx(model[(r["direction"], r["pressure_MPa"])],
-                                                      rel=0.02), r
+    for a, b in zip(resumed, whole, strict=True):
+        assert float(a["speed_m_s"]) == pytest.approx(float(b["speed_m_s"]), rel=LOCKSTEP_REL)
+        assert float(a["speed_m_s"]) == pytest.approx(model[(a["direction"], a["pressure_MPa"])],
+                                                      rel=LOCKSTEP_REL), a
 
 
 def _with_firmware(tmp_path: Path) -> Any:

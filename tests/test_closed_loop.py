@@ -16,27 +16,31 @@ pytestmark = pytest.mark.ros
 
 DURATION_S = 20.0
 PRESSURE_MPA = 0.55
-#: Simulated seconds per wall second in these tests (the benchmark measures how far it goes).
-#: The gait's commands reach the sim one wall latency late, which is RTF times that in sim time:
-#: on a loaded machine 4x put the path 13 % off the offline run (scripts/stress-test); 2x halves
-#: that. Only a lock-step of the sim with the gait would make the comparison load-proof.
-RTF = 2.0
+#: Simulated seconds per wall second in these tests. In lockstep (the sim holds its clock at
+#: each edge the gait announces until the gait has answered) the factor and the machine's load
+#: cannot move the result; without it the commands arrive one wall latency late (13 % off at 4x
+#: on a loaded machine, docs/testing.md).
+RTF = 20.0
+#: How far the closed loop may be from the offline run, the whole way, as a fraction of the
+#: distance travelled (the stamps are exact in lockstep; the rest is the offline samples' 10 ms).
+PATH_TOLERANCE = 0.001
 #: The offline run's gait, passed to the node explicitly (not left to the node's defaults).
 ROBOT = RobotParams()
 
 
 def start_closed_loop(procs: rosproc.ProcessGroup, probe: rosproc.Probe,
-                      *gait_args: str) -> float:
+                      *gait_args: str, lockstep: bool = True, rtf: float = RTF) -> float:
     """Sim (the clock) and a stopped gait, both discovered; start the gait; its anchor time.
 
     The gait runs the offline run's period and shift (RobotParams), passed explicitly.
     """
     from nav_msgs.msg import Odometry
-    from std_srvs.srv import SetBool
+    from std_srvs.srv import SetBool, Trigger
 
     from snake_msgs_py.messages import SERVICE_GAIT_ENABLE, STATE_QOS
 
-    procs.executable("sim", "-p", "use_sim_time:=true", "-p", f"real_time_factor:={RTF}")
+    procs.executable("sim", "-p", "use_sim_time:=true", "-p", f"real_time_factor:={rtf}",
+                     "-p", f"lockstep:={str(lockstep).lower()}", "-p", "state_rate_hz:=200")
     shift = round(ROBOT.shift_percent)
     assert shift == ROBOT.shift_percent, "the gait's shift_percent is an integer parameter"
     procs.executable("gait", "-p", "use_sim_time:=true", "-p", "autostart:=false",
@@ -56,10 +60,27 @@ def start_closed_loop(procs: rosproc.ProcessGroup, probe: rosproc.Probe,
         answers.append(probe.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=True)))
         return bool(answers[-1].success)
 
-    rosproc.wait_for(started, 30, "the gait to start on the sim's clock", poll_s=0.05)
-    match = re.search(r"anchored at t = ([0-9.]+) s", answers[-1].message)
-    assert match, answers[-1].message
-    return float(match.group(1))
+    def start() -> float:
+        rosproc.wait_for(started, 30, "the gait to start on the sim's clock", poll_s=0.05)
+        match = re.search(r"anchored at t = ([0-9.]+) s", answers[-1].message)
+        assert match, answers[-1].message
+        return float(match.group(1))
+
+    if not lockstep:
+        return start()
+    # lockstep: the sim's clock waits at a reset for the gait's start, which is anchored at
+    # the reset unless the gait's clock (a /clock behind) is not there yet: then again
+    for _ in range(5):
+        reset = probe.call("sim/reset", Trigger, Trigger.Request())
+        assert reset.success, reset.message
+        match = re.search(r"reset at t = ([0-9.]+) s", reset.message)
+        assert match, reset.message
+        anchor = start()
+        if abs(anchor - float(match.group(1))) <= 1e-6:
+            return anchor
+        assert probe.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=False)).success
+    raise AssertionError(f"the gait never started at the reset: {reset.message}, "
+                         f"{answers[-1].message}")
 
 
 def odom_track(rec: rosproc.Recorder) -> tuple[np.ndarray, np.ndarray]:
@@ -83,16 +104,21 @@ def test_gait_and_sim_move_as_the_offline_run(procs, probe, direction, offline) 
     assert len(at_rest) and np.allclose(at_rest, at_rest[0]), "the robot moved before the gait"
     expected = run_valves(PRESSURE_MPA, DURATION_S, offline)
     com_offline = expected.com - expected.com[0]
-    moved = np.interp(anchor + expected.t, t, xy[:, 0]) - at_rest[0, 0], \
-        np.interp(anchor + expected.t, t, xy[:, 1]) - at_rest[0, 1]
-    com_loop = np.column_stack(moved)
+    # the offline run (sampled every 10 ms) at the closed loop's own odometry stamps: the
+    # sparser of the two is not interpolated
+    during = (t >= anchor) & (t <= anchor + DURATION_S + 1e-5)
+    com_loop = xy[during] - at_rest[0]
+    com_offline_then = np.column_stack([np.interp(t[during] - anchor, expected.t,
+                                                  com_offline[:, i]) for i in (0, 1)])
     scale = float(np.linalg.norm(com_offline[-1]))
     assert scale > 0.05, f"the offline run hardly moves ({scale:.3f} m): nothing to compare"
-    # where it ends up, and the whole way there, within 10 % of the distance travelled
-    end_error = float(np.linalg.norm(com_loop[-1] - com_offline[-1]))
-    assert end_error <= 0.1 * scale, (end_error, scale, com_loop[-1], com_offline[-1])
-    worst = float(np.linalg.norm(com_loop - com_offline, axis=1).max())
-    assert worst <= 0.1 * scale, (worst, scale)
+    assert len(com_loop) >= DURATION_S, f"{len(com_loop)} odometry messages in {DURATION_S} s"
+    # the whole way, and where it ends up (the last stamp is the end, a valve edge)
+    errors = np.linalg.norm(com_loop - com_offline_then, axis=1)
+    print(f"{direction}: worst {errors.max() / scale:.2e}, end {errors[-1] / scale:.2e} "
+          f"of {scale:.4f} m over {len(errors)} stamps")
+    assert errors.max() <= PATH_TOLERANCE * scale, (errors.max(), scale)
+    assert t[during][-1] == pytest.approx(anchor + DURATION_S, abs=1e-5)
     # and in the direction the offline run says: head first forward, tail first reverse
     heading = expected.link_positions[0, -1] - expected.link_positions[0, 0]
     assert np.sign(com_loop[-1] @ heading) == np.sign(com_offline[-1] @ heading)
@@ -125,7 +151,7 @@ def test_sigkill_of_the_gait_vents_within_the_watchdog_in_sim_time(procs, probe)
         last = clock.last()
         return -1.0 if last is None else last.clock.sec + 1e-9 * last.clock.nanosec
 
-    anchor = start_closed_loop(procs, probe)
+    anchor = start_closed_loop(procs, probe, lockstep=False, rtf=2.0)
     rosproc.wait_for(lambda: now() >= anchor + 1.0 and any(bytes(applied.last().data)), 60,
                      "the gait driving the sim")
     sim = next(p for p in procs.procs if p.label == "sim")
@@ -139,7 +165,7 @@ def test_sigkill_of_the_gait_vents_within_the_watchdog_in_sim_time(procs, probe)
                      "the sim's watchdog to log the vent")
     vented, last = map(float, VENT_LOG.findall(sim.stderr())[-1])
     # 0.5 s after the last command, checked once a tick (at most max_tick_s of sim time)
-    assert 0.5 - LOG_RESOLUTION_S <= vented - last <= 0.5 + max_tick_s(RTF) + LOG_RESOLUTION_S, \
+    assert 0.5 - LOG_RESOLUTION_S <= vented - last <= 0.5 + max_tick_s(2.0) + LOG_RESOLUTION_S, \
         (last, vented)
     assert vented >= anchor + 1.0, (anchor, vented)  # this trip, not one before the gait ran
     rosproc.wait_for(lambda: max(applied_pressures.last().data) < 1e3, 10, "setpoints at zero")

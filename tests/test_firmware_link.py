@@ -115,12 +115,22 @@ def test_an_expired_command_streams_the_safe_state(built: tuple[Path, Path], tmp
         pattern = (1, 1, 1, 0, 0, 0)
         link.set_command(pattern, (0, 0, 0), valid_for_s=0.3)
         uno.wait_until(lambda ev: fh.valves_now(ev, VALVES) == pattern, 5.0, "the pattern")
-        uno.wait_until(lambda ev: fh.valves_now(ev, VALVES) == (0,) * 6, 5.0, "expiry")
-        # The host sent the safe state; the firmware's own watchdog did not have to trip.
+        events = uno.wait_until(lambda ev: fh.valves_now(ev, VALVES) == (0,) * 6, 5.0, "expiry")
+        assert link.current_command() == ((0,) * 6, (0, 0, 0))
         wait_for(lambda: link.last_status is not None and link.last_status.valves == (0,) * 6,
                  5.0, "a safe status")
-        assert link.last_status is not None and not link.last_status.watchdog_tripped
-        assert link.current_command() == ((0,) * 6, (0, 0, 0))
+        # The host's expiry vented the pins: a frame ends right before the vent, and the
+        # firmware's own watchdog did not trip. Unless this loaded host went silent for the
+        # firmware's 250 ms first (simulated time): then the watchdog vented, and a frame
+        # after the vent must have left the pins safe (the pattern would have come back).
+        t_vent = fh.valve_timeline(events, VALVES)[-1][0]
+        delims = [e.t_ns for e in events if e.kind == "delim"]
+        if t_vent - max(t for t in delims if t < t_vent) < 20e6:
+            assert link.last_status is not None and not link.last_status.watchdog_tripped
+        else:
+            later = uno.wait_until(lambda ev: any(e.kind == "delim" and e.t_ns > t_vent
+                                                  for e in ev), 5.0, "a frame after the vent")
+            assert fh.valves_now(later, VALVES) == (0,) * 6
 
 
 def test_refuses_invalid_commands_before_sending(link: SerialLink) -> None:

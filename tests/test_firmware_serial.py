@@ -283,9 +283,12 @@ def test_bytes_lost_in_an_overrun_drop_exactly_the_damaged_frame(tmp_path: Path)
             lost = 60 - (status.good_frames - hellos)
             assert status.overruns == 1, status
             assert (status.crc_errors, status.framing_errors, status.rejected) == (0, 0, 0), status
-            # The burst's last frame, after the loss, is the state on the pins.
+            # The burst's last frame, after the loss, reached the pins (the firmware's 250 ms
+            # watchdog vents them later, as nothing follows the burst: a loaded host may see
+            # only that, so the timeline is checked, not the pins now).
             events = sim.wait_until(
-                lambda ev: fh.valves_now(ev, VALVE_PINS) == _bits(good[59]), 5.0,
+                lambda ev: any(state == _bits(good[59])
+                               for _, state in fh.valve_timeline(ev, VALVE_PINS)), 5.0,
                 "the burst's last pattern on the pins")
             # Each burst frame has its own pattern, different from the one before: the frames
             # applied are the patterns the pins showed.

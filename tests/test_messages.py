@@ -66,3 +66,27 @@ def test_one_freshness_rule_for_every_back_end() -> None:
     assert command_to_apply(None, 0.0, pressures, 0.0).is_safe
     assert command_to_apply(valves, 0.0, None, 0.0).is_safe
     assert command_to_apply(valves, 0.2, pressures, 0.2, timeout_s=0.1).is_safe
+
+
+def test_next_event_carries_the_edge_time_and_the_command_just_sent():
+    from snake_msgs_py.contract import Command
+
+    sent = Command((1, 0, 0, 1, 1, 0), (5.5e5, 5.5e5, 5.5e5))
+    msg = messages.next_event_to_msg(messages.NextEvent(12.345678901, sent))
+    assert [d.label for d in msg.layout.dim] == list(messages.NEXT_EVENT_LABELS)
+    back = messages.next_event_from_msg(msg)
+    assert back.next_edge_s == 12.345678901 and back.sent == sent
+    # stopped: no next edge (0 on the wire), the safe state sent
+    stopped = messages.next_event_from_msg(
+        messages.next_event_to_msg(messages.NextEvent(math.inf, Command.safe())))
+    assert math.isinf(stopped.next_edge_s) and stopped.sent.is_safe
+
+
+@pytest.mark.parametrize(("data", "text"), [
+    ([1.0, 1, 0, 0, 1, 1, 0, 5e5, 5e5], "has 9 entries: allowed is exactly 10"),
+    ([1.0, 1, 0, 0, 1, 2, 0, 5e5, 5e5, 5e5], "valve"),
+    ([1.0, 1, 0, 0, 1, 1, 0, 5e5, math.nan, 5e5], "setpoint"),
+])
+def test_a_malformed_next_event_is_refused(data, text):
+    with pytest.raises(messages.CommandError, match=text):
+        messages.next_event_from_msg(Float64MultiArray(data=data))

@@ -16,8 +16,9 @@ the node clock; in sim time before the first /clock it answers success = false, 
 asks again), false stops: every valve vented and every setpoint zero, published at once and
 repeated at publish_rate_hz. Ctrl-C/SIGTERM sends the same safe state last, before exiting.
 
-In sim time it also publishes `gait/next_event` (std_msgs/Header, its stamp the time of the next
-edge, 0 when stopped) each time it arms its edge timer, for the simulation's `lockstep`.
+In sim time it also publishes `gait/next_event` (snake_msgs_py.messages.NextEvent: the time of
+its next edge, 0 when stopped, and the command it has just sent) right after each command that
+starts, stops or switches the pattern, for the simulation's `lockstep`.
 """
 
 from __future__ import annotations
@@ -25,11 +26,10 @@ from __future__ import annotations
 import math
 import time
 
-from builtin_interfaces.msg import Time as TimeMsg
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.duration import Duration
 from rclpy.parameter import Parameter
-from std_msgs.msg import Float64MultiArray, Header, UInt8MultiArray
+from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 from std_srvs.srv import SetBool
 
 from snake_control.gait.scheduler import (
@@ -47,7 +47,14 @@ from snake_msgs_py.contract import (
     TOPIC_VALVE_STATES,
     Command,
 )
-from snake_msgs_py.messages import COMMAND_QOS, NEXT_EVENT_QOS, pressures_to_msg, valves_to_msg
+from snake_msgs_py.messages import (
+    COMMAND_QOS,
+    NEXT_EVENT_QOS,
+    NextEvent,
+    next_event_to_msg,
+    pressures_to_msg,
+    valves_to_msg,
+)
 from snake_sim.gait import DIRECTIONS, MODES
 
 NODE_NAME = "gait"
@@ -177,12 +184,13 @@ class GaitNode(StackNode):
                                                  COMMAND_QOS)
         self._pressures_pub = self.create_publisher(Float64MultiArray, TOPIC_PRESSURE_SETPOINTS,
                                                     COMMAND_QOS)
-        # In sim time: when the command changes next, for the simulation's lockstep (the
-        # simulation holds its clock there until this node's command for that time arrives).
-        # std_msgs/Header, unbounded like the commands: Fast DDS delivers it on their path
-        # and in their order (a bounded type such as rosgraph_msgs/Clock could overtake them)
-        self._next_event_pub = (self.create_publisher(Header, TOPIC_GAIT_NEXT_EVENT, NEXT_EVENT_QOS)
-                                if self.get_parameter("use_sim_time").value else None)
+        # In sim time: when the command changes next and what was just sent, for the
+        # simulation's lockstep (it holds its clock there until it has received that command;
+        # the three topics' messages may arrive in any order)
+        self._next_event_pub = (
+            self.create_publisher(Float64MultiArray, TOPIC_GAIT_NEXT_EVENT, NEXT_EVENT_QOS)
+            if self.get_parameter("use_sim_time").value else None)
+        self._sent = Command.safe()
         self._sched: GaitScheduler | None = None
         self._epoch_ns = int(self.get_clock().now().nanoseconds)
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
@@ -311,13 +319,13 @@ class GaitNode(StackNode):
         self._publish_next_event()
 
     def _publish_next_event(self) -> None:
-        """gait/next_event (sim time only): the next edge on the node clock, 0 when stopped."""
+        """gait/next_event (sim time only): the next edge on the node clock (0 when stopped)
+        and the command just sent."""
         if self._next_event_pub is None:
             return
-        ns = (0 if not math.isfinite(self._next_event)
-              else self._epoch_ns + round(self._next_event * 1e9))
-        self._next_event_pub.publish(Header(stamp=TimeMsg(sec=ns // 1_000_000_000,
-                                                          nanosec=ns % 1_000_000_000)))
+        t = (math.inf if not math.isfinite(self._next_event)
+             else (self._epoch_ns + round(self._next_event * 1e9)) * 1e-9)
+        self._next_event_pub.publish(next_event_to_msg(NextEvent(t, self._sent)))
 
     def _command_for(self, t: float) -> Command:
         """The command at node-clock time t; restarts the pattern if the clock went back."""
@@ -326,9 +334,8 @@ class GaitNode(StackNode):
         if t < self._last_t - CLOCK_JUMP_BACK_S:
             logger(self).warn(f"clock jumped back from {self._last_t:.3f} s to {t:.3f} s;"
                               " restarting the pattern")
-            self._sched = GaitScheduler(self._settings, t)
+            self._sched = GaitScheduler(self._settings, t)  # the caller re-arms the edge timer
             self._last_t = t
-            self._arm(t)  # the edge timer was set for the old timeline
         self._last_t = max(self._last_t, t)
         return self._sched.command_at(self._last_t)
 
@@ -354,12 +361,16 @@ class GaitNode(StackNode):
         if self._start_pending and self.get_clock().now().nanoseconds > 0:
             self.start()
             return
+        sched = self._sched
         self._publish(self._command_for(self._now()))
+        if self._sched is not sched:  # the pattern restarted: its edge timer is set anew
+            self._arm(self._last_t)
 
     def _publish(self, cmd: Command) -> None:
         # valves first: on a stop, venting must not wait for the pressure message
         self._valves_pub.publish(valves_to_msg(cmd.valves))
         self._pressures_pub.publish(pressures_to_msg(cmd.pressures_pa))
+        self._sent = cmd
 
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response
                    ) -> SetBool.Response:

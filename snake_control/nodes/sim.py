@@ -29,11 +29,14 @@ that is not the safe state is fresh, that is while a gait drives the robot: stop
 Lockstep (`lockstep:=true`, sim time only, off by default): the gait's commands reach the
 simulation one wall latency late, and at a high real-time factor that is a large and uneven
 delay in simulated time. In lockstep the clock stops at the gait's next edge (announced on
-`gait/next_event`, plus 1 µs) until the gait's valve states and setpoints for that time and its
-next announcement have arrived, so every edge is applied at its own time whatever the factor
-or the machine's load. If nothing comes within `lockstep_timeout_s` wall seconds (the gait is
-gone), the clock runs on and the watchdog vents as usual. After a reset the clock waits the
-same way for the gait to start.
+`gait/next_event`, plus 1 µs) until the gait has announced the edge after it and the command
+that announcement says was sent is the newest received (content, not arrival order: three
+topics, and older repeats may still be queued), so every edge is applied at its own time
+whatever the factor or the machine's load. The clock goes from before the edge straight to the
+hold: a /clock at the edge's own time would let the gait answer while the clock still runs.
+If nothing comes within `lockstep_timeout_s` wall seconds (the gait is gone), the clock runs on
+and the watchdog vents as usual. After a reset the clock waits the same way for the gait to
+start.
 
 The node does not follow /clock itself (it is the clock): with use_sim_time it drops rclpy's
 /clock subscription and stamps everything, /diagnostics included, from the simulation's time.
@@ -57,7 +60,7 @@ from rclpy.parameter import Parameter
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, Header, UInt8MultiArray
+from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -79,6 +82,8 @@ from snake_msgs_py.contract import (
     TOPIC_PRESSURE_SETPOINTS,
     TOPIC_VALVE_STATES,
     VALVE_VENTED,
+    Command,
+    CommandError,
     commands_fresh,
 )
 from snake_msgs_py.messages import (
@@ -89,6 +94,7 @@ from snake_msgs_py.messages import (
     MalformedCommand,
     joint_state_msg,
     link_poses_msg,
+    next_event_from_msg,
     odometry_msg,
     pressures_from_msg,
     valves_from_msg,
@@ -229,11 +235,12 @@ class SimNode(StackNode):
         self._at_hold = False
         self._wait_for_start = False
         self._hold_wall = 0.0
+        self._announced = Command.safe()  # what the gait says it sent for the held edge
         self._stale_since: float | None = None  # wall time the clock began waiting for a repeat
         self._stale_given_up = False
         if self.lockstep:
-            self.create_subscription(Header, TOPIC_GAIT_NEXT_EVENT, self._on_next_event,
-                                     NEXT_EVENT_QOS)
+            self.create_subscription(Float64MultiArray, TOPIC_GAIT_NEXT_EVENT,
+                                     self._on_next_event, NEXT_EVENT_QOS)
 
         self._valves: tuple[int, ...] = (VALVE_VENTED,) * N_VALVES
         self._pressures: tuple[float, ...] = (0.0,) * N_SEGMENTS
@@ -335,9 +342,14 @@ class SimNode(StackNode):
 
     # --- lockstep --------------------------------------------------------------------------
 
-    def _on_next_event(self, msg: Header) -> None:
-        t = msg.stamp.sec + 1e-9 * msg.stamp.nanosec
-        self._pending = math.inf if t == 0.0 else t + LOCKSTEP_AFTER_S
+    def _on_next_event(self, msg: Float64MultiArray) -> None:
+        try:
+            event = next_event_from_msg(msg)
+        except CommandError as exc:
+            logger(self).warn(f"gait/next_event refused: {exc}", once=True)
+            return
+        self._announced = event.sent
+        self._pending = event.next_edge_s + LOCKSTEP_AFTER_S
         if not self._at_hold:
             self._hold = self._pending
 
@@ -356,6 +368,16 @@ class SimNode(StackNode):
             return math.inf
         return min(self._valves_at, self._pressures_at) + 0.5 * self.timeout_s
 
+    def _answered(self) -> bool:
+        """At the hold: the gait has announced a later edge and the command it says it sent
+        for this one is the newest received (after a reset: the gait has started). Content,
+        not order: the announcement, the valve states and the setpoints are three topics, and
+        older repeats of the last command may still be queued behind them."""
+        return (self._pending > self.sim.time + 1e-9
+                and self._valves == self._announced.valves
+                and self._pressures == self._announced.pressures_pa
+                and not (self._wait_for_start and math.isinf(self._pending)))
+
     def _held(self, wall: float) -> bool:
         """Whether the clock must wait (lockstep); releases it once the gait has answered."""
         if not self._at_hold:
@@ -371,8 +393,7 @@ class SimNode(StackNode):
                               f"{self.lockstep_timeout_s:g} s; the clock runs on")
             self._stale_given_up, self._stale_since = True, None
             return False
-        answered = self._pending > self.sim.time + 1e-9
-        if answered and not (self._wait_for_start and math.isinf(self._pending)):
+        if self._answered():
             self._hold, self._at_hold, self._wait_for_start = self._pending, False, False
             return False
         if wall - self._hold_wall > self.lockstep_timeout_s:
@@ -406,6 +427,11 @@ class SimNode(StackNode):
         if math.isfinite(limit):
             steps = min(steps, math.floor((limit - self.sim.time) / self.step_s + 1e-9))
         span = min(steps * self.step_s, self._hold - self.sim.time)
+        if self._hold - (self.sim.time + span) <= 2 * LOCKSTEP_AFTER_S:
+            # straight to the hold: a /clock at the edge itself but short of the hold would
+            # let the gait answer before the clock stops, and the clock would run on past
+            # the edge before the edge's command arrived
+            span = self._hold - self.sim.time
         if span > 0.0:
             self.sim.advance(span)
         if self.lockstep and self.sim.time >= self._hold - 1e-9:
