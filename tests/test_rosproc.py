@@ -32,10 +32,13 @@ def test_probe_sees_a_publisher_in_another_process(ros_env, procs, probe) -> Non
     code = ("import rclpy, sys, time\n"
             "from rclpy.executors import ExternalShutdownException\n"
             "from std_msgs.msg import String\n"
+            "import signal\n"
             "from rclpy.signals import SignalHandlerOptions\n"
             # rclpy's own SIGINT handler shuts the context down under a spinning executor,
             # which then raises RCLError at times; Python's raises KeyboardInterrupt in spin
+            # (installed explicitly: a shell's background job inherits SIGINT ignored)
             "rclpy.init(args=sys.argv, signal_handler_options=SignalHandlerOptions.NO)\n"
+            "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
             "n = rclpy.create_node('talker')\n"
             "p = n.create_publisher(String, 'chatter', 10)\n"
             "n.create_timer(0.02, lambda: p.publish(String(data='hi')))\n"
