@@ -55,7 +55,11 @@ from snake_control.campaign.results import (
     write_trials,
 )
 from snake_control.campaign.speed import Pose2D, trial_speed, yaw_from_quaternion
-from snake_msgs_py.contract import TOPIC_GAIT_NEXT_EVENT
+from snake_msgs_py.contract import (
+    TOPIC_GAIT_NEXT_EVENT,
+    TOPIC_PRESSURE_SETPOINTS,
+    TOPIC_VALVE_STATES,
+)
 
 PACKAGE = "snake_control"
 DEFAULT_CONFIG = "campaign_paper.yaml"
@@ -156,6 +160,9 @@ class StackRecorder:
         self.poses: list[Pose2D] | None = None
         self.latest_pose_t = -math.inf
         self.last_pose: Pose2D | None = None
+        # after a stop: the command topics whose safe state has not been taken yet (a topic's
+        # messages are taken in order, so once it has, everything before it is recorded)
+        self.awaiting_safe: set[str] = set()
         # The stack's reliable QoS with a deep reader queue: a busy campaign process (many
         # messages a second at a high factor) takes them late but loses none; the tracker's
         # subscription is best effort, which matches a camera's publisher of either kind.
@@ -204,6 +211,8 @@ class StackRecorder:
     def _on_raw(self, topic: str, data: bytes) -> None:
         t_ns = int(self.node.get_clock().now().nanoseconds)
         pose = self._pose(data) if topic == self.pose_topic else None
+        if topic in self.awaiting_safe and self._is_safe(topic, data):
+            self.awaiting_safe.discard(topic)
         with self.lock:
             bag = self.bag
             if pose is not None:
@@ -213,6 +222,13 @@ class StackRecorder:
                     self.poses.append(pose)
         if bag is not None:
             bag.write(topic, t_ns, data)
+
+    def _is_safe(self, topic: str, data: bytes) -> bool:
+        """Whether a command message is the safe state (every valve vented, setpoints zero)."""
+        from rclpy.serialization import deserialize_message
+
+        msg = deserialize_message(data, _msg_class(self.topics[topic]))
+        return not any(msg.data)
 
     def _pose(self, data: bytes) -> Pose2D:
         from rclpy.serialization import deserialize_message
@@ -307,7 +323,8 @@ class StackRecorder:
                 raise RuntimeError(f"the gait refused {name} = {values[name]!r}: {result.reason}")
 
     def enable(self, on: bool, stop: threading.Event | None = None) -> float:
-        """Start (on) or stop the gait; after a start, its anchor on the stack's clock (s)."""
+        """Start (on) or stop the gait; after a start, its anchor on the stack's clock (s); a
+        stop returns once the recording has taken the gait's safe state."""
         from std_srvs.srv import SetBool
 
         from snake_msgs_py.messages import SERVICE_GAIT_ENABLE
@@ -318,7 +335,12 @@ class StackRecorder:
             answers.append(self.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=on)))
             return bool(answers[-1].success)
 
+        if not on:
+            self.awaiting_safe = {TOPIC_VALVE_STATES, TOPIC_PRESSURE_SETPOINTS}
         self.wait_for(answered, CALL_TIMEOUT_S, f"the gait to {'start' if on else 'stop'}", stop)
+        if not on:  # a busy campaign takes messages late: the trial's are all in before its end
+            self.wait_for(lambda: not self.awaiting_safe, CALL_TIMEOUT_S,
+                          "the gait's safe state in the recording", stop)
         match = re.search(r"anchored at t = ([0-9.eE+-]+) s", str(answers[-1].message))
         return float(match.group(1)) if match else self.now()
 
