@@ -111,14 +111,27 @@ def check_options(args: argparse.Namespace, profile: HardwareProfile) -> tuple[f
     return test_pa, hold
 
 
+#: What rmw reports as the node of an endpoint whose node is not discovered yet.
+UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"
+#: How long the busy check waits for such a node's name before refusing without it.
+NAME_WAIT_S = 2.0
+
+
 def refuse_if_commanded(vc: ValveCheck) -> None:
     """RefusedError if another node publishes commands, or the bridge says it got one lately.
 
     The graph may not show a node discovered late; the bridge's own `command age s` does.
     """
     others = vc.other_command_publishers()
+    # an endpoint can be discovered before its node's name: give discovery a moment to name it
+    deadline = time.monotonic() + NAME_WAIT_S
+    while any(UNKNOWN_NODE_NAME in o for o in others) and time.monotonic() < deadline:
+        time.sleep(0.05)
+        others = vc.other_command_publishers()
     if others:
-        raise RefusedError(f"refused: {', '.join(others)} publish(es) {TOPIC_VALVE_STATES}; stop "
+        named = sorted({o if UNKNOWN_NODE_NAME not in o else "a node not yet named by discovery"
+                        for o in others})
+        raise RefusedError(f"refused: {', '.join(named)} publish(es) {TOPIC_VALVE_STATES}; stop "
                            "the gait (or that node) first: two command sources would fight")
     with vc.latest.lock:
         diag = dict(vc.latest.diagnostics or {})
