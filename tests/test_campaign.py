@@ -5,6 +5,7 @@ package (not the writer)."""
 from __future__ import annotations
 
 import csv
+import itertools
 import os
 import signal
 import subprocess
@@ -213,8 +214,9 @@ def _hardware_args(uno: Any) -> list[str]:
 
 
 #: Two trials of 1.5 s on the robot (three periods of 0.5 s).
+ROBOT_DURATION_S, ROBOT_PERIOD_S = 1.5, 0.5
 ROBOT_PROTOCOL = {"pressures_MPa": [0.5], "directions": ["forward"], "trials": 2,
-                  "duration_s": 1.5, "period": 0.5}
+                  "duration_s": ROBOT_DURATION_S, "period": ROBOT_PERIOD_S}
 
 
 @pytest.mark.firmware
@@ -252,7 +254,15 @@ def test_hardware_campaign_with_the_firmware_in_simavr(ros_env: rosproc.RosEnv,
         bag = read_bag(out / r["bag"])
         assert {"valve_states", "pressure_setpoints", "applied/valve_states",
                 "applied/pressures", "/diagnostics"} <= set(bag), sorted(bag)
-        assert len(bag["valve_states"]) >= 1.5 * 20 * 0.8, len(bag["valve_states"])
+        from rclpy.serialization import deserialize_message
+        from std_msgs.msg import UInt8MultiArray
+
+        # every edge of the trial (6 a period, the gait's own timer: load delays them, never
+        # drops them) is in the bag, and it ends with the stop's safe state
+        data = [d for _, d in bag["valve_states"]]
+        changes = sum(1 for a, b in itertools.pairwise(data) if a != b)
+        assert changes >= EDGES_PER_PERIOD * ROBOT_DURATION_S / ROBOT_PERIOD_S - 1, changes
+        assert not any(deserialize_message(data[-1], UInt8MultiArray).data)
         assert len(bag["applied/valve_states"]) >= 1, bag.keys()
     summary = rows(out / "summary.csv")
     assert summary[0]["n"] == "1" and summary[0]["std_speed_m_s"] == ""

@@ -66,6 +66,9 @@ CLOCK_JUMP_BACK_S = 0.5
 #: On the system clock the edge timer is set this much early and the callback sleeps the rest:
 #: an executor wakes up about a millisecond late, a sleep overshoots by tens of microseconds.
 EDGE_LEAD_S = 0.002
+#: On the way out, how long the safe state may take to be acknowledged by every subscriber
+#: (a loaded machine's took over 1 s); the bridge's and simulation's watchdogs stand behind it.
+EXIT_ACK_TIMEOUT_S = 3.0
 
 
 #: The parameters the gait checks itself (check_gait_values) and can change at run time.
@@ -394,7 +397,9 @@ class GaitNode(StackNode):
         """The last messages out are the safe state, delivered before the process ends."""
         self._send_safe_state()
         for pub in (self._valves_pub, self._pressures_pub):
-            pub.wait_for_all_acked(Duration(seconds=1.0))
+            if not pub.wait_for_all_acked(Duration(seconds=EXIT_ACK_TIMEOUT_S)):
+                logger(self).warn(f"{pub.topic_name}: the safe state was not acknowledged by "
+                                  f"every subscriber within {EXIT_ACK_TIMEOUT_S:g} s")
 
 
 def main(argv: list[str] | None = None) -> int:
