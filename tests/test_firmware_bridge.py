@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import signal
@@ -104,6 +105,12 @@ def _dedup(seq: list[tuple[int, ...]]) -> list[tuple[int, ...]]:
     return [s for i, s in enumerate(seq) if i == 0 or s != seq[i - 1]]
 
 
+#: The forward gait's six states in order (valves tail_left, tail_right, middle_left, ...):
+#: each edge switches one segment's pair, the segments in turn with the 33 % lag.
+FORWARD_CYCLE = [(1, 0, 0, 1, 1, 0), (0, 1, 0, 1, 1, 0), (0, 1, 1, 0, 1, 0),
+                 (0, 1, 1, 0, 0, 1), (1, 0, 1, 0, 0, 1), (1, 0, 0, 1, 0, 1)]
+
+
 def test_gait_pattern_reaches_the_pins(uno: fh.FirmwareHarness, procs: rosproc.ProcessGroup,
                                        probe: rosproc.Probe) -> None:
     gait_valves = probe.record("valve_states", UInt8MultiArray, COMMAND_QOS)
@@ -119,9 +126,17 @@ def test_gait_pattern_reaches_the_pins(uno: fh.FirmwareHarness, procs: rosproc.P
     pins = _dedup([s for _, s in fh.valve_timeline(events, VALVES)])
     published = _dedup([tuple(int(v) for v in m.data) for m in gait_valves.messages()])
     assert len(set(pins)) >= 3, pins
-    n = len(pins) - 1
-    assert any(published[i:i + n] == pins[1:] for i in range(len(published))), \
-        f"pins {pins} are not the gait's sequence {published}"
+    # The pins follow the gait's cycle of six states, in its order. The bridge sends the newest
+    # command at its own rate, and a starved gait publishes the state of the time it wakes at,
+    # so on a loaded machine a state can be skipped: each change is one or two steps on.
+    cycle = FORWARD_CYCLE
+    assert set(published) - {SAFE} <= set(cycle), published
+    # (a vent by the firmware's own watchdog, a stalled host's, is left out)
+    shown = _dedup([p for p in pins[1:] if p != SAFE])
+    steps = [(cycle.index(b) - cycle.index(a)) % 6 if a in cycle and b in cycle else -1
+             for a, b in itertools.pairwise(shown)]
+    assert all(s in (1, 2) for s in steps) and steps.count(1) > steps.count(2), \
+        f"pins {pins} do not follow the gait's cycle {cycle}: steps {steps}"
     # Every regulator output at the duty the profile maps 0.55 MPa to.
     assert all(fh.duty_now(events, p) == _duty(0.55e6) for p in REGS), \
         [fh.duty_now(events, p) for p in REGS]

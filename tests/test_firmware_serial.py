@@ -223,6 +223,9 @@ def test_hardware_watchdog_resets_a_hung_loop(tmp_path: Path) -> None:
             t_hang = max(e.t_ns for e in events if e.kind == "delim" and e.t_ns < t_safe)
             # WDTO_120MS nominal; the AVR's watchdog oscillator allows about +-10 %.
             assert 100e6 <= t_safe - t_hang <= 150e6, (t_safe - t_hang) / 1e6
+            # the harness prints the reset after the pins it dropped: wait for its line too
+            events = sim.wait_until(lambda ev: any(e.kind == "reset" and e.t_ns > t_hang
+                                                   for e in ev), 5.0, "the reset's report")
             assert any(e.kind == "reset" and t_hang < e.t_ns <= t_safe + 1e6 for e in events)
             client.wait_frame(
                 lambda f: sum(isinstance(g, P.ReadyFrame) for g in client.frames) > readies,
