@@ -17,11 +17,22 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
 FIRMWARE_DIR = REPO / "firmware"
 BUILD = FIRMWARE_DIR / "build"
 ELF = BUILD / "snake_firmware.elf"
 HARNESS = BUILD / "fil_harness"
+
+
+def skip_without_toolchain(who: str = "firmware tests") -> None:
+    """Skip the calling module (or test) where the firmware cannot be built and run; with CI
+    set, tests/conftest.py reports that skip as a failure naming the reason."""
+    missing = toolchain_missing()
+    if missing is not None:
+        pytest.skip(f"{who} need the AVR toolchain and libsimavr: {missing}",
+                    allow_module_level=True)
 
 
 def toolchain_missing() -> str | None:

@@ -198,11 +198,7 @@ def test_sigint_then_resume_runs_only_the_rest(ros_env: rosproc.RosEnv, tmp_path
 def _with_firmware(tmp_path: Path) -> Any:
     from tests import firmware_harness as fh
 
-    missing = fh.toolchain_missing()
-    if missing:
-        if os.environ.get("CI"):
-            pytest.fail(missing)
-        pytest.skip(missing)
+    fh.skip_without_toolchain("the --hardware campaign tests")
     elf, harness = fh.build()
     return fh.FirmwareHarness(elf, harness, tmp_path / "ttyUNO", realtime=True).start()
 

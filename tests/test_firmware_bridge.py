@@ -20,10 +20,7 @@ from tests import firmware_harness as fh
 from tests import rosproc
 
 pytestmark = [pytest.mark.firmware, pytest.mark.ros]
-_missing = fh.toolchain_missing()
-if _missing:
-    pytest.skip(f"firmware tests need the AVR toolchain and libsimavr: {_missing}",
-                allow_module_level=True)
+fh.skip_without_toolchain()
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray  # noqa: E402

@@ -23,10 +23,7 @@ from tests import firmware_harness as fh
 from tests.rosproc import wait_for
 
 pytestmark = pytest.mark.firmware
-_missing = fh.toolchain_missing()
-if _missing:
-    pytest.skip(f"firmware tests need the AVR toolchain and libsimavr: {_missing}",
-                allow_module_level=True)
+fh.skip_without_toolchain()
 
 VALVES = hardware_profile.load().valve_pins
 

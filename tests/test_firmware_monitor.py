@@ -9,7 +9,6 @@ each STATUS's readings are checked against them at the STATUS's own `uptime_ms`.
 from __future__ import annotations
 
 import math
-import os
 import struct
 import subprocess
 import threading
@@ -23,12 +22,7 @@ from snake_control.hardware import protocol as P  # noqa: N812 - short name for 
 from tests import firmware_harness as fh
 
 pytestmark = pytest.mark.firmware
-_missing = fh.toolchain_missing()
-if _missing:
-    _why = f"firmware tests need the AVR toolchain and libsimavr: {_missing}"
-    if os.environ.get("CI"):  # CI installs the toolchain: a broken CI, not a skip
-        pytest.fail(_why, pytrace=False)
-    pytest.skip(_why, allow_module_level=True)
+fh.skip_without_toolchain()
 
 PROFILE = hardware_profile.load()
 REG_PINS = PROFILE.regulator_pins

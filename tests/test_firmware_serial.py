@@ -6,7 +6,6 @@ duty reports with simulated timestamps.
 
 from __future__ import annotations
 
-import os
 import random
 import struct
 from collections.abc import Iterator
@@ -19,12 +18,7 @@ from snake_control.hardware import protocol as P  # noqa: N812 - short name for 
 from tests import firmware_harness as fh
 
 pytestmark = pytest.mark.firmware
-_missing = fh.toolchain_missing()
-if _missing:
-    _why = f"firmware tests need the AVR toolchain and libsimavr: {_missing}"
-    if os.environ.get("CI"):  # CI installs the toolchain: a broken CI, not a skip
-        pytest.fail(_why, pytrace=False)
-    pytest.skip(_why, allow_module_level=True)
+fh.skip_without_toolchain()
 
 PROFILE = hardware_profile.load()
 VALVE_PINS = PROFILE.valve_pins

@@ -5,7 +5,6 @@ simulated ITV regulators (first-order lag) -> their 1-5 V monitor outputs -> the
 
 from __future__ import annotations
 
-import os
 import re
 from collections.abc import Iterator
 from pathlib import Path
@@ -26,12 +25,7 @@ from tests import firmware_harness as fh
 from tests import rosproc
 
 pytestmark = [pytest.mark.firmware, pytest.mark.ros]
-_missing = fh.toolchain_missing()
-if _missing:
-    _why = f"firmware tests need the AVR toolchain and libsimavr: {_missing}"
-    if os.environ.get("CI"):  # CI installs the toolchain: a broken CI, not a skip
-        pytest.fail(_why, pytrace=False)
-    pytest.skip(_why, allow_module_level=True)
+fh.skip_without_toolchain()
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402

@@ -5,7 +5,6 @@ the gait runs.
 
 from __future__ import annotations
 
-import os
 import re
 import sys
 from pathlib import Path
@@ -17,12 +16,7 @@ from tests import firmware_harness as fh
 from tests import rosproc
 
 pytestmark = [pytest.mark.firmware, pytest.mark.ros]
-_missing = fh.toolchain_missing()
-if _missing:
-    _why = f"valve_check's tests need the AVR toolchain and libsimavr: {_missing}"
-    if os.environ.get("CI"):  # CI installs the toolchain: a broken CI, not a skip
-        pytest.fail(_why, pytrace=False)
-    pytest.skip(_why, allow_module_level=True)
+fh.skip_without_toolchain("valve_check's tests")
 
 from std_msgs.msg import UInt8MultiArray  # noqa: E402
 

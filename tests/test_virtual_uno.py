@@ -25,12 +25,7 @@ from snake_control.hardware import protocol as P  # noqa: N812 - short name for 
 from tests import firmware_harness as fh
 
 pytestmark = pytest.mark.firmware
-_missing = fh.toolchain_missing()
-if _missing:
-    _why = f"the virtual Uno needs the AVR toolchain and libsimavr: {_missing}"
-    if os.environ.get("CI"):  # CI installs the toolchain: a broken CI, not a skip
-        pytest.fail(_why, pytrace=False)
-    pytest.skip(_why, allow_module_level=True)
+fh.skip_without_toolchain("the virtual Uno's tests")
 
 REPO = Path(__file__).resolve().parents[1]
 PROFILE = hardware_profile.load()
