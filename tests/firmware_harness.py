@@ -83,6 +83,9 @@ class FirmwareHarness:
     harness: Path
     link: Path
     realtime: bool = True
+    #: Hold simulated time while the host is silent (fil_harness.c --host-paced): for tests
+    #: whose host is a thread of the loaded test process and whose subject is not the watchdog.
+    host_paced: bool = False
     wall: bool = False
     #: The simulated regulators (fil_harness.c): time constant, full scale, monitor range, and the
     #: simulated second from which the air supply is lost (None: never).
@@ -105,6 +108,8 @@ class FirmwareHarness:
         args = [str(self.harness), str(self.elf), "--link", str(self.link)]
         if self.realtime:
             args.append("--realtime")
+        if self.host_paced:
+            args.append("--host-paced")
         if self.wall:
             args.append("--wall")
         if self.tau_s is not None:

@@ -284,13 +284,16 @@ def _itv2010_refuses(uno: fh.FirmwareHarness, procs: rosproc.ProcessGroup, probe
     bridge = _bridge(procs, uno.link, f"hardware_profile:={CONFIG / 'hardware_itv2010.yaml'}")
     cmd = Commander(probe)
     pattern = (1, 0, 0, 0, 0, 1)
+    refusal = "0 to 100000 Pa (SMC ITV2010-312L"
+    # Repeated at 20 Hz until the bridge has refused it: a bridge still starting (or starved)
+    # takes only the newest messages, and 0.4 MPa must have been one of them.
     cmd.set(valves_to_msg(pattern), pressures_to_msg([0.4e6] * 3))
+    rosproc.wait_for(lambda: refusal in bridge.stderr(), 30.0, "the bridge's refusal of 0.4 MPa")
     cmd.set(valves_to_msg(pattern), pressures_to_msg([0.05e6] * 3))
     duty = P.duty_of_signal(itv2010.to_signal(0.05e6))
     events = uno.wait_until(_has(pattern, (duty,) * 3), 15.0, "0.05 MPa through the ITV2010 map")
     for pin in REGS:
         assert {e.value for e in events if e.kind == "duty" and e.pin == pin} <= {0, duty}
-    assert "0 to 100000 Pa (SMC ITV2010-312L" in bridge.stderr()
 
 
 def test_bad_profile_stops_the_bridge_with_a_clear_error(tmp_path: Path,

@@ -12,6 +12,7 @@ import math
 import struct
 import subprocess
 import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -39,9 +40,13 @@ def built() -> tuple[Path, Path]:
 
 
 def _harness(built: tuple[Path, Path], tmp_path: Path, realtime: bool = True,
-             supply_loss_at_s: float | None = None) -> fh.FirmwareHarness:
+             supply_loss_at_s: float | None = None, host_paced: bool = True
+             ) -> fh.FirmwareHarness:
+    """Host-paced unless the watchdog is the subject: these tests' host is a thread of the
+    test process, and a stall of it would let the 250 ms watchdog vent mid-measurement."""
     elf, harness = built
     return fh.FirmwareHarness(elf, harness, tmp_path / "uno", realtime=realtime,
+                              host_paced=host_paced,
                               tau_s=PROFILE.time_constant_s, full_scale_pa=PROFILE.full_scale_pa,
                               monitor_v=(PROFILE.monitor_min_v, PROFILE.monitor_max_v),
                               supply_loss_at_s=supply_loss_at_s)
@@ -194,7 +199,7 @@ def test_a_lost_supply_drops_the_readings_whatever_is_commanded(built: tuple[Pat
 def test_clamped_survives_the_command_watchdog(built: tuple[Path, Path], tmp_path: Path) -> None:
     """CLAMPED means 'the last COMMAND exceeded max_signal' (PROTOCOL.md): a watchdog trip
     does not change which command was last; the next unclamped COMMAND clears it."""
-    with _harness(built, tmp_path, realtime=False) as sim:
+    with _harness(built, tmp_path, realtime=False, host_paced=False) as sim:
         client = fh.RawClient(sim.link)
         try:
             client.handshake()
@@ -217,7 +222,8 @@ def test_pwm_shows_only_commanded_duties(built: tuple[Path, Path], tmp_path: Pat
     """Leaving 0 (or 255) a channel goes straight to the new duty: no stale compare value,
     not even for a few instructions (the harness reads the duty after every timer write)."""
     duties = [112, 0, 16, 0, 255, 40, 255, 0, 200]
-    # Real time: the commands come one by one, each well inside the 250 ms command watchdog.
+    # Real time and host-paced: the commands come one by one, and the 250 ms command watchdog
+    # never vents between them however long the test process takes to send the next.
     with _harness(built, tmp_path) as sim:
         client = fh.RawClient(sim.link)
         try:
@@ -281,6 +287,43 @@ def test_receive_ring_holds_exactly_128_bytes(tmp_path: Path, extra: int, overru
     assert (end.crc_errors, end.framing_errors, end.rejected) == (0, 0, 0), end
     expected_good = 9 + 2 if extra == 0 else 8 + 1
     assert end.good_frames - hellos == expected_good, end
+
+
+@pytest.mark.parametrize("host_paced", [True, False])
+def test_a_host_paced_harness_holds_simulated_time_while_the_host_is_silent(
+        built: tuple[Path, Path], tmp_path: Path, host_paced: bool) -> None:
+    """What the host-paced tests above stand on (fil_harness.c --host-paced): a host silent for
+    a second holds simulated time 200 ms after its last byte, so the 250 ms watchdog does not
+    vent; without the option the same silence trips it."""
+    pattern = (1, 0, 0, 1, 1, 0)
+    with _harness(built, tmp_path, host_paced=host_paced) as sim:
+        client = fh.RawClient(sim.link)
+        try:
+            client.handshake()
+            client.write(P.encode(P.CommandFrame(1, pattern, (0, 0, 0))))
+            _wait_ack(client, 1)
+            if host_paced:
+                time.sleep(1.0)  # the stimulus: a host that says nothing for a second
+            else:
+                client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and f.ack_seq == 1
+                                  and f.watchdog_tripped, 10.0, "the watchdog's vent")
+            client.write(P.encode(P.CommandFrame(2, pattern, (0, 0, 0))))
+            _wait_ack(client, 2)
+        finally:
+            client.close()
+        events = sim.snapshot()
+    first, second = [e.t_ns for e in events if e.kind == "delim"][-2:]  # the two commands' ends
+    line = fh.valve_timeline(events, PROFILE.valve_pins)
+    start = next(k for k, (_, state) in enumerate(line) if state == pattern)
+    vented = any(state == (0,) * 6 for _, state in line[start:])
+    # (Until its first command the firmware reports the watchdog tripped: the boot state.)
+    tripped = any(s.ack_seq == 1 and s.watchdog_tripped for s in _statuses(client))
+    if host_paced:
+        assert 195_000_000 <= second - first < 250_000_000, second - first
+        assert not tripped and not vented, line
+    else:
+        assert second - first >= 250_000_000, second - first
+        assert tripped and vented, line
 
 
 @pytest.mark.parametrize(("args", "message"), [

@@ -197,9 +197,10 @@ def test_hardware_watchdog_resets_a_hung_loop(tmp_path: Path) -> None:
     """A test build hangs its loop on frame type 0x7E; the AVR watchdog must reset the chip,
     which drops every output (pins become inputs) and announces READY again."""
     elf, harness = fh.build(test_hooks=True)
-    # Real time: free-running, a host slowed by a loaded machine lets the command watchdog (not
-    # the hardware one) vent first. The times asserted are simulated either way.
-    with fh.FirmwareHarness(elf, harness, tmp_path / "uno", realtime=True) as sim:
+    # Real time and host-paced: a host slowed by a loaded machine would otherwise let the
+    # command watchdog (not the hardware one) vent first. The times asserted are simulated.
+    with fh.FirmwareHarness(elf, harness, tmp_path / "uno", realtime=True,
+                            host_paced=True) as sim:
         client = fh.RawClient(sim.link)
         try:
             first = client.handshake()

@@ -19,9 +19,18 @@
  *                                   (for latency against host timestamps)
  *   exit <reason>                   on the way out
  *
- * Usage: fil_harness FIRMWARE.elf [--realtime] [--wall] [--quiet] [--link PATH]
+ * Usage: fil_harness FIRMWARE.elf [--realtime] [--host-paced] [--wall] [--quiet] [--link PATH]
  *            [--tau S] [--full-scale-pa PA] [--monitor-v LO,HI] [--supply-loss-at S]
- *   --realtime  throttle simulated time to the wall clock (for anything paced by the host clock)
+ *   --realtime  throttle simulated time to the wall clock (for anything paced by the host clock).
+ *               Simulated time never runs ahead to catch up: if the harness itself was not
+ *               scheduled, that wall time is lost, not run at once (running it at once would
+ *               deliver the host's frames of that time in a burst and then leave the firmware's
+ *               watchdog a gap the host never left).
+ *   --host-paced  simulated time also stands still while the host has sent nothing for 200 ms
+ *               of it (HOST_SILENCE_NS), until its next byte: a stalled host never trips the
+ *               firmware's 250 ms command watchdog, and the 120 ms hardware watchdog still
+ *               fires. For tests whose subject is not the command watchdog, on a loaded
+ *               machine; a real board, and the virtual Uno, run on.
  *   --link PATH make PATH a symlink to the pty slave (a stable port name across restarts);
  *               removed on SIGTERM/SIGINT.
  *   --quiet     print only the pty and exit lines (for a long-running virtual board)
@@ -113,6 +122,11 @@ static double reported[3] = {-1, -1, -1};
 static uint64_t next_report_ns;
 
 enum { STEP_US = 50 };
+/* --realtime: how far simulated time may fall behind the wall clock and still catch up. */
+static const uint64_t CATCH_UP_MAX_NS = 10000000ull;
+/* --host-paced: host silence (simulated) after which simulated time waits for the host;
+ * between the hardware watchdog's 120 ms (+10 %) and the command watchdog's 250 ms. */
+static const uint64_t HOST_SILENCE_NS = 200000000ull;
 /* simavr 1.6 converts mV * 1023 / AVCC where the chip converts V * 1024 / AVCC (datasheet):
  * the monitor voltage goes in scaled by 1024 / 1023, so the firmware reads the chip's count. */
 static const double ADC_SCALE = 1024.0 / 1023.0, AVCC_MV = 5000.0;
@@ -250,6 +264,15 @@ static void wrap_timer_writes(void) {
     }
 }
 
+/* --host-paced: simulated time of the newest host byte handed to the UART (which receives it
+ * at the baud rate; its queue of at most 64 bytes is read within 6 ms). */
+static uint64_t last_input_ns;
+
+static void on_uart_input(struct avr_irq_t *irq, uint32_t value, void *param) {
+    (void)irq; (void)value; (void)param;
+    last_input_ns = now_ns();
+}
+
 static void on_signal(int sig) { (void)sig; stop_requested = 1; }
 
 static void make_link(const char *link, const char *target) {
@@ -271,8 +294,8 @@ static void remove_link(const char *link, const char *target) {
 }
 
 static const char USAGE[] =
-    "usage: %s FIRMWARE.elf [--realtime] [--wall] [--quiet] [--link PATH] [--tau S]\n"
-    "       [--full-scale-pa PA] [--monitor-v LO,HI] [--supply-loss-at S]\n";
+    "usage: %s FIRMWARE.elf [--realtime] [--host-paced] [--wall] [--quiet] [--link PATH]\n"
+    "       [--tau S] [--full-scale-pa PA] [--monitor-v LO,HI] [--supply-loss-at S]\n";
 
 /* A number from argv, or exit 2 with one line naming the option, the value and the range. */
 static double number_arg(const char *option, const char *text, double lo, double hi) {
@@ -288,10 +311,11 @@ static double number_arg(const char *option, const char *text, double lo, double
 
 int main(int argc, char **argv) {
     const char *elf = NULL, *link = NULL;
-    int realtime = 0;
+    int realtime = 0, host_paced = 0;
     for (int i = 1; i < argc; i++) {
         const char *value = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(argv[i], "--realtime")) realtime = 1;
+        else if (!strcmp(argv[i], "--host-paced")) host_paced = 1;
         else if (!strcmp(argv[i], "--wall")) report_wall = 1;
         else if (!strcmp(argv[i], "--quiet")) quiet = 1;
         else if (!strcmp(argv[i], "--link") && value) link = argv[++i];
@@ -355,6 +379,8 @@ int main(int argc, char **argv) {
 
     uart_pty_init(avr, &uart);
     uart_pty_connect(&uart, '0');
+    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT),
+                            on_uart_input, NULL);
 
     for (int i = 0; i < 3; i++) {
         avr_irq_t *base = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(ports[i].name), 0);
@@ -389,6 +415,18 @@ int main(int argc, char **argv) {
                 for (int i = 0; i < 6; i++) pwms[i].last = -1;
                 avr_cycle_timer_register_usec(avr, 50, sample_pwm, NULL);
             }
+            /* uart_pty's fifos: `out` holds the host's bytes not yet handed to the UART (the
+             * UART takes them when it has room, while instructions run), `in` the firmware's
+             * bytes not yet written to the host. */
+            if (host_paced && uart_pty_fifo_isempty(&uart.pty.out)
+                    && now_ns() - last_input_ns > HOST_SILENCE_NS) {
+                /* The host is silent: hold simulated time until its next byte. */
+                uint64_t w = wall_ns();
+                usleep(200);
+                wall0 += wall_ns() - w;
+                n--;
+                continue;
+            }
             if (uart_pty_fifo_get_read_size(&uart.pty.in) > 256) {
                 uint64_t w = wall_ns();
                 if (!stall_since) stall_since = w;
@@ -409,6 +447,8 @@ int main(int argc, char **argv) {
                     struct timespec ts = {(time_t)(ahead / 1000000000ull),
                                           (long)(ahead % 1000000000ull)};
                     nanosleep(&ts, NULL);
+                } else if (wall > sim + CATCH_UP_MAX_NS) {
+                    wall0 += wall - sim - CATCH_UP_MAX_NS;  /* not scheduled: that time is lost */
                 }
             }
         }
