@@ -34,7 +34,7 @@ from snake_sim.params import (
     ParameterError,
     Range,
     RobotParams,
-    check_study_variable,
+    check_study_ranges,
     study_value,
     with_study_values,
 )
@@ -235,14 +235,10 @@ def check_request(conditions: Sequence[Condition], names: Sequence[str],
     """Refuse, before any run, what cannot be fitted (one line each)."""
     if not names:
         raise FitError("--fit: name at least one parameter, e.g. --fit k_A,mu_tb")
-    for name in names:
-        try:
-            check_study_variable(name)
-        except ParameterError as err:
-            raise FitError(f"--fit: {err}") from None
-        if name not in ranges:
-            raise FitError(f"--fit: {name!r} has no physical range; give it one under "
-                           "ranges: in the parameter file")
+    try:
+        check_study_ranges(names, ranges, "under ranges: in the parameter file")
+    except ParameterError as err:
+        raise FitError(f"--fit: {err}") from None
     duplicates = sorted({n for n in names if list(names).count(n) > 1})
     if duplicates:
         raise FitError(f"--fit: {', '.join(duplicates)} named more than once")

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -209,6 +209,17 @@ def with_study_values(params: RobotParams, values: Mapping[str, float]) -> Robot
 def check_study_variable(name: str) -> None:
     if name not in STUDY_VARIABLES:
         raise ParameterError(f"unknown parameter {name!r}; allowed: {', '.join(STUDY_VARIABLES)}")
+
+
+def check_study_ranges(names: Sequence[str], ranges: Mapping[str, Range], how: str) -> None:
+    """Every name is a study variable with a physical range (what fits and sensitivity studies
+    need); ParameterError naming the first that is not. `how`: where to give a range, with
+    `{name}` for the name."""
+    for name in names:
+        check_study_variable(name)
+        if name not in ranges:
+            raise ParameterError(f"{name!r} has no physical range; give it one "
+                                 + how.format(name=name))
 
 
 def ranges_from_mapping(data: Any, source: str = "ranges") -> dict[str, Range]:

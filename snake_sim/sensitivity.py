@@ -30,7 +30,7 @@ from snake_sim.params import (
     ParameterError,
     Range,
     RobotParams,
-    check_study_variable,
+    check_study_ranges,
     with_study_values,
 )
 from snake_sim.runs import LEVEL_UNITS, RunSpec, run_speed
@@ -94,14 +94,11 @@ class SensitivityResult:
 
 
 def build_problem(names: Sequence[str], ranges: dict[str, Range]) -> dict[str, Any]:
-    for name in names:
-        try:
-            check_study_variable(name)
-        except ParameterError as err:
-            raise SensitivityError(f"--vary: {err}") from None
-        if name not in ranges:
-            raise SensitivityError(f"--vary: {name!r} has no physical range; give one with "
-                                   f"--range {name}=LOW:HIGH or under ranges: in the file")
+    try:
+        check_study_ranges(names, ranges,
+                           "with --range {name}=LOW:HIGH or under ranges: in the file")
+    except ParameterError as err:
+        raise SensitivityError(f"--vary: {err}") from None
     if len(set(names)) != len(names) or len(names) < 2:
         raise SensitivityError("--vary: name at least two different parameters")
     bounds = [[math.log10(ranges[n].low), math.log10(ranges[n].high)] if ranges[n].log

@@ -6,23 +6,19 @@ them over as plain arrays for snake_control.bringup.report, plot and csv_file.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.signals import SignalHandlerOptions
 
 from snake_control.bringup.processes import Child
 from snake_control.bringup.report import Recording
+from snake_control.nodes.threaded_node import ThreadedNode
 from snake_msgs_py.contract import (
     TOPIC_LINK_POSES,
     TOPIC_ODOM,
@@ -39,31 +35,19 @@ def _seconds(stamp: Any) -> float:
     return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
 
 
-class Recorder:
+class Recorder(ThreadedNode):
     """The bringup node, spun in a thread of its own, in a context of its own."""
 
     def __init__(self, ros_args: list[str], children: Sequence[Child] = ()) -> None:
         """`children`: checked while waiting, so an early exit is reported at once."""
-        self.context = Context()
-        rclpy.init(args=["snake-bringup", *ros_args], context=self.context,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("bringup", context=self.context,
-                                      start_parameter_services=False)
+        super().__init__("snake-bringup", "bringup", ros_args, parameter_services=False)
         self.children = list(children)
         self.lock = threading.Lock()
         self.odom: list[tuple[float, float, float]] = []
         self.poses: list[tuple[float, np.ndarray]] = []
         self.node.create_subscription(Odometry, TOPIC_ODOM, self._on_odom, STATE_QOS)
         self.node.create_subscription(PoseArray, TOPIC_LINK_POSES, self._on_poses, STATE_QOS)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        with contextlib.suppress(Exception):
-            while self.context.ok():
-                self.executor.spin_once(timeout_sec=0.05)
+        self.start_spinning()
 
     def _on_odom(self, msg: Any) -> None:
         p = msg.pose.pose.position
@@ -87,15 +71,12 @@ class Recorder:
         with self.lock:
             return self.odom[-1][0] if self.odom else -math.inf
 
-    def wait_for(self, pred: Callable[[], bool], timeout: float, what: str) -> None:
-        """Poll `pred`; RuntimeError at once if a child exits, TimeoutError after `timeout`."""
-        deadline = time.monotonic() + timeout
-        while not pred():
-            for child in self.children:
-                child.check_alive()
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"{what} within {timeout:g} s")
-            time.sleep(0.02)
+    def check(self) -> None:
+        for child in self.children:
+            child.check_alive()  # RuntimeError at once, naming the child that exited
+
+    def timeout_error(self, what: str, timeout: float) -> Exception:
+        return TimeoutError(f"{what} within {timeout:g} s")
 
     def gait_follows_clock(self) -> bool:
         """Whether the gait node (in our namespace) subscribes to /clock."""
@@ -113,17 +94,6 @@ class Recorder:
             self.wait_for(lambda: self.gait_follows_clock() and bool(self.odom),
                           timeout, "the gait did not subscribe to the simulation's /clock")
 
-    def call(self, service: str, srv_type: Any, request: Any, timeout: float) -> Any:
-        client = self.node.create_client(srv_type, service)
-        if not client.wait_for_service(timeout_sec=timeout):
-            raise TimeoutError(f"service {service} did not appear within {timeout:g} s")
-        try:
-            future = client.call_async(request)
-            self.wait_for(future.done, timeout, f"no answer from {service}")
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
-
     def enable(self, on: bool, timeout: float) -> str:
         """Start or stop the gait; its answer's message."""
         from std_srvs.srv import SetBool
@@ -133,8 +103,7 @@ class Recorder:
             res = self.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=on), timeout)
             if res.success or time.monotonic() > deadline:
                 return str(res.message)
-            for child in self.children:
-                child.check_alive()
+            self.check()
             time.sleep(0.05)  # poll interval
 
     def gait_parameters(self, timeout: float) -> dict[str, float]:
@@ -145,11 +114,3 @@ class Recorder:
         res = self.call(f"{GAIT_NODE}/get_parameters", GetParameters,
                         GetParameters.Request(names=names), timeout)
         return {n: float(v.double_value) for n, v in zip(names, res.values, strict=True)}
-
-    def close(self) -> None:
-        with contextlib.suppress(Exception):
-            rclpy.shutdown(context=self.context)
-        self.thread.join(timeout=2)
-        with contextlib.suppress(Exception):
-            self.executor.shutdown(timeout_sec=1)
-            self.node.destroy_node()

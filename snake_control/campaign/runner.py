@@ -55,6 +55,7 @@ from snake_control.campaign.results import (
     write_trials,
 )
 from snake_control.campaign.speed import Pose2D, trial_speed, yaw_from_quaternion
+from snake_control.nodes.threaded_node import ThreadedNode
 from snake_msgs_py.contract import (
     TOPIC_GAIT_NEXT_EVENT,
     TOPIC_PRESSURE_SETPOINTS,
@@ -128,30 +129,21 @@ def _stamp_s(stamp: Any) -> float:
 # --- the campaign's node in one stack's domain -----------------------------------------------
 
 
-class StackRecorder:
+class StackRecorder(ThreadedNode):
     """The campaign's node in one domain: raw subscriptions into the trial's bag, the poses for
     the speed, and the calls to the gait and the simulation."""
 
     def __init__(self, domain_id: int, ros_args: Sequence[str], sim: bool,
                  topics: dict[str, str], tracker_topic: str,
                  children: Sequence[Child]) -> None:
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.parameter import Parameter
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-        from rclpy.signals import SignalHandlerOptions
 
         from snake_msgs_py.messages import COMMAND_QOS
 
+        super().__init__("snake-campaign", "campaign", ros_args, domain_id=domain_id,
+                         use_sim_time=sim, parameter_services=False)
         self.sim = sim
         self.children = list(children)
-        self.context = Context()
-        rclpy.init(args=["snake-campaign", *ros_args], context=self.context,
-                   domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node(
-            "campaign", context=self.context, start_parameter_services=False,
-            parameter_overrides=[Parameter("use_sim_time", value=sim)])
         self.lock = threading.Lock()
         self.topics = dict(topics)
         self.pose_topic = "odom" if sim else tracker_topic
@@ -173,10 +165,7 @@ class StackRecorder:
                                        history=HistoryPolicy.KEEP_LAST, depth=RECORDER_DEPTH)
         for topic, msgtype in topics.items():
             self._subscribe(topic, msgtype, self._qos)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
+        self.start_spinning()
 
     def _subscribe(self, topic: str, msgtype: str, qos: Any) -> None:
         def on_raw(data: bytes) -> None:
@@ -202,11 +191,6 @@ class StackRecorder:
         self.wait_for(lambda: self.latest_pose_t > -math.inf, timeout,
                       f"a first pose on tracker_topic {topic}")
         return types[0]
-
-    def _spin(self) -> None:
-        with contextlib.suppress(Exception):
-            while self.context.ok():
-                self.executor.spin_once(timeout_sec=0.05)
 
     def _on_raw(self, topic: str, data: bytes) -> None:
         t_ns = int(self.node.get_clock().now().nanoseconds)
@@ -265,19 +249,22 @@ class StackRecorder:
 
     # --- waiting and calling ------------------------------------------------------------------
 
+    def check(self) -> None:
+        for child in self.children:
+            child.check_alive()  # RuntimeError naming the child that exited
+
     def wait_for(self, pred: Callable[[], bool], timeout: float, what: str,
                  stop: threading.Event | None = None) -> None:
         """Poll `pred`: RuntimeError if a child exits, TimeoutError after `timeout` wall s,
         TrialInterruptedError once `stop` is set."""
-        deadline = time.monotonic() + timeout
-        while not pred():
-            for child in self.children:
-                child.check_alive()
+        def done_or_stopped() -> bool:
+            if pred():
+                return True
             if stop is not None and stop.is_set():
                 raise TrialInterruptedError(what)
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"{what}: not within {timeout:g} s")
-            time.sleep(POLL_S)
+            return False
+
+        super().wait_for(done_or_stopped, timeout, what)
 
     def wait_for_stack(self, timeout: float) -> None:
         n = self.node
@@ -298,18 +285,6 @@ class StackRecorder:
                           and self.now() > -math.inf, timeout,
                           "the gait did not subscribe to the simulation's /clock")
 
-    def call(self, service: str, srv_type: Any, request: Any,
-             timeout: float = CALL_TIMEOUT_S) -> Any:
-        client = self.node.create_client(srv_type, service)
-        try:
-            if not client.wait_for_service(timeout_sec=timeout):
-                raise TimeoutError(f"service {service} did not appear within {timeout:g} s")
-            future = client.call_async(request)
-            self.wait_for(future.done, timeout, f"no answer from {service}")
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
-
     def set_gait(self, values: dict[str, Any]) -> None:
         """Set gait parameters (the gait is stopped: they hold from its next start)."""
         from rcl_interfaces.srv import SetParameters
@@ -317,7 +292,7 @@ class StackRecorder:
 
         req = SetParameters.Request()
         req.parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
-        res = self.call(f"{GAIT_NODE}/set_parameters", SetParameters, req)
+        res = self.call(f"{GAIT_NODE}/set_parameters", SetParameters, req, CALL_TIMEOUT_S)
         for name, result in zip(values, res.results, strict=True):
             if not result.successful:
                 raise RuntimeError(f"the gait refused {name} = {values[name]!r}: {result.reason}")
@@ -332,7 +307,8 @@ class StackRecorder:
         answers: list[Any] = []
 
         def answered() -> bool:  # in sim time refused until the gait's first /clock: again
-            answers.append(self.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=on)))
+            answers.append(self.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=on),
+                                     CALL_TIMEOUT_S))
             return bool(answers[-1].success)
 
         if not on:
@@ -352,7 +328,8 @@ class StackRecorder:
         answers: list[Any] = []
 
         def done() -> bool:
-            answers.append(self.call(SERVICE_SIM_RESET, Trigger, Trigger.Request()))
+            answers.append(self.call(SERVICE_SIM_RESET, Trigger, Trigger.Request(),
+                                     CALL_TIMEOUT_S))
             return bool(answers[-1].success)
 
         try:
@@ -362,15 +339,6 @@ class StackRecorder:
         match = re.search(r"reset at t = ([0-9.eE+-]+) s", str(answers[-1].message))
         return float(match.group(1)) if match else math.nan
 
-    def close(self) -> None:
-        import rclpy
-
-        with contextlib.suppress(Exception):
-            rclpy.shutdown(context=self.context)
-        self.thread.join(timeout=2)
-        with contextlib.suppress(Exception):
-            self.executor.shutdown(timeout_sec=1)
-            self.node.destroy_node()
 
 
 # --- the operator, on the robot ------------------------------------------------------------------

@@ -27,7 +27,6 @@ bridge's if it runs another), `--discovery-timeout s` (default 60).
 from __future__ import annotations
 
 import argparse
-import contextlib
 import sys
 import threading
 import time
@@ -39,6 +38,7 @@ from snake_control.hardware import profile as hardware_profile
 from snake_control.hardware.commissioning import Step, judge_regulator, plan
 from snake_control.hardware.pressure_monitor import GRACE_S
 from snake_control.hardware.profile import HardwareProfile, ProfileError
+from snake_control.nodes.threaded_node import ThreadedNode
 from snake_msgs_py.contract import (
     PA_PER_MPA,
     REGULATOR_NAMES,
@@ -155,24 +155,17 @@ class _Latest:
     diagnostics: dict[str, str] | None = None
 
 
-class ValveCheck:
+class ValveCheck(ThreadedNode):
     """The node: its own rclpy context, spun in a thread while the routine runs in this one."""
 
     def __init__(self, ros_args: Sequence[str]) -> None:
-        import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.signals import SignalHandlerOptions
         from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
         from snake_msgs_py.contract import TOPIC_DIAGNOSTICS
         from snake_msgs_py.messages import COMMAND_QOS, DIAGNOSTICS_QOS
 
-        self.context = Context()
-        rclpy.init(args=["snake-valve-check", *ros_args], context=self.context,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node(NODE_NAME, context=self.context)
+        super().__init__("snake-valve-check", NODE_NAME, ros_args)
         self.latest = _Latest()
         self.node.create_subscription(UInt8MultiArray, TOPIC_APPLIED_VALVES, self._on_valves,
                                       COMMAND_QOS)
@@ -184,15 +177,7 @@ class ValveCheck:
         self._qos = COMMAND_QOS
         self._valves_pub: Any = None
         self._pressures_pub: Any = None
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        with contextlib.suppress(Exception):
-            while self.context.ok():
-                self.executor.spin_once(timeout_sec=0.05)
+        self.start_spinning()
 
     def _on_valves(self, msg: Any) -> None:
         with self.latest.lock:
@@ -242,12 +227,8 @@ class ValveCheck:
             self.node.resolve_topic_name(TOPIC_APPLIED_PRESSURES))}
         return sorted(subs & pubs)
 
-    def wait_for(self, pred: Callable[[], bool], timeout: float, what: str) -> None:
-        deadline = time.monotonic() + timeout
-        while not pred():
-            if time.monotonic() > deadline:
-                raise RefusedError(f"{what} within {timeout:g} s")
-            time.sleep(0.02)
+    def timeout_error(self, what: str, timeout: float) -> Exception:
+        return RefusedError(f"{what} within {timeout:g} s")
 
     # --- commands -------------------------------------------------------------------------------
 
@@ -273,16 +254,6 @@ class ValveCheck:
         return (self._valves_pub is not None
                 and self._valves_pub.get_subscription_count() >= 1
                 and self._pressures_pub.get_subscription_count() >= 1)
-
-    def close(self) -> None:
-        import rclpy
-
-        with contextlib.suppress(Exception):
-            rclpy.shutdown(context=self.context)
-        self._thread.join(timeout=2)
-        with contextlib.suppress(Exception):
-            self.executor.shutdown(timeout_sec=1)
-            self.node.destroy_node()
 
 
 def _mpa(values: Sequence[float] | None) -> str:
