@@ -1,6 +1,6 @@
 """Python driver of firmware/harness/fil_harness.c: builds it and the firmware, runs them, and
-collects the pin, duty, delimiter and simulated-regulator pressure reports with their simulated
-timestamps.
+collects the pin, duty, delimiter, hold and simulated-regulator pressure reports with their
+simulated timestamps.
 
 Used by the firmware-in-the-loop tests and the latency benchmark. No ROS.
 """
@@ -69,9 +69,13 @@ def build(regulator: str = "itv2050", test_hooks: bool = False) -> tuple[Path, P
 
 @dataclass(frozen=True)
 class Event:
+    """One report at simulated time t_ns. kind: "pin" and "duty" (pin, value), "delim",
+    "reset", "hold", "wall" (value: CLOCK_MONOTONIC ns), "pressure" (pin: regulator index
+    0..2, value: delivered pressure, Pa)."""
+
     t_ns: int
-    kind: str          # "pin", "duty", "delim", "reset", "wall" (value: CLOCK_MONOTONIC ns) or
-    pin: int = -1      # "pressure" (pin: regulator index 0..2, value: delivered pressure, Pa)
+    kind: str
+    pin: int = -1
     value: int = 0
 
 
@@ -149,7 +153,7 @@ class FirmwareHarness:
                                     for i in range(3)]
                 elif len(parts) == 3 and parts[1] == "wall":
                     self.events.append(Event(int(parts[0]), "wall", value=int(parts[2])))
-                elif len(parts) == 2 and parts[1] in ("delim", "reset"):
+                elif len(parts) == 2 and parts[1] in ("delim", "reset", "hold"):
                     self.events.append(Event(int(parts[0]), parts[1]))
                 else:
                     continue

@@ -292,9 +292,10 @@ def test_receive_ring_holds_exactly_128_bytes(tmp_path: Path, extra: int, overru
 @pytest.mark.parametrize("host_paced", [True, False])
 def test_a_host_paced_harness_holds_simulated_time_while_the_host_is_silent(
         built: tuple[Path, Path], tmp_path: Path, host_paced: bool) -> None:
-    """What the host-paced tests above stand on (fil_harness.c --host-paced): a host silent for
-    a second holds simulated time 200 ms after its last byte, so the 250 ms watchdog does not
-    vent; without the option the same silence trips it."""
+    """What the host-paced tests above stand on (fil_harness.c --host-paced): 200 ms of
+    simulated time after the host's last frame the harness holds, and however long the host
+    then stays silent, its next frame comes inside the 250 ms watchdog. Without the option
+    nothing holds: simulated time runs on through the silence until the watchdog vents."""
     pattern = (1, 0, 0, 1, 1, 0)
     with _harness(built, tmp_path, host_paced=host_paced) as sim:
         client = fh.RawClient(sim.link)
@@ -302,8 +303,11 @@ def test_a_host_paced_harness_holds_simulated_time_while_the_host_is_silent(
             client.handshake()
             client.write(P.encode(P.CommandFrame(1, pattern, (0, 0, 0))))
             _wait_ack(client, 1)
+            t_first = max(e.t_ns for e in sim.snapshot() if e.kind == "delim")
             if host_paced:
-                time.sleep(1.0)  # the stimulus: a host that says nothing for a second
+                sim.wait_until(lambda ev: any(e.kind == "hold" and e.t_ns > t_first for e in ev),
+                               10.0, "the hold")
+                time.sleep(0.5)  # the stimulus: the host stays silent after the hold
             else:
                 client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and f.ack_seq == 1
                                   and f.watchdog_tripped, 10.0, "the watchdog's vent")
@@ -312,18 +316,20 @@ def test_a_host_paced_harness_holds_simulated_time_while_the_host_is_silent(
         finally:
             client.close()
         events = sim.snapshot()
-    first, second = [e.t_ns for e in events if e.kind == "delim"][-2:]  # the two commands' ends
+    second = next(e.t_ns for e in events if e.kind == "delim" and e.t_ns > t_first)
+    holds = [e.t_ns for e in events if e.kind == "hold" and t_first < e.t_ns < second]
     line = fh.valve_timeline(events, PROFILE.valve_pins)
     start = next(k for k, (_, state) in enumerate(line) if state == pattern)
     vented = any(state == (0,) * 6 for _, state in line[start:])
     # (Until its first command the firmware reports the watchdog tripped: the boot state.)
     tripped = any(s.ack_seq == 1 and s.watchdog_tripped for s in _statuses(client))
     if host_paced:
-        assert 195_000_000 <= second - first < 250_000_000, second - first
+        assert len(holds) == 1 and 195e6 <= holds[0] - t_first <= 205e6, (holds, t_first)
+        assert 195e6 <= second - t_first < 250e6, second - t_first
         assert not tripped and not vented, line
     else:
-        assert second - first >= 250_000_000, second - first
-        assert tripped and vented, line
+        assert not any(e.kind == "hold" for e in events)
+        assert vented, line  # the pins agree with the status
 
 
 @pytest.mark.parametrize(("args", "message"), [

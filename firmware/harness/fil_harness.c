@@ -15,6 +15,8 @@
  *                                   by 1 Pa or more (below)
  *   <t_ns> reset                    the chip was reset (watchdog); seen within 2048 instructions
  *   <t_ns> delim                    the firmware read a frame delimiter (0x00) from UDR0
+ *   <t_ns> hold                     --host-paced: simulated time stands still from here until
+ *                                   the host's next byte
  *   <t_ns> wall <monotonic_ns>      with --wall, after each pin line: CLOCK_MONOTONIC then
  *                                   (for latency against host timestamps)
  *   exit <reason>                   on the way out
@@ -28,9 +30,12 @@
  *               watchdog a gap the host never left).
  *   --host-paced  simulated time also stands still while the host has sent nothing for 200 ms
  *               of it (HOST_SILENCE_NS), until its next byte: a stalled host never trips the
- *               firmware's 250 ms command watchdog, and the 120 ms hardware watchdog still
- *               fires. For tests whose subject is not the command watchdog, on a loaded
- *               machine; a real board, and the virtual Uno, run on.
+ *               firmware's 250 ms command watchdog, and the 120 ms (+10 %) hardware watchdog
+ *               still resets a loop that hangs within 60 ms of the host's last byte (as a
+ *               frame that hangs it does). For tests whose subject is not the command watchdog,
+ *               on a loaded machine; a real board, and the virtual Uno, run on. The firmware's
+ *               own UART queue is not looked at: a firmware that left received bytes unread
+ *               for 200 ms would be held with them.
  *   --link PATH make PATH a symlink to the pty slave (a stable port name across restarts);
  *               removed on SIGTERM/SIGINT.
  *   --quiet     print only the pty and exit lines (for a long-running virtual board)
@@ -266,7 +271,7 @@ static void wrap_timer_writes(void) {
 
 /* --host-paced: simulated time of the newest host byte handed to the UART (which receives it
  * at the baud rate; its queue of at most 64 bytes is read within 6 ms). */
-static uint64_t last_input_ns;
+static volatile uint64_t last_input_ns;  /* written by uart_pty's thread (its flush) */
 
 static void on_uart_input(struct avr_irq_t *irq, uint32_t value, void *param) {
     (void)irq; (void)value; (void)param;
@@ -405,6 +410,7 @@ int main(int argc, char **argv) {
     printf("pty %s\n", uart.pty.slavename);
 
     uint64_t wall0 = wall_ns(), stall_since = 0;
+    int holding = 0;  /* --host-paced: in a hold (reported once, as it starts) */
     const char *reason = "stopped";
     for (unsigned long n = 0;; n++) {
         if (n % 2048 == 0) {
@@ -421,12 +427,15 @@ int main(int argc, char **argv) {
             if (host_paced && uart_pty_fifo_isempty(&uart.pty.out)
                     && now_ns() - last_input_ns > HOST_SILENCE_NS) {
                 /* The host is silent: hold simulated time until its next byte. */
+                if (!holding && !quiet) printf("%llu hold\n", (unsigned long long)now_ns());
+                holding = 1;
                 uint64_t w = wall_ns();
                 usleep(200);
                 wall0 += wall_ns() - w;
                 n--;
                 continue;
             }
+            holding = 0;
             if (uart_pty_fifo_get_read_size(&uart.pty.in) > 256) {
                 uint64_t w = wall_ns();
                 if (!stall_since) stall_since = w;

@@ -55,7 +55,7 @@ from snake_control.campaign.results import (
     write_trials,
 )
 from snake_control.campaign.speed import Pose2D, trial_speed, yaw_from_quaternion
-from snake_control.nodes.threaded_node import ThreadedNode
+from snake_control.nodes.threaded_node import POLL_S, ThreadedNode
 from snake_msgs_py.contract import (
     TOPIC_GAIT_NEXT_EVENT,
     TOPIC_PRESSURE_SETPOINTS,
@@ -70,7 +70,6 @@ SERVICE_SIM_RESET = "sim/reset"
 EXIT_INTERRUPTED = 130
 #: Wall seconds to wait for a service answer or a condition during a trial.
 CALL_TIMEOUT_S = 20.0
-POLL_S = 0.02
 #: How often a trial on the simulation tries to start the gait exactly at the reset.
 START_ATTEMPTS = 10
 #: Reader queue of each of the campaign's subscriptions (messages).
@@ -260,6 +259,7 @@ class StackRecorder(ThreadedNode):
         def done_or_stopped() -> bool:
             if pred():
                 return True
+            self.check()  # a child that exited is named, before the stop is taken as the cause
             if stop is not None and stop.is_set():
                 raise TrialInterruptedError(what)
             return False
