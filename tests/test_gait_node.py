@@ -80,8 +80,12 @@ class GaitWatch:
         return out[first:]
 
     def samples(self, since: float = -np.inf) -> list[tuple[float, tuple[int, ...]]]:
-        """(simulated time, valves) of every message of the running gait from `since` on."""
-        return [x for x in running(self.valves) if x[0] >= since]
+        """(simulated time, valves) of every message of the running gait from `since` on. After
+        a restart the stopped gait's last safe state can carry the same tick as the start: the
+        samples begin, as `running`'s do, with the first valve open."""
+        out = [x for x in running(self.valves) if x[0] >= since]
+        first = next((i for i, (_, v) in enumerate(out) if any(v)), len(out))
+        return out[first:]
 
     def logged_boundary(self, after: int = 0) -> float:
         """The boundary of the `after`-th logged change (`new gait ... from t = X s`)."""
