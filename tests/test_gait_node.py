@@ -83,9 +83,7 @@ class GaitWatch:
         """(simulated time, valves) of every message of the running gait from `since` on. After
         a restart the stopped gait's last safe state can carry the same tick as the start: the
         samples begin, as `running`'s do, with the first valve open."""
-        out = [x for x in running(self.valves) if x[0] >= since]
-        first = next((i for i, (_, v) in enumerate(out) if any(v)), len(out))
-        return out[first:]
+        return from_first_open([x for x in running(self.valves) if x[0] >= since])
 
     def logged_boundary(self, after: int = 0) -> float:
         """The boundary of the `after`-th logged change (`new gait ... from t = X s`)."""
@@ -99,9 +97,15 @@ def running(rec: rosproc.Recorder) -> list[tuple[float, tuple[int, ...]]]:
     while it waits for /clock can arrive after the clock has started (DDS matches late under
     load) and get a tick's time: it is dropped. At its start the leading segment opens, so
     the running pattern begins with a valve open."""
-    out = [(s.sim, tuple(bytes(s.msg.data))) for s in rec.snapshot() if s.sim == s.sim]
-    first = next((i for i, (_, v) in enumerate(out) if any(v)), len(out))
-    return out[first:]
+    return from_first_open([(s.sim, tuple(bytes(s.msg.data))) for s in rec.snapshot()
+                            if s.sim == s.sim])
+
+
+def from_first_open(samples: list[tuple[float, tuple[int, ...]]]
+                    ) -> list[tuple[float, tuple[int, ...]]]:
+    """`samples` from the first with a valve open on (the safe states before it dropped)."""
+    first = next((i for i, (_, v) in enumerate(samples) if any(v)), len(samples))
+    return samples[first:]
 
 
 def edges(samples: list[tuple[float, tuple[int, ...]]], k: int, rising: bool = True

@@ -278,6 +278,13 @@ static void on_uart_input(struct avr_irq_t *irq, uint32_t value, void *param) {
     last_input_ns = now_ns();
 }
 
+/* Let 200 us of wall time pass with no instruction run; it is not simulated time. */
+static void stand_still(uint64_t *wall0) {
+    uint64_t w = wall_ns();
+    usleep(200);
+    *wall0 += wall_ns() - w;
+}
+
 static void on_signal(int sig) { (void)sig; stop_requested = 1; }
 
 static void make_link(const char *link, const char *target) {
@@ -429,10 +436,8 @@ int main(int argc, char **argv) {
                 /* The host is silent: hold simulated time until its next byte. */
                 if (!holding && !quiet) printf("%llu hold\n", (unsigned long long)now_ns());
                 holding = 1;
-                uint64_t w = wall_ns();
-                usleep(200);
-                wall0 += wall_ns() - w;
-                n--;
+                stand_still(&wall0);
+                n--;  /* check again before running any instruction */
                 continue;
             }
             holding = 0;
@@ -441,9 +446,8 @@ int main(int argc, char **argv) {
                 if (!stall_since) stall_since = w;
                 if (w - stall_since < 200000000ull) {
                     /* Host busy: the simulation stands still (no avr_run) until it catches up. */
-                    usleep(200);
-                    wall0 += wall_ns() - w;  /* a stall is not simulated time */
-                    n--;                     /* check again before running any instruction */
+                    stand_still(&wall0);
+                    n--;  /* check again before running any instruction */
                     continue;
                 }
             } else {
