@@ -20,8 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from tests import firmware_harness as fh
-from tests import rosproc
+from tests.support import firmware_harness as fh
+from tests.support import rosproc
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 

@@ -6,7 +6,7 @@ offline model. Prints figures; asserts nothing.
 
 Runs the installed `snake-campaign` (this interpreter's bin/) on config/campaign_paper.yaml (36
 trials x 60 s = 2160 simulated s; --trials/--duration shrink it) with the given real_time_factor
-and number of stacks side by side, each in a ROS domain leased from tests/rosproc.py, in a
+and number of stacks side by side, each in a ROS domain leased from tests/support/rosproc.py, in a
 temporary directory outside the source tree. The wall time is the command's, start-up, the
 offline model for summary.csv and the plot included. Then, for each trial, the error of its
 speed against snake_sim.simulate.run_valves for the same condition and duration, computed here
@@ -27,7 +27,7 @@ from pathlib import Path
 
 import yaml
 
-from tests import rosproc
+from tests.support import rosproc
 
 REPO = Path(__file__).resolve().parents[1]
 TARGET_WALL_S = 240.0

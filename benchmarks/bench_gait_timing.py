@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.procstat import cpu_seconds
-from tests import rosproc
+from tests.support import rosproc
 
 
 def main(argv: list[str] | None = None) -> int:

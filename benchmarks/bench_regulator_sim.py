@@ -27,7 +27,7 @@ from pathlib import Path
 
 from snake_control.hardware import profile as hardware_profile
 from snake_control.hardware import protocol as P  # noqa: N812 - short name for a codec used everywhere
-from tests import firmware_harness as fh
+from tests.support import firmware_harness as fh
 
 FIRMWARE = Path(__file__).resolve().parents[1] / "firmware"
 #: The last step, 0.65 MPa to vent, is the slowest into the band (0.02 MPa of 0).

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.procstat import cpu_seconds
-from tests import rosproc
+from tests.support import rosproc
 
 PRESSURE_MPA = 0.55
 

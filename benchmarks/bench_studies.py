@@ -47,7 +47,7 @@ def bench_throughput(n: int, duration: float, jobs: int, dask: bool, blocks: int
         executors: dict[str, Executor] = {"local": stack.enter_context(LocalExecutor(jobs))}
         executors["local"].map(run_speed, todo[:2 * jobs])  # fork before Dask starts threads
         if dask:
-            from tests.dask_cluster import local_cluster
+            from tests.support.dask_cluster import local_cluster
 
             tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="bench-dask-"))
             address = stack.enter_context(local_cluster(jobs, Path(tmp)))

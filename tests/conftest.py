@@ -16,7 +16,7 @@ from typing import Any
 
 import pytest
 
-from tests import rosproc
+from tests.support import rosproc
 
 HAVE_RCLPY = importlib.util.find_spec("rclpy") is not None
 

@@ -1,7 +1,7 @@
 """docs/parameters.md, generated from the nodes' parameter declarations (their `PARAMETERS`).
 
 `python -m snake_control.nodes.parameter_docs > docs/parameters.md` rewrites the page;
-tests/test_parameter_docs.py keeps the committed page equal to this text.
+tests/ros/test_parameter_docs.py keeps the committed page equal to this text.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ another. The node gets a context of its own, initialised without rclpy's signal 
 the program keeps Ctrl-C for its own ordered stop and shuts down only what it started.
 
 rclpy is imported when a node is made, not with this module: the campaign's pure parts import
-their shell's module without ROS (tests/test_pure_core.py).
+their shell's module without ROS (tests/unit/test_pure_core.py).
 """
 
 from __future__ import annotations

@@ -1,0 +1,179 @@
+"""The gait driving the simulation node in sim time, against the offline valve-drive run."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from snake_msgs_py.contract import TOPIC_ODOM, TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES
+from snake_sim.params import RobotParams
+from snake_sim.simulate import run_valves
+from tests.support import rosproc
+
+pytestmark = pytest.mark.ros
+
+DURATION_S = 20.0
+PRESSURE_MPA = 0.55
+#: Simulated seconds per wall second in these tests. In lockstep (the sim holds its clock at
+#: each edge the gait announces until the gait has answered) the factor and the machine's load
+#: cannot move the result; without it the commands arrive one wall latency late (13 % off at 4x
+#: on a loaded machine, docs/testing.md).
+RTF = 20.0
+#: How far the closed loop may be from the offline run, the whole way, as a fraction of the
+#: distance travelled (the stamps are exact in lockstep; the rest is the offline samples' 10 ms).
+PATH_TOLERANCE = 0.001
+#: The offline run's gait, passed to the node explicitly (not left to the node's defaults).
+ROBOT = RobotParams()
+
+
+def start_closed_loop(procs: rosproc.ProcessGroup, probe: rosproc.Probe,
+                      *gait_args: str, lockstep: bool = True, rtf: float = RTF) -> float:
+    """Sim (the clock) and a stopped gait, both discovered; start the gait; its anchor time.
+
+    The gait runs the offline run's period and shift (RobotParams), passed explicitly.
+    """
+    from nav_msgs.msg import Odometry
+    from std_srvs.srv import SetBool, Trigger
+
+    from snake_msgs_py.messages import SERVICE_GAIT_ENABLE, STATE_QOS
+
+    procs.executable("sim", "-p", "use_sim_time:=true", "-p", f"real_time_factor:={rtf}",
+                     "-p", f"lockstep:={str(lockstep).lower()}", "-p", "state_rate_hz:=200")
+    shift = round(ROBOT.shift_percent)
+    assert shift == ROBOT.shift_percent, "the gait's shift_percent is an integer parameter"
+    procs.executable("gait", "-p", "use_sim_time:=true", "-p", "autostart:=false",
+                     "-p", f"pressure:={PRESSURE_MPA}", "-p", f"period:={float(ROBOT.period)}",
+                     "-p", f"shift_percent:={shift}", *gait_args)
+    probe.odom = probe.record(TOPIC_ODOM, Odometry, STATE_QOS)  # type: ignore[attr-defined]
+    probe.wait_for_node_subscribed("/clock", "/gait")  # the gait follows the sim's /clock
+    probe.wait_for_subscribers(TOPIC_VALVE_STATES, 1)
+    probe.wait_for_subscribers(TOPIC_PRESSURE_SETPOINTS, 1)
+    probe.wait_for_publishers(TOPIC_VALVE_STATES, 1)
+    probe.wait_for_messages(probe.odom, 1)  # type: ignore[attr-defined]
+    # the sim is discovered (it subscribes to the commands): it is the clock, not a follower
+    assert "/sim" not in probe.subscriber_nodes("/clock"), "the sim follows its own /clock"
+    answers = []
+
+    def started() -> bool:  # refused (success false) until the gait has received /clock
+        answers.append(probe.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=True)))
+        return bool(answers[-1].success)
+
+    def start() -> float:
+        rosproc.wait_for(started, 30, "the gait to start on the sim's clock", poll_s=0.05)
+        match = re.search(r"anchored at t = ([0-9.]+) s", answers[-1].message)
+        assert match, answers[-1].message
+        return float(match.group(1))
+
+    if not lockstep:
+        return start()
+    # lockstep: the sim's clock waits at a reset for the gait's start, which is anchored at
+    # the reset unless the gait's clock (a /clock behind) is not there yet: then again
+    for _ in range(5):
+        reset = probe.call("sim/reset", Trigger, Trigger.Request())
+        assert reset.success, reset.message
+        match = re.search(r"reset at t = ([0-9.]+) s", reset.message)
+        assert match, reset.message
+        anchor = start()
+        if abs(anchor - float(match.group(1))) <= 1e-6:
+            return anchor
+        assert probe.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=False)).success
+    raise AssertionError(f"the gait never started at the reset: {reset.message}, "
+                         f"{answers[-1].message}")
+
+
+def odom_track(rec: rosproc.Recorder) -> tuple[np.ndarray, np.ndarray]:
+    """Stamps (s) and centre-of-mass positions (n, 2) from recorded odometry."""
+    msgs = rec.messages()
+    t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in msgs])
+    xy = np.array([[m.pose.pose.position.x, m.pose.pose.position.y] for m in msgs])
+    return t, xy
+
+
+@pytest.mark.parametrize("direction,offline", [("forward", "forward"),
+                                               ("reverse", "reverse-signals")])
+def test_gait_and_sim_move_as_the_offline_run(procs, probe, direction, offline) -> None:
+    anchor = start_closed_loop(procs, probe, "-p", f"direction:={direction}")
+    rec = probe.odom
+    end = anchor + DURATION_S
+    rosproc.wait_for(lambda: len(rec) > 0 and odom_track(rec)[0][-1] >= end + 0.1,
+                     timeout=DURATION_S / RTF * 4 + 30, what=f"odometry up to t = {end:g} s")
+    t, xy = odom_track(rec)
+    at_rest = xy[t <= anchor]
+    assert len(at_rest) and np.allclose(at_rest, at_rest[0]), "the robot moved before the gait"
+    expected = run_valves(PRESSURE_MPA, DURATION_S, offline)
+    com_offline = expected.com - expected.com[0]
+    # the offline run (sampled every 10 ms) at the closed loop's own odometry stamps: the
+    # sparser of the two is not interpolated
+    during = (t >= anchor) & (t <= anchor + DURATION_S + 1e-5)
+    com_loop = xy[during] - at_rest[0]
+    com_offline_then = np.column_stack([np.interp(t[during] - anchor, expected.t,
+                                                  com_offline[:, i]) for i in (0, 1)])
+    scale = float(np.linalg.norm(com_offline[-1]))
+    assert scale > 0.05, f"the offline run hardly moves ({scale:.3f} m): nothing to compare"
+    assert len(com_loop) >= DURATION_S, f"{len(com_loop)} odometry messages in {DURATION_S} s"
+    # the whole way, at every stamp received (a loaded reader loses some, even a second's
+    # worth: the writer keeps the last 10)
+    errors = np.linalg.norm(com_loop - com_offline_then, axis=1)
+    print(f"{direction}: worst {errors.max() / scale:.2e}, end {errors[-1] / scale:.2e} "
+          f"of {scale:.4f} m over {len(errors)} stamps")
+    assert errors.max() <= PATH_TOLERANCE * scale, (errors.max(), scale)
+    # and in the direction the offline run says: head first forward, tail first reverse
+    heading = expected.link_positions[0, -1] - expected.link_positions[0, 0]
+    assert np.sign(com_loop[-1] @ heading) == np.sign(com_offline[-1] @ heading)
+
+
+def test_sigkill_of_the_gait_vents_within_the_watchdog_in_sim_time(procs, probe) -> None:
+    """The gait dies without a word: the sim's watchdog vents 0.5 s of sim time after the last
+    command, measured in the sim's own time (its log), so a slow machine cannot fail it."""
+    import os
+    import signal
+
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64MultiArray, UInt8MultiArray
+
+    from snake_msgs_py.contract import (
+        TOPIC_APPLIED_PRESSURES,
+        TOPIC_APPLIED_VALVES,
+        TOPIC_DIAGNOSTICS,
+    )
+    from snake_msgs_py.messages import CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS
+    from tests.support.sim_watchdog import LOG_RESOLUTION_S, VENT_LOG, max_tick_s
+
+    clock = probe.record("/clock", Clock, CLOCK_QOS)
+    applied = probe.record(TOPIC_APPLIED_VALVES, UInt8MultiArray, COMMAND_QOS)
+    diag = probe.record(TOPIC_DIAGNOSTICS, DiagnosticArray, DIAGNOSTICS_QOS)
+    applied_pressures = probe.record(TOPIC_APPLIED_PRESSURES, Float64MultiArray, COMMAND_QOS)
+
+    def now() -> float:
+        last = clock.last()
+        return -1.0 if last is None else last.clock.sec + 1e-9 * last.clock.nanosec
+
+    anchor = start_closed_loop(procs, probe, lockstep=False, rtf=2.0)
+    rosproc.wait_for(lambda: now() >= anchor + 1.0 and any(bytes(applied.last().data)), 60,
+                     "the gait driving the sim")
+    sim = next(p for p in procs.procs if p.label == "sim")
+    gait = next(p for p in procs.procs if p.label == "gait")
+    trips_before = len(VENT_LOG.findall(sim.stderr()))
+    os.kill(gait.pid, signal.SIGKILL)
+    assert gait.wait(30) == -signal.SIGKILL
+    rosproc.wait_for(lambda: not any(bytes(applied.last().data)), 30,
+                     "every applied valve vented")
+    rosproc.wait_for(lambda: len(VENT_LOG.findall(sim.stderr())) > trips_before, 30,
+                     "the sim's watchdog to log the vent")
+    vented, last = map(float, VENT_LOG.findall(sim.stderr())[-1])
+    # 0.5 s after the last command, checked once a tick (at most max_tick_s of sim time)
+    assert 0.5 - LOG_RESOLUTION_S <= vented - last <= 0.5 + max_tick_s(2.0) + LOG_RESOLUTION_S, \
+        (last, vented)
+    assert vented >= anchor + 1.0, (anchor, vented)  # this trip, not one before the gait ran
+    rosproc.wait_for(lambda: max(applied_pressures.last().data) < 1e3, 10, "setpoints at zero")
+
+    def tripped() -> bool:
+        last = diag.last()
+        return last is not None and {kv.key: kv.value for kv in last.status[0].values}.get(
+            "watchdog", "").startswith("tripped")
+
+    rosproc.wait_for(tripped, 10, "/diagnostics to show the watchdog tripped")
+    assert not any(bytes(applied.last().data))

@@ -1,0 +1,18 @@
+"""Runs the installed `snake-sim` console script, as a user runs it."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+
+def snake_sim_exe() -> str:
+    exe = Path(sys.executable).parent / "snake-sim"
+    found = str(exe) if exe.exists() else shutil.which("snake-sim")
+    assert found, "snake-sim is not installed: run `pip install .` (README, Setup)"
+    return found
+
+
+def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([snake_sim_exe(), *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=300)

@@ -1,0 +1,62 @@
+"""`snake-sim` through its installed console script, as a user runs it."""
+
+import csv
+import json
+
+import pytest
+
+from snake_sim.simulate import run_tanh, run_valves
+from tests.support.snake_sim_cli import run
+
+
+def test_run_writes_csv_plot_and_json(tmp_path):
+    out = run("run", "--amplitude", "20", "--duration", "6", "--direction", "forward",
+              "--csv", str(tmp_path / "run.csv"), "--plot", str(tmp_path / "run.png"), "--json")
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout)
+    assert summary["speed_m_s"] == pytest.approx(run_tanh(20.0, 6.0).speed_m_s, rel=1e-12)
+    with open(tmp_path / "run.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == ["t", "com_x", "com_y"] + [f"theta_{i}" for i in range(1, 10)]
+    assert len(rows) == 1 + 601 and rows[1][0] == "0.00" and rows[-1][0] == "6.00"
+    assert float(rows[-1][1]) == pytest.approx(summary["com_final"][0], rel=1e-8)
+    assert (tmp_path / "run.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_valve_drive_through_the_command_line():
+    out = run("run", "--drive", "valves", "--pressure", "0.55", "--duration", "8",
+              "--direction", "reverse-signals", "--json")
+    assert out.returncode == 0, out.stderr
+    expected = run_valves(0.55, 8.0, "reverse-signals").speed_m_s
+    assert json.loads(out.stdout)["speed_m_s"] == pytest.approx(expected, rel=1e-12)
+
+
+@pytest.mark.parametrize(("args", "names"), [
+    (["run", "--direction", "sideways"], ["--direction", "'sideways'", "reverse-signals"]),
+    (["run", "--amplitude", "-3"], ["--amplitude", "-3", ">= 0 N"]),
+    (["run", "--pressure", "2", "--drive", "valves"], ["pressure = 2.0 MPa", "0 to 0.9 MPa"]),
+    (["run", "--duration", "abc"], ["--duration", "'abc'", "> 0 s"]),
+    (["sweep", "--jobs", "0"], ["--jobs = 0", ">= 1"]),
+    (["run", "--params", "/nonexistent/robot.yaml"], ["/nonexistent/robot.yaml"]),
+])
+def test_bad_arguments_give_one_line_and_exit_2(args, names):
+    out = run(*args)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1, out.stderr
+    for name in names:
+        assert name in lines[0]
+
+
+def test_sweep_writes_csv_and_plot(tmp_path):
+    out = run("sweep", "--amplitudes", "10", "20", "--duration", "6", "--jobs", "2",
+              "--csv", "s.csv", "--plot", "s.png", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "[4/4]" in out.stderr  # progress
+    with open(tmp_path / "s.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["direction"], r["amplitude_N"]) for r in rows] == [
+        ("forward", "10"), ("forward", "20"), ("reverse-friction", "10"),
+        ("reverse-friction", "20")]
+    assert float(rows[1]["speed_m_s"]) == pytest.approx(run_tanh(20.0, 6.0).speed_m_s)
+    assert (tmp_path / "s.png").stat().st_size > 1000

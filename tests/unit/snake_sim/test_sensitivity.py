@@ -1,0 +1,113 @@
+"""`snake-sim sensitivity`: indices that separate parameters that matter from ones that cannot."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from snake_sim.executor import LocalExecutor
+from snake_sim.params import DEFAULT_RANGES, RobotParams, with_study_values
+from snake_sim.runs import RunSpec, run_speed
+from snake_sim.sensitivity import (
+    SensitivityError,
+    SensitivityResult,
+    build_problem,
+    output_names,
+    run_study,
+)
+from tests.support.snake_sim_cli import run
+
+
+def test_morris_through_the_command_line(tmp_path):
+    """Under the tanh drive k_A (a valve-drive parameter) cannot move the speed; mu_tb does."""
+    out = run("sensitivity", "--drive", "tanh", "--levels", "20", "30", "--directions",
+              "forward", "reverse-friction", "--vary", "mu_tb,k_A", "--trajectories", "2",
+              "--duration", "6", "--csv", "s.csv", "--plot", "s.png", "--json", "--jobs", "2",
+              cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert result["samples"] == 2 * 3 and result["runs"] == 6 * 4
+    speeds = "forward 20 N"
+    assert result["indices"][speeds]["k_A"]["mu_star"] == 0.0
+    assert result["indices"][speeds]["mu_tb"]["mu_star"] > 1e-4
+    assert set(result["indices"]) == {
+        "forward 20 N", "forward 30 N", "reverse-friction 20 N", "reverse-friction 30 N",
+        "rise forward 20-30 N", "rise reverse-friction 20-30 N",
+        "gap forward-reverse-friction 20 N", "gap forward-reverse-friction 30 N"}
+    with open(tmp_path / "s.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 6
+    first = rows[0]
+    params = with_study_values(RobotParams(), {"mu_tb": float(first["mu_tb"]),
+                                               "k_A": float(first["k_A"])})
+    direct = run_speed(RunSpec("tanh", 30.0, "reverse-friction", 6.0, params))
+    assert float(first["reverse-friction 30 N"]) == pytest.approx(direct, rel=1e-7, abs=1e-9)
+    gap = float(first["forward 30 N"]) - float(first["reverse-friction 30 N"])
+    assert float(first["gap forward-reverse-friction 30 N"]) == pytest.approx(gap, abs=1e-8)
+    assert (tmp_path / "s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_sobol_indices_of_a_parameter_that_does_nothing_are_zero():
+    with LocalExecutor(2) as executor:
+        result = run_study("tanh", [20.0], ["forward"], ["chamber_lag", "k_w_scale"],
+                           DEFAULT_RANGES, RobotParams(), executor, method="sobol",
+                           samples=4, duration=6.0, progress=False)
+    assert result.runs == 4 * (2 + 2)
+    table = result.indices["forward 20 N"]
+    assert table["chamber_lag"]["ST"] == pytest.approx(0.0, abs=1e-12)
+    assert table["k_w_scale"]["ST"] > 0.1
+
+
+def test_log_ranges_are_sampled_in_log10():
+    problem = build_problem(["v_s", "k_A"], DEFAULT_RANGES)
+    assert problem["bounds"] == [[-4.0, -2.0], [10.0, 120.0]]
+
+
+@pytest.mark.parametrize(("names", "message"), [
+    (["k_A", "wheels"], "unknown parameter 'wheels'"),
+    (["k_A"], "at least two"),
+    (["k_A", "period"], "'period' has no physical range"),
+])
+def test_bad_variables_are_refused(names, message):
+    with pytest.raises(SensitivityError, match=message):
+        build_problem(names, DEFAULT_RANGES)
+
+
+def test_outputs_name_each_speed_rise_and_gap():
+    names = [n for n, _ in output_names(
+        [("forward", 0.4), ("forward", 0.55), ("forward", 0.65), ("reverse-signals", 0.4)],
+        "MPa")]
+    assert names == ["forward 0.4 MPa", "forward 0.55 MPa", "forward 0.65 MPa",
+                     "reverse-signals 0.4 MPa", "rise forward 0.4-0.55 MPa",
+                     "rise forward 0.55-0.65 MPa", "rise forward 0.4-0.65 MPa",
+                     "gap forward-reverse-signals 0.4 MPa"]
+
+
+def test_bad_command_lines_give_one_line(tmp_path):
+    for args, word in ((["--vary", "k_A,nope"], "'nope'"),
+                       (["--range", "k_A=5"], "--range 'k_A=5'"),
+                       (["--range", "k_A=80:20"], "low < high"),
+                       (["--method", "sobol", "--samples", "6"], "power of 2")):
+        out = run("sensitivity", *args)
+        assert out.returncode == 2, (args, out.stderr)
+        lines = out.stderr.strip().splitlines()
+        assert len(lines) == 1 and word in lines[0], (args, out.stderr)
+
+
+def test_the_robot_trend_needs_every_rise_and_a_modest_lead():
+    conditions = [("forward", 0.4), ("forward", 0.65), ("reverse-signals", 0.4),
+                  ("reverse-signals", 0.65)]
+    outs = output_names(conditions, "MPa")
+    speeds = np.array([[0.010, 0.014, 0.009, 0.012],    # both rise, forward slightly ahead
+                       [0.010, 0.014, 0.003, 0.004],    # both rise, forward far ahead
+                       [0.010, 0.014, 0.012, 0.011],    # reverse falls, behind forward
+                       [0.010, 0.009, 0.005, 0.006]])   # forward falls
+    values = np.column_stack([speeds[:, how[1]] if how[0] == "speed"
+                              else speeds[:, how[1]] - speeds[:, how[2]] for _, how in outs])
+    result = SensitivityResult("morris", "valves", ["k_A", "mu_n"], {}, conditions,
+                               [n for n, _ in outs], np.zeros((4, 2)), values, {}, 16, 0.0)
+    assert result.robot_trend() == 2
+    assert result.robot_trend(0.5) == 1
