@@ -10,7 +10,7 @@ from pathlib import Path
 from setuptools import find_packages, setup
 
 PACKAGE = "snake_control"
-EXECUTABLES = ["gait", "bridge", "sim", "bringup", "valve_check", "campaign"]
+EXECUTABLES = ["gait", "bridge", "sim", "bringup", "valve_check", "campaign", "tracker"]
 #: The firmware image, shipped when it was built (`make -C firmware`) before the install;
 #: snake_control.resources.firmware_elf() finds it in share/snake_control/firmware/.
 FIRMWARE_ELF = sorted(glob("firmware/build/snake_firmware.elf"))
@@ -59,6 +59,8 @@ setup(
                  "mypy>=1.8", "types-PyYAML", "mcap>=1.1"],
         # Only for benchmarks/bench_simulator.py: the side-by-side speed ratio against MuJoCo.
         "bench": ["mujoco>=3.2"],
+        # snake-track and the tracker node: ArUco marker detection (cv2.aruco.ArucoDetector)
+        "vision": ["opencv-contrib-python-headless>=4.7"],
     },
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
@@ -80,6 +82,8 @@ setup(
             "snake-valve-check = snake_control.executables:valve_check",
             "snake-virtual-uno = snake_control.hardware.virtual_uno:main",
             "snake-campaign = snake_control.executables:campaign",
+            "snake-track = snake_control.tracking.cli:main",
+            "snake-tracker = snake_control.executables:tracker",
         ],
     },
     zip_safe=False,

@@ -20,6 +20,7 @@ MODULES = {
     "bringup": "snake_control.bringup.main",
     "valve_check": "snake_control.nodes.valve_check",
     "campaign": "snake_control.campaign.runner",
+    "tracker": "snake_control.nodes.tracker",
 }
 
 
@@ -55,6 +56,10 @@ def valve_check() -> int:
 
 def campaign() -> int:
     return run("campaign")
+
+
+def tracker() -> int:
+    return run("tracker")
 
 
 if __name__ == "__main__":

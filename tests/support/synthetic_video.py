@@ -1,0 +1,287 @@
+"""Synthetic videos of the robot on the sand bed, with the truth, for the tracking's tests.
+
+A pinhole camera (known K, pose; no distortion) looks at the bed from an oblique angle: the bed
+plane's image is a known homography. The bed is a sand-like texture with the setup's four bed
+markers printed on it; the robot is a grey band through its link centroids with the head and
+tail markers on its first and last links, moving along a path the caller gives (the simulator's
+link poses of a valve-drive run, or a straight line). Optional: blur, sensor noise, a lighting
+change, frames with a marker hidden. The truth is each frame's head and tail centre on the bed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+#: The bed's texture: resolution (m per pixel) and extent (m) around the bed markers.
+TEXTURE_M_PER_PX = 0.001
+TEXTURE_MARGIN_M = 0.2
+SETUP: dict[str, Any] = {
+    "dictionary": "DICT_4X4_50",
+    "robot_markers": {"head": 0, "tail": 1},
+    "robot_marker_size_m": 0.04,
+    "robot_marker_height_m": 0.0,
+    "bed_markers": {10: [0.0, 0.0], 11: [1.2, 0.0], 12: [1.2, 0.6], 13: [0.0, 0.6]},
+    "bed_marker_size_m": 0.05,
+    "camera": "",
+}
+
+
+def _cv2() -> Any:
+    import cv2
+
+    return cv2
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera: intrinsics K, world-to-camera rotation R and translation t."""
+
+    width: int
+    height: int
+    K: np.ndarray
+    R: np.ndarray
+    t: np.ndarray
+
+    @classmethod
+    def looking_at(cls, width: int, height: int, eye: tuple[float, float, float],
+                   target: tuple[float, float, float], focal_px: float) -> Camera:
+        eye_v, target_v = np.array(eye, float), np.array(target, float)
+        z = target_v - eye_v
+        z /= np.linalg.norm(z)
+        x = np.cross(z, [0.0, 0.0, 1.0])  # image right: horizontal
+        x /= np.linalg.norm(x)
+        y = np.cross(z, x)  # image down
+        R = np.vstack([x, y, z])
+        K = np.array([[focal_px, 0, width / 2.0], [0, focal_px, height / 2.0], [0, 0, 1.0]])
+        return cls(width, height, K, R, -R @ eye_v)
+
+    def plane_homography(self, height_m: float = 0.0) -> np.ndarray:
+        """Bed (x, y) at z = height_m to image pixels."""
+        r = self.R
+        return np.asarray(self.K @ np.column_stack([r[:, 0], r[:, 1],
+                                                   self.t + height_m * r[:, 2]]))
+
+    def calibration_yaml(self, path: Path) -> None:
+        """The camera's calibration in camera_calibration_parsers' layout (no distortion)."""
+        block = lambda m: {"rows": m.shape[0], "cols": m.shape[1],  # noqa: E731
+                           "data": [float(v) for v in m.ravel()]}
+        data = {"image_width": self.width, "image_height": self.height,
+                "camera_name": "synthetic", "camera_matrix": block(self.K),
+                "distortion_model": "plumb_bob",
+                "distortion_coefficients": block(np.zeros((1, 5))),
+                "rectification_matrix": block(np.eye(3)),
+                "projection_matrix": block(np.hstack([self.K, np.zeros((3, 1))]))}
+        path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+
+
+def oblique_camera(width: int = 960, height: int = 540) -> Camera:
+    """The tests' camera: above the bed's near long side, looking about 60 degrees down, the
+    bed filling most of the frame."""
+    return Camera.looking_at(width, height, (0.6, -0.35, 1.05), (0.6, 0.3, 0.0),
+                             focal_px=0.75 * width)
+
+
+@dataclass
+class Effects:
+    """What makes the video harder: blur, noise, lighting, hidden markers."""
+
+    blur_sigma_px: float = 0.8
+    noise_sigma: float = 4.0
+    #: Frame index -> brightness gain (1: none); between given frames it ramps.
+    lighting: Callable[[int], float] = lambda i: 1.0
+    #: Frame indices where the head or the tail marker is not drawn.
+    hide_head: set[int] = field(default_factory=set)
+    hide_tail: set[int] = field(default_factory=set)
+    seed: int = 7
+
+
+@dataclass(frozen=True)
+class Truth:
+    """Each frame's time (s) and the head's and tail's centres on the bed (m)."""
+
+    t: np.ndarray
+    head: np.ndarray
+    tail: np.ndarray
+
+
+def _marker_patch(dictionary: Any, marker_id: int, cells_px: int = 10) -> np.ndarray:
+    """The marker (6 x 6 cells for a 4x4 dictionary) with one white cell of quiet zone."""
+    cv2 = _cv2()
+    bits = dictionary.markerSize + 2
+    inner = cv2.aruco.generateImageMarker(dictionary, marker_id, bits * cells_px)
+    return np.asarray(cv2.copyMakeBorder(inner, cells_px, cells_px, cells_px, cells_px,
+                                         cv2.BORDER_CONSTANT, value=255))
+
+
+def _patch_to_local(patch_px: int, side_m: float, border_px: int) -> np.ndarray:
+    """Patch pixels to the marker's own frame (m; its centre at 0, y up)."""
+    k = side_m / (patch_px - 2 * border_px)
+    c = (patch_px - 1) / 2.0
+    return np.array([[k, 0, -k * c], [0, -k, k * c], [0, 0, 1.0]])
+
+
+def _pose(x: float, y: float, theta: float) -> np.ndarray:
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([[c, -s, x], [s, c, y], [0, 0, 1.0]])
+
+
+class BedScene:
+    """The static bed image and the robot drawn on it, frame by frame."""
+
+    def __init__(self, camera: Camera, setup: dict[str, Any] | None = None,
+                 seed: int = 3) -> None:
+        cv2 = _cv2()
+        self.camera = camera
+        self.setup = dict(setup or SETUP)
+        self.dictionary = cv2.aruco.getPredefinedDictionary(
+            getattr(cv2.aruco, self.setup["dictionary"]))
+        bed = np.array(list(self.setup["bed_markers"].values()), float)
+        lo = bed.min(axis=0) - TEXTURE_MARGIN_M
+        hi = bed.max(axis=0) + TEXTURE_MARGIN_M
+        size = np.ceil((hi - lo) / TEXTURE_M_PER_PX).astype(int)
+        rng = np.random.default_rng(seed)
+        # sand: fine grain over coarse ripples
+        grain = cv2.GaussianBlur(rng.normal(0, 1, (size[1], size[0])).astype(np.float32),
+                                 (0, 0), 1.2)
+        coarse = cv2.GaussianBlur(rng.normal(0, 1, (size[1], size[0])).astype(np.float32),
+                                  (0, 0), 12)
+        xs = np.arange(size[0])[None, :] * TEXTURE_M_PER_PX
+        ripples = np.sin(2 * np.pi * xs / 0.035 + 3 * coarse)
+        base = 170 + 25 * grain / grain.std() + 12 * ripples + 30 * coarse / coarse.std()
+        texture = np.clip(np.stack([base * 0.80, base * 0.92, base], axis=2), 0, 255)
+        # texture pixel -> bed (y up), then bed -> image
+        bed_from_tex = np.array([[TEXTURE_M_PER_PX, 0, lo[0]],
+                                 [0, -TEXTURE_M_PER_PX, hi[1]], [0, 0, 1.0]])
+        self._texture = texture.astype(np.uint8)
+        self._bed_from_tex = bed_from_tex
+        self.background = np.asarray(cv2.warpPerspective(
+            self._texture, camera.plane_homography() @ bed_from_tex,
+            (camera.width, camera.height), flags=cv2.INTER_AREA, borderValue=(60, 60, 60)))
+        for marker_id, (x, y) in self.setup["bed_markers"].items():
+            self._paste_marker(self.background, int(marker_id), x, y, 0.0,
+                               self.setup["bed_marker_size_m"], 0.0)
+
+    def _paste_marker(self, image: np.ndarray, marker_id: int, x: float, y: float,
+                      theta: float, side_m: float, height_m: float) -> None:
+        cv2 = _cv2()
+        patch = _marker_patch(self.dictionary, marker_id)
+        n = patch.shape[0]
+        border = n // (self.dictionary.markerSize + 4)
+        h = (self.camera.plane_homography(height_m) @ _pose(x, y, theta)
+             @ _patch_to_local(n, side_m, border))
+        corners = np.array([[0, 0, 1], [n - 1, 0, 1], [n - 1, n - 1, 1], [0, n - 1, 1]], float)
+        img = corners @ h.T
+        img = img[:, :2] / img[:, 2:]
+        x0, y0 = np.floor(img.min(axis=0)).astype(int) - 2
+        x1, y1 = np.ceil(img.max(axis=0)).astype(int) + 2
+        x0, y0 = max(x0, 0), max(y0, 0)
+        x1, y1 = min(x1, image.shape[1]), min(y1, image.shape[0])
+        if x1 <= x0 or y1 <= y0:
+            return
+        shift = np.array([[1, 0, -x0], [0, 1, -y0], [0, 0, 1.0]]) @ h
+        size = (int(x1 - x0), int(y1 - y0))
+        warped = cv2.warpPerspective(patch, shift, size, flags=cv2.INTER_LINEAR)
+        mask = cv2.warpPerspective(np.ones_like(patch, np.float32), shift, size,
+                                   flags=cv2.INTER_LINEAR)[:, :, None]
+        roi = image[y0:y1, x0:x1].astype(np.float32)
+        image[y0:y1, x0:x1] = (roi * (1 - mask) + warped[:, :, None] * mask).astype(np.uint8)
+
+    def render(self, links: np.ndarray, *, hide_head: bool = False,
+               hide_tail: bool = False) -> np.ndarray:
+        """The bed with the robot: links (9, 3) = x, y, theta of each link, tail first."""
+        cv2 = _cv2()
+        image = self.background.copy()
+        height = self.setup["robot_marker_height_m"]
+        band = links[:, :2] @ np.eye(2)
+        pts = np.column_stack([band, np.ones(len(band))]) @ self.camera.plane_homography().T
+        pts = pts[:, :2] / pts[:, 2:]
+        cv2.polylines(image, [np.round(pts * 16).astype(np.int32)], False, (95, 95, 100),
+                      thickness=26, lineType=cv2.LINE_AA, shift=4)
+        side = self.setup["robot_marker_size_m"]
+        ids = self.setup["robot_markers"]
+        if not hide_tail:
+            self._paste_marker(image, ids["tail"], *links[0], side, height)
+        if not hide_head:
+            self._paste_marker(image, ids["head"], *links[-1], side, height)
+        return image
+
+
+def write_video(path: Path, scene: BedScene, link_poses: Iterable[np.ndarray], fps: float,
+                effects: Effects | None = None) -> Truth:
+    """Render one frame per entry of `link_poses` ((9, 3) each) into an MJPG .avi at `fps`."""
+    cv2 = _cv2()
+    fx = effects or Effects()
+    rng = np.random.default_rng(fx.seed)
+    shape = (scene.camera.height, scene.camera.width, 3)
+    # sensor noise: a few fields, cycled (drawing a new one per frame costs more than the rest)
+    noise = [rng.normal(0, fx.noise_sigma, shape).astype(np.int16) for _ in range(5)]
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps,
+                             (scene.camera.width, scene.camera.height))
+    assert writer.isOpened(), f"cannot write {path}"
+    heads, tails = [], []
+    try:
+        for i, links in enumerate(link_poses):
+            image = scene.render(links, hide_head=i in fx.hide_head,
+                                 hide_tail=i in fx.hide_tail)
+            if fx.blur_sigma_px > 0:
+                image = cv2.GaussianBlur(image, (0, 0), fx.blur_sigma_px)
+            gain = fx.lighting(i)
+            if gain != 1.0:
+                image = cv2.convertScaleAbs(image, alpha=gain)
+            if fx.noise_sigma > 0:
+                image = np.clip(image + noise[i % len(noise)], 0, 255).astype(np.uint8)
+            writer.write(image)
+            heads.append(links[-1, :2])
+            tails.append(links[0, :2])
+    finally:
+        writer.release()
+    n = len(heads)
+    return Truth(np.arange(n) / fps, np.array(heads), np.array(tails))
+
+
+def place(link_poses: np.ndarray, x: float, y: float, heading: float = 0.0) -> np.ndarray:
+    """Move a run's link poses (n, 9, 3) so its first centre is at (x, y), turned by heading."""
+    first = link_poses[0, :, :2].mean(axis=0)
+    c, s = math.cos(heading), math.sin(heading)
+    rot = np.array([[c, -s], [s, c]])
+    out = link_poses.copy()
+    out[:, :, :2] = (link_poses[:, :, :2] - first) @ rot.T + (x, y)
+    out[:, :, 2] += heading
+    return out
+
+
+def frames_at(link_poses: np.ndarray, sample_dt: float, fps: float, lead_s: float,
+              duration_s: float) -> np.ndarray:
+    """The link poses at each frame time k / fps: the first pose for `lead_s` (the robot
+    still before its gait starts), then the run's, by the nearest sample."""
+    n = int(round(duration_s * fps))
+    out = []
+    for k in range(n):
+        run_t = max(0.0, k / fps - lead_s)
+        out.append(link_poses[min(len(link_poses) - 1, int(round(run_t / sample_dt)))])
+    return np.array(out)
+
+
+def straight_run(speed_m_s: float, duration_s: float, fps: float, x0: float = 0.3,
+                 y0: float = 0.3, link_m: float = 0.05) -> np.ndarray:
+    """A rigid straight robot of 9 links along +x moving at `speed_m_s`: (n, 9, 3)."""
+    n = int(round(duration_s * fps))
+    offsets = (np.arange(9) - 4) * link_m
+    out = np.zeros((n, 9, 3))
+    for k in range(n):
+        out[k, :, 0] = x0 + speed_m_s * k / fps + offsets
+        out[k, :, 1] = y0
+    return out
+
+
+def write_setup(path: Path, camera_file: str = "", height_m: float = 0.0) -> dict[str, Any]:
+    setup = {**SETUP, "camera": camera_file, "robot_marker_height_m": height_m}
+    path.write_text(yaml.safe_dump(setup, sort_keys=False), encoding="utf-8")
+    return setup
