@@ -81,3 +81,13 @@ def probe(ros_env: rosproc.RosEnv, procs: rosproc.ProcessGroup) -> Iterator[rosp
     node = rosproc.Probe(ros_env.domain_id)
     yield node
     node.close()
+
+
+@pytest.fixture(scope="session")
+def valve_run_video(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """The tracking tests' synthetic video of a simulated valve-drive run (rendered once)."""
+    pytest.importorskip("cv2", reason="the camera tracking needs OpenCV (pip install "
+                        "'.[vision]')")
+    from tests.support import synthetic_video
+
+    return synthetic_video.valve_run_video(tmp_path_factory.mktemp("valve-run-video"))

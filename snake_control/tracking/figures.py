@@ -1,10 +1,9 @@
 """The tracked run's figures: track.png (the path on the bed) and the motion diagram.
 
 The motion diagram has the paper's Fig. 11 form: the robot's image every `every` seconds laid
-over one picture of the bed, each copy labelled with its time, with a scale bar and the
-distance travelled. The bed without the robot is the per-pixel median of the snapshots (the
-robot stands elsewhere in most of them); each snapshot gives the pixels where it differs from
-that bed.
+over the first snapshot, each copy labelled with its time, with a scale bar and the distance
+travelled. Each later snapshot gives the pixels of a band around its tracked tail-to-head
+segment (where the robot is), brightness-matched to the first, latest on top.
 """
 
 from __future__ import annotations
@@ -18,8 +17,10 @@ from snake_control.tracking.bed import BedMapping
 from snake_control.tracking.setup_file import TrackingSetup
 from snake_control.tracking.track import FrameTrack
 
-#: Grey-level difference (0-255) above which a pixel of a snapshot is taken as the robot's.
-DIFFERENCE_THRESHOLD = 40
+#: The band pasted from each snapshot: this far (m) to either side of the tail-to-head line
+#: (the body's undulation) and beyond its ends (the markers and the links outside them).
+BAND_HALF_WIDTH_M = 0.07
+BAND_END_M = 0.05
 SCALE_BAR_CHOICES_M = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 
 
@@ -64,16 +65,32 @@ def _scale_bar_m(span_m: float) -> float:
     return fitting[-1] if fitting else SCALE_BAR_CHOICES_M[0]
 
 
-def compose(snapshots: Sequence[np.ndarray]) -> np.ndarray:
-    """The snapshots' robots over the bed without the robot (the per-pixel median)."""
-    stack = np.stack([np.asarray(s) for s in snapshots])
-    background = np.median(stack, axis=0).astype(np.uint8)
-    out = background.copy()
-    for snap in stack:
-        diff = np.abs(snap.astype(np.int16) - background.astype(np.int16))
-        diff = diff.max(axis=2) if diff.ndim == 3 else diff
-        mask = diff > DIFFERENCE_THRESHOLD
-        out[mask] = snap[mask]
+def robot_band(track: FrameTrack, bed: BedMapping, shape: tuple[int, ...]) -> np.ndarray:
+    """A boolean image mask of the band around the track's tail-to-head segment."""
+    import cv2
+
+    mask = np.zeros(shape[:2], np.uint8)
+    if track.head is None or track.tail is None:
+        return mask.astype(bool)
+    tail, head = np.array(track.tail), np.array(track.head)
+    axis = (head - tail) / max(float(np.linalg.norm(head - tail)), 1e-9)
+    side = np.array([-axis[1], axis[0]]) * BAND_HALF_WIDTH_M
+    a, b = tail - axis * BAND_END_M, head + axis * BAND_END_M
+    quad = bed.to_image(np.array([a + side, b + side, b - side, a - side]))
+    cv2.fillConvexPoly(mask, np.round(quad).astype(np.int32), 1)
+    return mask.astype(bool)
+
+
+def compose(snapshots: Sequence[tuple[np.ndarray, FrameTrack]], bed: BedMapping) -> np.ndarray:
+    """The first snapshot with each later one's robot band pasted on it, latest on top."""
+    first = np.asarray(snapshots[0][0])
+    out = first.copy()
+    level = float(first.mean()) or 1.0
+    for image, track in snapshots[1:]:
+        gain = level / (float(np.asarray(image).mean()) or 1.0)
+        mask = robot_band(track, bed, first.shape)
+        matched = np.clip(np.asarray(image, np.float32) * gain, 0, 255).astype(np.uint8)
+        out[mask] = matched[mask]
     return out
 
 
@@ -88,7 +105,7 @@ def plot_motion_diagram(snapshots: Sequence[tuple[float, np.ndarray, FrameTrack]
 
     if not snapshots:
         raise ValueError("no snapshot for the motion diagram: is the video shorter than --every?")
-    composite = compose([img for _, img, _ in snapshots])
+    composite = compose([(img, f) for _, img, f in snapshots], bed)
     h, w = composite.shape[:2]
     fig, ax = plt.subplots(figsize=(10, 10 * h / w + 0.6))
     ax.imshow(composite[:, :, ::-1] if composite.ndim == 3 else composite,

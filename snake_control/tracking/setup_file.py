@@ -133,7 +133,9 @@ def parse_setup(data: object, source: str = "", base: Path | None = None) -> Tra
     bed = _bed_markers(d["bed_markers"], size)
     shared = sorted({head, tail} & set(bed))
     if shared:
-        raise SetupError(f"bed_markers id = {shared[0]}: allowed are ids not on the robot")
+        role = "head" if shared[0] == head else "tail"
+        raise SetupError(f"robot_markers.{role} = {shared[0]}: allowed is an id that is not "
+                         "one of bed_markers")
     camera = d["camera"]
     if camera is None:
         camera = ""

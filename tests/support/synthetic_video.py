@@ -285,3 +285,82 @@ def write_setup(path: Path, camera_file: str = "", height_m: float = 0.0) -> dic
     setup = {**SETUP, "camera": camera_file, "robot_marker_height_m": height_m}
     path.write_text(yaml.safe_dump(setup, sort_keys=False), encoding="utf-8")
     return setup
+
+
+@dataclass(frozen=True)
+class VideoCase:
+    """A rendered video, its setup file and its truth."""
+
+    video: Path
+    setup: Path
+    truth: Truth
+    fps: float
+    #: When the gait starts in the video (s): the robot stands still before.
+    start_s: float
+    hidden_head: frozenset[int]
+    hidden_tail: frozenset[int]
+    #: The run's own speed (snake_sim: its body's centre of mass, the model's metric).
+    speed_m_s: float
+
+
+#: The valve-drive video of the tests: 0.55 MPa forward, 5 periods after a still lead-in.
+VALVE_PRESSURE_MPA = 0.55
+VALVE_RUN_S = 10.0
+VALVE_LEAD_S = 0.6
+VALVE_FPS = 20.0
+
+
+def valve_run_video(directory: Path, *, width: int = 960, height: int = 540) -> VideoCase:
+    """The simulator's valve-drive run (its link poses) filmed by the oblique camera, with
+    blur, noise, a lighting change at half time and frames where a marker is hidden."""
+    from snake_sim.simulate import SAMPLE_DT, run_valves
+
+    directory.mkdir(parents=True, exist_ok=True)
+    run = run_valves(VALVE_PRESSURE_MPA, VALVE_RUN_S, "forward")
+    poses = place(run.link_poses, 0.35, 0.3)
+    # the last frame at the run's end: the tracker's window is the simulation's
+    frames = frames_at(poses, SAMPLE_DT, VALVE_FPS, VALVE_LEAD_S,
+                       VALVE_LEAD_S + VALVE_RUN_S + 1.0 / VALVE_FPS)
+    n = len(frames)
+    hide_head = set(range(n // 3, n // 3 + 5))
+    hide_tail = {2 * n // 3, 2 * n // 3 + 1}
+
+    def lighting(i: int) -> float:  # the sun goes behind a cloud, over a second
+        return float(np.interp(i, [n / 2, n / 2 + VALVE_FPS], [1.0, 0.6]))
+
+    effects = Effects(blur_sigma_px=0.8, noise_sigma=4.0, lighting=lighting,
+                      hide_head=hide_head, hide_tail=hide_tail)
+    scene = BedScene(oblique_camera(width, height))
+    truth = write_video(directory / "run.avi", scene, frames, VALVE_FPS, effects)
+    write_setup(directory / "tracking.yaml")
+    return VideoCase(directory / "run.avi", directory / "tracking.yaml", truth, VALVE_FPS,
+                     VALVE_LEAD_S, frozenset(hide_head), frozenset(hide_tail), run.speed_m_s)
+
+
+def charuco_views(directory: Path, camera: Camera, board: tuple[int, int], square_m: float,
+                  marker_m: float, views: int = 10) -> list[Path]:
+    """Images of a ChArUco board seen by `camera` (its K) from several tilted poses."""
+    cv2 = _cv2()
+    dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
+    charuco = cv2.aruco.CharucoBoard(board, square_m, marker_m, dictionary)
+    px_per_square = 80
+    flat = charuco.generateImage((board[0] * px_per_square, board[1] * px_per_square))
+    m_per_px = square_m / px_per_square
+    # board pixels -> board plane (m); the board's origin at its top-left corner, y down
+    plane_from_px = np.array([[m_per_px, 0, 0], [0, m_per_px, 0], [0, 0, 1.0]])
+    centre = np.array([board[0] * square_m / 2, board[1] * square_m / 2, 0.0])
+    paths = []
+    for k in range(views):
+        tilt_x, tilt_y = 0.35 * math.cos(2 * math.pi * k / views), 0.35 * math.sin(
+            2 * math.pi * k / views)
+        R, _ = cv2.Rodrigues(np.array([tilt_x, tilt_y, 0.1 * k]))
+        # the board's centre moves around the image too (it pins the principal point)
+        shift = 0.06 * np.array([math.cos(2.4 * k), math.sin(2.4 * k), 0.0])
+        t = np.array([0.0, 0.0, 0.5 + 0.02 * k]) + shift - R @ centre
+        h = camera.K @ np.column_stack([R[:, 0], R[:, 1], t]) @ plane_from_px
+        image = cv2.warpPerspective(flat, h, (camera.width, camera.height),
+                                    flags=cv2.INTER_LINEAR, borderValue=255)
+        path = directory / f"board_{k}.png"
+        cv2.imwrite(str(path), image)
+        paths.append(path)
+    return paths
