@@ -34,7 +34,8 @@ WINDOW_SIDES = 1.5
 
 @dataclass(frozen=True)
 class FrameTrack:
-    """The robot in one frame: time (s), head and tail on the bed (m) or None, markers seen."""
+    """The robot in one frame: time (s), head and tail on the bed (m) or None, and the markers
+    seen: the robot's in this frame plus the bed's in the latest whole-frame search."""
 
     t: float
     head: tuple[float, float] | None
@@ -71,6 +72,7 @@ class RobotTracker:
         self._bed_frames = 0
         self._last: dict[int, np.ndarray] = {}
         self._since_full = FULL_SEARCH_EVERY
+        self._bed_seen = 0
 
     @property
     def bed_frames(self) -> int:
@@ -119,12 +121,13 @@ class RobotTracker:
         if windows is None:
             found = self.detector.detect(gray)
             self._since_full = 0
+            self._bed_seen = sum(1 for i in found if i in self.setup.bed_markers)
         else:
             self._since_full += 1
         self._last = {i: found[i] for i in self.setup.robot_ids if i in found}
         centres = undistorted_centres(found, self.calibration)
         self._update_bed(centres)
-        seen = sum(1 for i in found if i in self.setup.robot_ids or i in self.setup.bed_markers)
+        seen = self._bed_seen + sum(1 for i in found if i in self.setup.robot_ids)
         if self.bed is None:
             return FrameTrack(t, None, None, seen)
         height = self.setup.robot_marker_height_m

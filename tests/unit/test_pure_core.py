@@ -28,6 +28,7 @@ ROS_MODULES = frozenset({
     "snake_control.nodes.parameters",
     "snake_control.nodes.runtime",
     "snake_control.nodes.sim",
+    "snake_control.nodes.tracker",
     "snake_control.bringup.recorder",
 })
 
