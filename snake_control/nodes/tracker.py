@@ -30,7 +30,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 
 from snake_control import resources
-from snake_control.nodes.parameters import ParamSpec, ParameterTable, declare
+from snake_control.nodes.parameters import ParameterTable, ParamSpec, declare
 from snake_control.nodes.runtime import StackNode, StartupError, run_node
 from snake_control.tracking.calibration import CameraCalibration, load_calibration
 from snake_control.tracking.live import LiveStats, late_by, should_drop
@@ -163,7 +163,7 @@ class TrackerNode(StackNode):
         if com is None or heading is None:
             return
         msg = PoseStamped()
-        msg.header.stamp = Time(nanoseconds=int(round(stamp * 1e9))).to_msg()
+        msg.header.stamp = Time(nanoseconds=round(stamp * 1e9)).to_msg()
         msg.header.frame_id = FRAME_BED
         msg.pose.position.x, msg.pose.position.y = com
         msg.pose.position.z = self.setup.robot_marker_height_m
@@ -195,7 +195,7 @@ class TrackerNode(StackNode):
     def on_exit(self) -> None:
         self._stop.set()
         self._thread.join(timeout=2.0)
-        release = getattr(self._source, "close", None) or getattr(self._source, "release")
+        release = getattr(self._source, "close", None) or self._source.release
         release()
 
 

@@ -91,7 +91,7 @@ def compose(snapshots: Sequence[tuple[np.ndarray, FrameTrack]], bed: BedMapping)
         mask = robot_band(track, bed, first.shape)
         matched = np.clip(np.asarray(image, np.float32) * gain, 0, 255).astype(np.uint8)
         out[mask] = matched[mask]
-    return out
+    return np.asarray(out)
 
 
 def plot_motion_diagram(snapshots: Sequence[tuple[float, np.ndarray, FrameTrack]],

@@ -44,7 +44,7 @@ def quad_centre(corners: np.ndarray) -> np.ndarray:
     try:
         s, _ = np.linalg.solve(a, p1 - p0)
     except np.linalg.LinAlgError:
-        return np.asarray(corners, dtype=float).mean(axis=0)
+        return np.asarray(np.asarray(corners, dtype=float).mean(axis=0))
     return np.asarray(p0 + s * d1)
 
 
@@ -76,7 +76,7 @@ class MarkerDetector:
         if ids is None:
             return found
         for marker_id, quad in zip(ids.ravel(), corners, strict=True):
-            pts = np.asarray(quad, dtype=float).reshape(4, 2) + (x0, y0)
+            pts = np.asarray(quad, dtype=float).reshape(4, 2) + np.array([x0, y0])
             if int(marker_id) in found:  # the same id twice: neither can be trusted
                 found[int(marker_id)] = np.full((4, 2), np.nan)
             else:

@@ -70,8 +70,9 @@ class Camera:
 
     def calibration_yaml(self, path: Path) -> None:
         """The camera's calibration in camera_calibration_parsers' layout (no distortion)."""
-        block = lambda m: {"rows": m.shape[0], "cols": m.shape[1],  # noqa: E731
-                           "data": [float(v) for v in m.ravel()]}
+        def block(m: np.ndarray) -> dict[str, Any]:
+            return {"rows": m.shape[0], "cols": m.shape[1], "data": [float(v) for v in m.ravel()]}
+
         data = {"image_width": self.width, "image_height": self.height,
                 "camera_name": "synthetic", "camera_matrix": block(self.K),
                 "distortion_model": "plumb_bob",
@@ -206,11 +207,11 @@ class BedScene:
                       thickness=26, lineType=cv2.LINE_AA, shift=4)
         side = self.setup["robot_marker_size_m"]
         ids = self.setup["robot_markers"]
-        if not hide_tail:
-            self._paste_marker(image, ids["tail"], *links[0], side, height)
-        if not hide_head:
-            self._paste_marker(image, ids["head"], *links[-1], side, height)
-        return image
+        for role, link, hidden in (("tail", links[0], hide_tail), ("head", links[-1], hide_head)):
+            if not hidden:
+                x, y, theta = (float(v) for v in link)
+                self._paste_marker(image, ids[role], x, y, theta, side, height)
+        return np.asarray(image)
 
 
 def write_video(path: Path, scene: BedScene, link_poses: Iterable[np.ndarray], fps: float,
@@ -254,25 +255,25 @@ def place(link_poses: np.ndarray, x: float, y: float, heading: float = 0.0) -> n
     out = link_poses.copy()
     out[:, :, :2] = (link_poses[:, :, :2] - first) @ rot.T + (x, y)
     out[:, :, 2] += heading
-    return out
+    return np.asarray(out)
 
 
 def frames_at(link_poses: np.ndarray, sample_dt: float, fps: float, lead_s: float,
               duration_s: float) -> np.ndarray:
     """The link poses at each frame time k / fps: the first pose for `lead_s` (the robot
     still before its gait starts), then the run's, by the nearest sample."""
-    n = int(round(duration_s * fps))
+    n = round(duration_s * fps)
     out = []
     for k in range(n):
         run_t = max(0.0, k / fps - lead_s)
-        out.append(link_poses[min(len(link_poses) - 1, int(round(run_t / sample_dt)))])
+        out.append(link_poses[min(len(link_poses) - 1, round(run_t / sample_dt))])
     return np.array(out)
 
 
 def straight_run(speed_m_s: float, duration_s: float, fps: float, x0: float = 0.3,
                  y0: float = 0.3, link_m: float = 0.05) -> np.ndarray:
     """A rigid straight robot of 9 links along +x moving at `speed_m_s`: (n, 9, 3)."""
-    n = int(round(duration_s * fps))
+    n = round(duration_s * fps)
     offsets = (np.arange(9) - 4) * link_m
     out = np.zeros((n, 9, 3))
     for k in range(n):

@@ -14,7 +14,8 @@ CONFIG = Path(__file__).resolve().parents[3] / "config" / "tracking.yaml"
 
 
 def _good() -> dict[str, Any]:
-    return yaml.safe_load(CONFIG.read_text(encoding="utf-8"))
+    data: dict[str, Any] = yaml.safe_load(CONFIG.read_text(encoding="utf-8"))
+    return data
 
 
 def test_the_shipped_setup_loads() -> None:

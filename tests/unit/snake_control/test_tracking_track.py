@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-cv2 = pytest.importorskip("cv2", reason="the camera tracking needs OpenCV ('.[vision]')")
+pytest.importorskip("cv2", reason="the camera tracking needs OpenCV ('.[vision]')")
 
 from snake_control.tracking.calibration import load_calibration
 from snake_control.tracking.measure import detect_start, measure
