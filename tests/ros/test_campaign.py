@@ -8,6 +8,7 @@ import csv
 import itertools
 import os
 import signal
+import statistics
 import subprocess
 import sys
 from collections.abc import Sequence
@@ -18,6 +19,7 @@ import pytest
 import yaml
 
 from tests.support import rosproc
+from tests.support.figures import assert_drawn_figure
 
 pytestmark = pytest.mark.ros
 
@@ -112,8 +114,10 @@ def test_ci_campaign_on_the_simulation(ros_env: rosproc.RosEnv, tmp_path: Path) 
         assert s["n"] == "2"
         assert float(s["mean_speed_m_s"]) == pytest.approx(float(s["model_speed_m_s"]),
                                                            rel=LOCKSTEP_REL)
-        assert float(s["std_speed_m_s"]) >= 0.0
-    assert (out / "campaign.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        speeds = [float(r["speed_m_s"]) for r in trials
+                  if (r["direction"], r["pressure_MPa"]) == (s["direction"], s["pressure_MPa"])]
+        assert float(s["std_speed_m_s"]) == pytest.approx(statistics.stdev(speeds), abs=1e-9)
+    assert_drawn_figure(out / "campaign.png")
     for r in trials:
         bag = read_bag(out / r["bag"])
         assert set(bag) == SIM_TOPICS, sorted(bag)

@@ -8,6 +8,7 @@ import pytest
 from snake_control.bringup.csv_file import HEADER, write_csv
 from snake_control.bringup.plot import write_plot
 from snake_control.bringup.report import Recording, resample, speed_text, summary_line
+from tests.support.figures import assert_drawn_figure
 
 SPEED = 0.01  # m/s along +x, the body axis
 
@@ -58,4 +59,4 @@ def test_csv_and_plot_files(tmp_path) -> None:
     assert np.allclose(np.loadtxt(tmp_path / "path.csv", delimiter=",", skiprows=1),
                        np.column_stack([track.t, track.com]))
     write_plot(tmp_path / "path.png", track, rec, 1.0, "a straight slide")
-    assert (tmp_path / "path.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert_drawn_figure(tmp_path / "path.png")

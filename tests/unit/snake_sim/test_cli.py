@@ -6,6 +6,7 @@ import json
 import pytest
 
 from snake_sim.simulate import run_tanh, run_valves
+from tests.support.figures import assert_drawn_figure
 from tests.support.snake_sim_cli import run
 
 
@@ -20,7 +21,7 @@ def test_run_writes_csv_plot_and_json(tmp_path):
     assert rows[0] == ["t", "com_x", "com_y"] + [f"theta_{i}" for i in range(1, 10)]
     assert len(rows) == 1 + 601 and rows[1][0] == "0.00" and rows[-1][0] == "6.00"
     assert float(rows[-1][1]) == pytest.approx(summary["com_final"][0], rel=1e-8)
-    assert (tmp_path / "run.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert_drawn_figure(tmp_path / "run.png")
 
 
 def test_valve_drive_through_the_command_line():

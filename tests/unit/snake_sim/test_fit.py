@@ -12,6 +12,7 @@ import pytest
 from snake_sim.fit import Condition, FitError, read_measurements, sigmas
 from snake_sim.params import RobotParams, load_params, load_ranges
 from snake_sim.runs import RunSpec, run_speed
+from tests.support.figures import assert_drawn_figure
 from tests.support.snake_sim_cli import run
 
 COLUMNS = ["direction", "pressure_MPa", "n", "mean_speed_m_s", "std_speed_m_s"]
@@ -53,7 +54,7 @@ def test_fit_recovers_the_parameters_that_made_the_speeds(tmp_path):
     fitted = load_params(tmp_path / "fitted.yaml")
     assert fitted == RobotParams(k_A=result["params"]["k_A"], mu_tb=result["params"]["mu_tb"])
     assert load_ranges(tmp_path / "fitted.yaml") == load_ranges(None)
-    assert (tmp_path / "fit.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert_drawn_figure(tmp_path / "fit.png")
     again = run("run", "--drive", "valves", "--pressure", "0.65", "--duration", "20",
                 "--params", "fitted.yaml", "--json", cwd=tmp_path)
     assert again.returncode == 0, again.stderr

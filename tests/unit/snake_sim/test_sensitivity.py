@@ -18,6 +18,7 @@ from snake_sim.sensitivity import (
     output_names,
     run_study,
 )
+from tests.support.figures import assert_drawn_figure
 from tests.support.snake_sim_cli import run
 
 
@@ -47,7 +48,7 @@ def test_morris_through_the_command_line(tmp_path):
     assert float(first["reverse-friction 30 N"]) == pytest.approx(direct, rel=1e-7, abs=1e-9)
     gap = float(first["forward 30 N"]) - float(first["reverse-friction 30 N"])
     assert float(first["gap forward-reverse-friction 30 N"]) == pytest.approx(gap, abs=1e-8)
-    assert (tmp_path / "s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert_drawn_figure(tmp_path / "s.png")
 
 
 def test_sobol_indices_of_a_parameter_that_does_nothing_are_zero():
