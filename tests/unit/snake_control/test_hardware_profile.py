@@ -120,11 +120,18 @@ def test_monitor_counts_map_to_pascals_over_1_to_5_v() -> None:
     assert itv2010.monitor_resolution_pa == pytest.approx(0.1e6 / 4.0 * 5.0 / 1024)
 
 
-def test_regulator_timing_is_loaded() -> None:
+def test_regulator_timing_is_loaded_from_the_file(tmp_path: Path) -> None:
     for name in ("hardware_itv2050.yaml", "hardware_itv2010.yaml"):
         prof = hp.load(CONFIG / name)
-        assert 0 < prof.time_constant_s <= prof.settling_time_s
+        assert (prof.time_constant_s, prof.settling_time_s) == (0.15, 0.6)
         assert prof.adc_reference_v == 5.0
+    data = _profile_dict()
+    data["regulator"]["time_constant_s"] = 0.3
+    data["regulator"]["settling_time_s"] = 1.2
+    file = tmp_path / "slow.yaml"
+    file.write_text(yaml.safe_dump(data))
+    slow = hp.load(file)
+    assert (slow.time_constant_s, slow.settling_time_s) == (0.3, 1.2)
 
 
 def test_missing_key_and_missing_file(tmp_path: Path) -> None:

@@ -60,4 +60,4 @@ def test_sweep_writes_csv_and_plot(tmp_path):
         ("forward", "10"), ("forward", "20"), ("reverse-friction", "10"),
         ("reverse-friction", "20")]
     assert float(rows[1]["speed_m_s"]) == pytest.approx(run_tanh(20.0, 6.0).speed_m_s)
-    assert (tmp_path / "s.png").stat().st_size > 1000
+    assert_drawn_figure(tmp_path / "s.png")

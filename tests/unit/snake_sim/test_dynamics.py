@@ -1,5 +1,7 @@
 """Physics the integrated model must respect: momentum, energy, friction's direction."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -86,8 +88,14 @@ def test_a_pushed_robot_slides_to_rest():
     snake.v[0] = 0.2  # 20 cm/s along +x, every link
     snake.advance(1.0)
     assert np.abs(snake.v).max() < 1e-3
-    # Coulomb friction mu_tf g: stopping distance about v^2 / (2 mu_tf g) ~ 6.8 mm
-    assert 0.003 < snake.com()[0] - 0.144 < 0.01
+    # Each link, straight and sliding along its axis, obeys m dv/dt = -mu_tf m g - eta_t v: the
+    # stopping distance is (m/eta)(v0 - (mu m g/eta) ln(1 + eta v0/(mu m g))) = 6.646 mm with
+    # Table 1 (m = 0.02 kg, mu_tf = 0.3, eta_t = 0.01 N*s/m); mu_tb = 0.5 would give 4.02 mm.
+    # The smooth sign (v_s = 1 mm/s) adds well under a micrometre.
+    m, mu, eta, g, v0 = 0.02, 0.3, 0.01, 9.81, 0.2
+    coulomb = mu * m * g
+    expected = m / eta * (v0 - coulomb / eta * math.log(1 + eta * v0 / coulomb))
+    assert snake.com()[0] - 0.144 == pytest.approx(expected, rel=0.01)
 
 
 def test_peristalsis_moves_nothing_in_this_model():

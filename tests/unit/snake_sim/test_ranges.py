@@ -56,7 +56,10 @@ def test_a_file_overrides_some_ranges_and_keeps_the_rest(tmp_path):
 def test_list_parameters_vary_as_one_factor():
     p = with_study_values(RobotParams(), {"k_w_scale": 2.0, "k_A": 55.0})
     assert p.k_w == (1.2, 1.6, 0.0, 1.2, 1.6, 0.0, 1.2, 1.6) and p.k_A == 55.0
+    # a scale's current value is 1 (the file's list as it is), and scales compose
     assert study_value(p, "k_w_scale") == 1.0
+    halved = with_study_values(p, {"k_w_scale": 0.5})
+    assert halved.k_w == (0.6, 0.8, 0.0, 0.6, 0.8, 0.0, 0.6, 0.8)
     with pytest.raises(ParameterError, match="unknown parameter 'k_w'"):
         with_study_values(RobotParams(), {"k_w": 2.0})
 

@@ -64,8 +64,13 @@ def test_trajectory_starts_straight_at_rest_and_is_sampled_at_100_hz():
     np.testing.assert_allclose(r.com[0], [0.144, 0.0])
     poses = r.link_poses
     assert poses.shape == (101, 9, 3)
-    np.testing.assert_allclose(poses[:, :, :2].mean(axis=1), r.com)
-    np.testing.assert_allclose(np.diff(poses[:, :, 2], axis=1), r.joint_angles)
+    # straight at the start: centroids every 2 x 18 mm along x
+    straight = np.column_stack([0.036 * np.arange(9), np.zeros(9)])
+    np.testing.assert_allclose(poses[0, :, :2], straight, atol=1e-12)
+    # the chain stays closed: consecutive centroids b t_i + a t_(i+1) apart (a = b = 18 mm), so
+    # 2 x 18 mm x cos(half the joint angle) at every sample
+    gaps = np.linalg.norm(np.diff(poses[:, :, :2], axis=1), axis=2)
+    np.testing.assert_allclose(gaps, 0.036 * np.cos(r.joint_angles / 2), rtol=1e-9)
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [

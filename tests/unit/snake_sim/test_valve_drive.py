@@ -70,7 +70,12 @@ def test_stepping_in_pieces_equals_one_advance():
 
 def test_valve_run_moves_at_the_speed_model_md_describes():
     """docs/model.md: 0.40-0.65 MPa gives 16-26 N and about 1-2 cm/s, head first."""
+    speeds, bends = [], []
     for pressure in (0.40, 0.65):
         result = run_valves(pressure, 20.0)
         assert 0.005 < result.speed_m_s < 0.03
         assert 0.5 < np.abs(result.joint_angles).max() < 1.2
+        speeds.append(result.speed_m_s)
+        bends.append(np.abs(result.joint_angles).max())
+    # more pressure, more bending, faster: the force grows with the pressure (A = k_A P)
+    assert speeds[1] > 1.5 * speeds[0] and bends[1] > bends[0] + 0.1, (speeds, bends)
