@@ -191,8 +191,8 @@ def test_bringup_runs_the_stack_from_the_installed_config(workspace, lab_venv, p
     config = workspace / "install" / PACKAGE / "share" / PACKAGE / "config" / "bringup.yaml"
     assert re.search(rf"^started sim \(pid \d+\), gait \(pid \d+\) with {re.escape(str(config))}$",
                      out, re.M), out
-    assert re.search(r"^ran 3.00 s: .* undulation speed -?[0-9.]+ cm/s$", out, re.M), \
-        proc.output()
+    speed = re.search(r"^ran 3.00 s: .* undulation speed (-?[0-9.]+) cm/s$", out, re.M)
+    assert speed and float(speed.group(1)) > 0, proc.output()  # forward: head first
     assert re.findall(r"^(\w+) \(pid \d+\) exited with code (-?\d+)$", out, re.M) == \
         [("gait", "0"), ("sim", "0")], proc.output()
 

@@ -10,6 +10,7 @@ firmware in simavr on a pseudo-terminal.
 from __future__ import annotations
 
 import os
+import re
 import sys
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
@@ -24,6 +25,8 @@ from snake_msgs_py.contract import (
     TOPIC_PRESSURE_SETPOINTS,
     TOPIC_VALVE_STATES,
 )
+from snake_sim.params import RobotParams
+from snake_sim.simulate import run_valves
 from tests.support import rosproc
 
 pytestmark = pytest.mark.ros
@@ -200,7 +203,12 @@ def test_bringup_simulation(user) -> None:
     assert f"with {SHARE / 'config' / 'bringup.yaml'}" in out, bringup.output()
     assert "sim (pid" in out and "gait (pid" in out and "gait started at t =" in out
     assert out.count("exited with code 0") == 2, bringup.output()
-    assert "undulation speed" in out, bringup.output()
+    # the forward gait moves head first, near the offline model's speed for the same gait
+    # (a generous factor: bringup runs the sim in real time, not in lockstep)
+    found = re.search(r"undulation speed (-?[0-9.]+) cm/s", out)
+    assert found, bringup.output()
+    offline = run_valves(0.55, 4.0, params=RobotParams().replace(period=1.0)).speed_m_s
+    assert 0.5 * offline < float(found.group(1)) / 100 < 2 * offline, (found.group(0), offline)
 
 
 def test_bringup_hardware_with_the_virtual_uno(user) -> None:

@@ -15,6 +15,7 @@ from snake_control.bringup.child import ORPHANED
 from snake_msgs_py.contract import TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES
 from snake_sim.simulate import run_valves
 from tests.support import rosproc
+from tests.support.figures import assert_drawn_figure
 
 pytestmark = pytest.mark.ros
 
@@ -61,7 +62,8 @@ def test_timed_run_prints_the_speed_and_writes_the_plot(procs, tmp_path) -> None
     expected = run_valves(PRESSURE_MPA, DURATION_S).speed_m_s
     assert expected > 0
     assert speed > 0 and speed == pytest.approx(expected, rel=0.2), (speed, expected)
-    assert plot.stat().st_size > 10_000 and csv.read_text().startswith("t_s,com_x_m,com_y_m")
+    assert_drawn_figure(plot)
+    assert csv.read_text().startswith("t_s,com_x_m,com_y_m")
     rows = csv.read_text().splitlines()[1:]
     assert float(rows[-1].split(",")[0]) == pytest.approx(DURATION_S, abs=0.05)
     pids = child_pids(out)

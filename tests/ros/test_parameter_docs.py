@@ -3,6 +3,7 @@ with it (snake_control.nodes.parameters)."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -25,13 +26,22 @@ def test_the_parameters_page_is_generated_from_the_declarations() -> None:
         "`python -m snake_control.nodes.parameter_docs > docs/parameters.md`")
 
 
-def test_every_table_lists_each_declared_parameter_once() -> None:
-    page = parameter_docs.page()
+def test_the_committed_page_lists_each_declared_parameter_once_in_its_nodes_section() -> None:
+    """Read back from the committed page, not from the generator: each node's section names
+    exactly its declared parameters, each once, in the declared order."""
+    sections = PAGE.read_text(encoding="utf-8").split("\n## ")[1:]
+    by_title = {section.splitlines()[0]: section for section in sections}
     for table in parameter_docs.TABLES:
-        for spec in table.specs:
-            assert page.count(f"| `{spec.name}` |") >= 1
-            assert f"| `{spec.name}` |" in table.markdown()
-        assert len(set(table.names())) == len(table.specs)
+        assert table.title in by_title, (table.title, sorted(by_title))
+        rows = [line for line in by_title[table.title].splitlines() if line.startswith("| `")]
+        named = [row.split("`")[1] for row in rows]
+        assert named == table.names(), (table.node, named)
+
+
+def test_a_parameter_declared_twice_is_refused() -> None:
+    table = parameter_docs.TABLES[0]
+    with pytest.raises(ValueError, match="declared twice"):
+        dataclasses.replace(table, specs=(*table.specs, table.specs[0]))
 
 
 def _describe(probe: rosproc.Probe, node: str, names: list[str]) -> list[Any]:
