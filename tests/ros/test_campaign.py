@@ -18,6 +18,7 @@ from typing import Any
 import pytest
 import yaml
 
+from snake_sim.simulate import run_valves
 from tests.support import rosproc
 from tests.support.figures import assert_drawn_figure
 
@@ -102,9 +103,15 @@ def test_ci_campaign_on_the_simulation(ros_env: rosproc.RosEnv, tmp_path: Path) 
         (d, p, k) for d in ("forward", "reverse") for p in ("0.4", "0.6") for k in ("1", "2")]
     summary = {(r["direction"], r["pressure_MPa"]): r for r in rows(out / "summary.csv")}
     assert len(summary) == 4
+    # the oracle is the offline model run here, not the campaign's own model column
+    offline = {(d, str(p)): run_valves(p, CI_PROTOCOL["duration_s"], simulated).speed_m_s
+               for d, simulated in (("forward", "forward"), ("reverse", "reverse-signals"))
+               for p in CI_PROTOCOL["pressures_MPa"]}
+    for key, s in summary.items():
+        assert float(s["model_speed_m_s"]) == pytest.approx(offline[key], rel=1e-9), key
     for r in trials:
         assert (r["status"], r["source"], r["duration_s"]) == ("complete", "odom", "12.0"), r
-        model = float(summary[(r["direction"], r["pressure_MPa"])]["model_speed_m_s"])
+        model = offline[(r["direction"], r["pressure_MPa"])]
         assert abs(model) > 0.004, model  # the model moves: there is something to compare
         # the bound is 2 %; lockstep makes every trial the offline run to about 1e-7,
         # and a missed edge costs 0.1 % to several %, so 0.1 % is what tells the two apart
@@ -112,10 +119,9 @@ def test_ci_campaign_on_the_simulation(ros_env: rosproc.RosEnv, tmp_path: Path) 
         assert float(r["distance_m"]) > 0.03, r
     for s in summary.values():
         assert s["n"] == "2"
-        assert float(s["mean_speed_m_s"]) == pytest.approx(float(s["model_speed_m_s"]),
-                                                           rel=LOCKSTEP_REL)
         speeds = [float(r["speed_m_s"]) for r in trials
                   if (r["direction"], r["pressure_MPa"]) == (s["direction"], s["pressure_MPa"])]
+        assert float(s["mean_speed_m_s"]) == pytest.approx(statistics.mean(speeds), abs=1e-12)
         assert float(s["std_speed_m_s"]) == pytest.approx(statistics.stdev(speeds), abs=1e-9)
     assert_drawn_figure(out / "campaign.png")
     for r in trials:
