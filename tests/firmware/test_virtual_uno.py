@@ -7,6 +7,7 @@ with the harness gone. (The installed console script is walked in test_installed
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import signal
@@ -30,6 +31,8 @@ fh.skip_without_toolchain("the virtual Uno's tests")
 REPO = Path(__file__).resolve().parents[2]
 PROFILE = hardware_profile.load()
 START_TIMEOUT_S = 120.0  # a first run may build the firmware and the harness
+#: The firmware's STATUS period when nothing changes (firmware/snake_firmware/config.h).
+STATUS_PERIOD_MS = 50
 
 
 class VirtualUno:
@@ -161,8 +164,12 @@ def test_readings_rise_with_the_lag_then_fall_when_the_supply_is_lost(tmp_path: 
     assert code == 0, uno.stderr()
     assert isinstance(first, P.StatusFrame) and isinstance(up, P.StatusFrame)
     assert isinstance(down, P.StatusFrame)
-    # Not instantly: the regulator's lag (0.15 s) shows between the command and the reading...
-    assert up.uptime_ms - first.uptime_ms >= 1000 * PROFILE.time_constant_s, (first, up)
+    # Not instantly: a first-order lag of tau = 0.15 s reaches 90 % of its step after
+    # tau ln 10 = 0.345 s; `first` is the first STATUS after the command (one 50 ms period at
+    # most after it), so at least 0.345 - 0.05 s lie between the two readings (a regulator
+    # of half the lag would show 0.17 s)...
+    rise_ms = 1000 * PROFILE.time_constant_s * math.log(10) - STATUS_PERIOD_MS
+    assert up.uptime_ms - first.uptime_ms >= rise_ms, (first, up)
     # ...and the readings fell only after the supply was lost, while 0.5 MPa was still commanded.
     assert up.uptime_ms < 1000 * loss_s <= down.uptime_ms, (up, down)
     assert "supply lost at 2 s" in uno.stderr()

@@ -25,8 +25,10 @@ from tests.support.figures import assert_drawn_figure
 pytestmark = pytest.mark.ros
 
 #: The CI campaign: 2 pressures x 2 directions x 2 trials x 12 s, in sim time.
-CI_PROTOCOL = {"pressures_MPa": [0.40, 0.60], "directions": ["forward", "reverse"],
-               "trials": 2, "duration_s": 12.0, "real_time_factor": 50.0}
+CI_PRESSURES_MPA = (0.40, 0.60)
+CI_DURATION_S = 12.0
+CI_PROTOCOL = {"pressures_MPa": list(CI_PRESSURES_MPA), "directions": ["forward", "reverse"],
+               "trials": 2, "duration_s": CI_DURATION_S, "real_time_factor": 50.0}
 EDGES_PER_PERIOD = 6
 #: How close a lockstep trial is to the offline run_valves (measured: about 1e-7).
 LOCKSTEP_REL = 1e-3
@@ -104,9 +106,9 @@ def test_ci_campaign_on_the_simulation(ros_env: rosproc.RosEnv, tmp_path: Path) 
     summary = {(r["direction"], r["pressure_MPa"]): r for r in rows(out / "summary.csv")}
     assert len(summary) == 4
     # the oracle is the offline model run here, not the campaign's own model column
-    offline = {(d, str(p)): run_valves(p, CI_PROTOCOL["duration_s"], simulated).speed_m_s
+    offline = {(d, str(p)): run_valves(p, CI_DURATION_S, simulated).speed_m_s
                for d, simulated in (("forward", "forward"), ("reverse", "reverse-signals"))
-               for p in CI_PROTOCOL["pressures_MPa"]}
+               for p in CI_PRESSURES_MPA}
     for key, s in summary.items():
         assert float(s["model_speed_m_s"]) == pytest.approx(offline[key], rel=1e-9), key
     for r in trials:

@@ -21,7 +21,6 @@ def default_sweep():
 def test_sweep_covers_the_default_amplitudes(default_sweep):
     # one point per direction and amplitude, every one a finite speed
     assert set(default_sweep) == {(d, a) for d in SWEPT for a in DEFAULT_AMPLITUDES}
-    assert len(default_sweep) == len(SWEPT) * len(DEFAULT_AMPLITUDES)
     assert all(np.isfinite(v) for v in default_sweep.values())
     # increasing amplitudes that span the forces of the physical experiments
     assert list(DEFAULT_AMPLITUDES) == sorted(set(DEFAULT_AMPLITUDES))
