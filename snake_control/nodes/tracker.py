@@ -26,11 +26,12 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 
 from snake_control import resources
-from snake_control.nodes.parameters import ParameterTable, ParamSpec, declare
+from snake_control.nodes.parameters import ParameterTable, ParamSpec, declare, described
 from snake_control.nodes.runtime import StackNode, StartupError, run_node
 from snake_control.tracking.calibration import CameraCalibration, load_calibration
 from snake_control.tracking.live import LiveStats, late_by, should_drop
@@ -104,6 +105,13 @@ class TrackerNode(StackNode):
         self.create_timer(period, self.publish_diagnostics)
         self._thread = threading.Thread(target=self._capture, daemon=True)
         self._thread.start()
+
+    def describe_parameter(self, name: str) -> ParameterDescriptor:
+        """The declared descriptor, with the range the tracker checks itself (for tools)."""
+        return self.describe_parameters([name])[0]
+
+    def describe_parameters(self, names: list[str]) -> list[ParameterDescriptor]:
+        return described(self, PARAMETERS, names)
 
     def _device_as_string(self) -> None:
         """`-p device:=0` arrives as an integer (ROS types the value by its look): take it as

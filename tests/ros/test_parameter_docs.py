@@ -77,15 +77,20 @@ def _check(table: ParameterTable, got: list[Any], bounds: dict[str, tuple[float,
 
 @pytest.mark.ros
 def test_running_nodes_describe_every_parameter_by_name(tmp_path: Path, procs, probe) -> None:
-    from snake_control.nodes import bridge, gait, sim
+    from snake_control.nodes import bridge, gait, sim, tracker
+    from tests.support import synthetic_video
 
     procs.executable("gait", "-p", "max_pressure:=0.6", "-p", "autostart:=false")
     procs.executable("sim")
     procs.executable("bridge", "-p", f"port:={tmp_path / 'no-such-tty'}",
                      "-p", "boot_wait_s:=0.0")
+    pytest.importorskip("cv2", reason="the tracker needs OpenCV ('.[vision]')")
+    video = synthetic_video.still_video(tmp_path / "still.avi")
+    procs.executable("tracker", "-p", f"device:={video}")
     _check(gait.PARAMETERS, _describe(probe, "gait", gait.PARAMETERS.names()),
            {"pressure": (0.0, 0.6)})  # the upper bound is max_pressure, read at start
     _check(sim.PARAMETERS, _describe(probe, "sim", sim.PARAMETERS.names()), {})
     _check(bridge.PARAMETERS, _describe(probe, "bridge", bridge.PARAMETERS.names()), {})
+    _check(tracker.PARAMETERS, _describe(probe, "tracker", tracker.PARAMETERS.names()), {})
     assert probe.get_parameters("/gait", ["max_pressure", "pressure"]) == {
         "max_pressure": 0.6, "pressure": 0.55}

@@ -247,6 +247,14 @@ def write_video(path: Path, scene: BedScene, link_poses: Iterable[np.ndarray], f
     return Truth(np.arange(n) / fps, np.array(heads), np.array(tails))
 
 
+def still_video(path: Path, frames: int = 10, fps: float = 10.0) -> Path:
+    """A short video of the bed with the robot standing still (for a node that needs one)."""
+    scene = BedScene(oblique_camera(480, 270))
+    run = straight_run(0.0, frames / fps, fps)
+    write_video(path, scene, run, fps, Effects(blur_sigma_px=0.0, noise_sigma=0.0))
+    return path
+
+
 def place(link_poses: np.ndarray, x: float, y: float, heading: float = 0.0) -> np.ndarray:
     """Move a run's link poses (n, 9, 3) so its first centre is at (x, y), turned by heading."""
     first = link_poses[0, :, :2].mean(axis=0)
