@@ -500,11 +500,14 @@ class Stack:
         if not self.hardware:
             return TrialRow(key, c.duration_s, measured.speed_m_s, measured.distance_m,
                             "odom" if measured.speed_m_s is not None else "", bag_rel)
-        typed = operator.distance_m(key) if operator is not None else None
         if c.tracker_topic and measured.speed_m_s is not None:
-            return TrialRow(key, c.duration_s, measured.speed_m_s,
-                            typed if typed is not None else measured.distance_m, "tracker",
-                            bag_rel)
+            return TrialRow(key, c.duration_s, measured.speed_m_s, measured.distance_m,
+                            "tracker", bag_rel)
+        # no tracker, or it lost the robot for this trial: the operator's distance, if any
+        if c.tracker_topic:
+            say(f"{key.describe()}: the tracker gave no speed ({measured.why}): asking for the "
+                "distance instead")
+        typed = operator.distance_m(key) if operator is not None else None
         if typed is not None:
             return TrialRow(key, c.duration_s, typed / c.duration_s, typed, "operator", bag_rel)
         return TrialRow(key, c.duration_s, None, None, "", bag_rel)

@@ -63,6 +63,9 @@ docs/tracking.md describes the setup file and the calibration.""",
                   "`config/tracking.yaml`)", read_only=True, node_checks=True),
         ParamSpec("device", "0", "a camera index (`0`), a device path (`/dev/video0`) or a "
                   "video file, played at its own rate", read_only=True, node_checks=True),
+        ParamSpec("loop", False, "a video file: play it again from its start when it ends "
+                  "(the timestamps go on; for demonstrations and tests)", read_only=True,
+                  node_checks=True),
         ParamSpec("diagnostics_period_s", 1.0, "period of /diagnostics", unit="s",
                   low=DIAGNOSTICS_PERIOD_RANGE_S[0], high=DIAGNOSTICS_PERIOD_RANGE_S[1],
                   read_only=True, node_checks=True),
@@ -83,6 +86,7 @@ class TrackerNode(StackNode):
             raise StartupError(f"{NODE_NAME}: diagnostics_period_s = {period:g} s refused: "
                                f"allowed is {low:g} to {high:g} s")
         self.device = str(declared["device"])
+        self.loop = bool(declared["loop"])
         try:
             path = str(declared["setup"]) or resources.config_file(SETUP_FILE,
                                                                    "-p setup:=FILE")
@@ -138,17 +142,26 @@ class TrackerNode(StackNode):
     def _play_file(self, video: VideoFile) -> None:
         interval = 1.0 / video.fps
         start = time.time()
-        for frame in video.frames():
-            if self._stop.is_set():
-                return
-            lateness = late_by(frame.t, start, time.time())
-            if lateness < 0:
-                self._stop.wait(-lateness)
-            elif should_drop(lateness, interval):
-                with self._lock:
-                    self.stats.drop()
-                continue
-            self._track(frame.image, start + frame.t)
+        while True:
+            t_end = start
+            for frame in video.frames():
+                if self._stop.is_set():
+                    return
+                t_end = start + frame.t + interval
+                lateness = late_by(frame.t, start, time.time())
+                if lateness < 0:
+                    self._stop.wait(-lateness)
+                elif should_drop(lateness, interval):
+                    with self._lock:
+                        self.stats.drop()
+                    continue
+                self._track(frame.image, start + frame.t)
+            if not self.loop:
+                break
+            video.close()
+            video = VideoFile(self.device)
+            self._source = video
+            start = t_end  # the next play begins one frame after this one's last
         with self._lock:
             self.stats.ended = f"the video {self.device} ended"
 

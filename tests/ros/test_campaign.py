@@ -311,7 +311,8 @@ def test_hardware_campaign_measures_from_a_tracker(ros_env: rosproc.RosEnv,
         out = tmp_path / "tracked"
         proc = campaign(ros_env, tmp_path, {**ROBOT_PROTOCOL, "tracker_topic": "tracker"}, out,
                         *_hardware_args(uno), stdin=subprocess.PIPE)
-        code, stdout, stderr = finish(proc, stdin="\n12.5\n\n\n")
+        # Enter for each trial; no distance asked: the tracker measured both
+        code, stdout, stderr = finish(proc, stdin="\n\n")
     finally:
         running.clear()
         thread.join(timeout=5)
@@ -324,8 +325,9 @@ def test_hardware_campaign_measures_from_a_tracker(ros_env: rosproc.RosEnv,
     for r in trials:
         assert float(r["speed_m_s"]) == pytest.approx(0.02, rel=0.02), r
         assert "tracker" in read_bag(out / r["bag"])
-    assert float(trials[0]["distance_m"]) == pytest.approx(0.125)  # the operator's, typed
-    assert float(trials[1]["distance_m"]) == pytest.approx(0.03, rel=0.05)  # the tracker's
+    assert "distance travelled in cm" not in stdout, stdout  # the prompt is only a fallback
+    for r in trials:
+        assert float(r["distance_m"]) == pytest.approx(0.03, rel=0.05)  # the tracker's
 
 
 def fh_profile_pins() -> Sequence[int]:
