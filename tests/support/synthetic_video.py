@@ -373,3 +373,35 @@ def charuco_views(directory: Path, camera: Camera, board: tuple[int, int], squar
         cv2.imwrite(str(path), image)
         paths.append(path)
     return paths
+
+
+@dataclass(frozen=True)
+class LoopClip:
+    """A clip for the tracker node to loop: the robot moves straight along x at `speed_m_s`
+    for `moving_s`, then stands with its head marker hidden (lost) until `clip_s`."""
+
+    video: Path
+    setup: Path
+    speed_m_s: float
+    x0: float
+    moving_s: float
+    clip_s: float
+
+    def clip_start(self, stamps: np.ndarray, x: np.ndarray) -> float:
+        """When a play of the clip began (system clock), from moving poses (stamp, centre x)."""
+        return float(np.median(stamps - (x - self.x0) / self.speed_m_s))
+
+
+def loop_clip(directory: Path, speed_m_s: float = 0.04, moving_s: float = 16.0,
+              clip_s: float = 24.0, fps: float = 10.0) -> LoopClip:
+    directory.mkdir(parents=True, exist_ok=True)
+    x0 = 0.25
+    n_moving, n = round(moving_s * fps), round(clip_s * fps)
+    run = straight_run(speed_m_s, moving_s, fps, x0=x0, y0=0.25)
+    still = np.repeat(run[-1:], n - n_moving, axis=0)
+    effects = Effects(hide_head=set(range(n_moving, n)))
+    scene = BedScene(oblique_camera())
+    write_video(directory / "loop.avi", scene, np.concatenate([run, still]), fps, effects)
+    write_setup(directory / "tracking.yaml")
+    return LoopClip(directory / "loop.avi", directory / "tracking.yaml", speed_m_s, x0,
+                    moving_s, clip_s)
