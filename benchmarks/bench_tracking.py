@@ -1,0 +1,86 @@
+"""Frames per second of the camera tracking on one core, on a 1280 x 720 video. Prints figures;
+asserts nothing.
+
+    python -m benchmarks.bench_tracking [--seconds 10] [--fps 30] [--width 1280 --height 720]
+
+The video is the tests' synthetic one (tests/support/synthetic_video.py): the simulator's
+valve-drive run at 0.55 MPa filmed by an oblique camera, with blur and noise, MJPG in an .avi.
+The process is pinned to one core and OpenCV to one thread. Three figures:
+decode + track (what `snake-track` and the tracker node do per frame), track alone (frames
+decoded beforehand), and track with a whole-frame search in every frame (no search windows
+around the robot's last markers). The target is real time at 30 fps. The load average and the
+core count are printed with them: on a loaded machine the figures are loaded ones.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seconds", type=float, default=10.0)
+    p.add_argument("--fps", type=float, default=30.0)
+    p.add_argument("--width", type=int, default=1280)
+    p.add_argument("--height", type=int, default=720)
+    args = p.parse_args()
+
+    import cv2
+
+    from snake_control.tracking import track
+    from snake_control.tracking.setup_file import load_setup
+    from snake_control.tracking.video import VideoFile
+    from snake_sim.simulate import SAMPLE_DT, run_valves
+    from tests.support import synthetic_video as sv
+
+    os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+    cv2.setNumThreads(1)
+    with tempfile.TemporaryDirectory(prefix="bench-tracking-") as tmp:
+        d = Path(tmp)
+        run = run_valves(0.55, args.seconds, "forward")
+        poses = sv.place(run.link_poses, 0.35, 0.3)
+        frames = sv.frames_at(poses, SAMPLE_DT, args.fps, 0.0, args.seconds)
+        scene = sv.BedScene(sv.oblique_camera(args.width, args.height))
+        sv.write_video(d / "bench.avi", scene, frames, args.fps, sv.Effects())
+        sv.write_setup(d / "tracking.yaml")
+        setup = load_setup(d / "tracking.yaml")
+
+        def decode_and_track(whole_frame: bool = False) -> tuple[float, int]:
+            tracker = track.RobotTracker(setup)
+            if whole_frame:
+                tracker._windows = lambda shape: None  # type: ignore[method-assign]
+            source = VideoFile(d / "bench.avi")
+            start = time.perf_counter()
+            n = tracked = 0
+            for f in source.frames():
+                tracked += tracker.track(f.image, f.t).com is not None
+                n += 1
+            source.close()
+            return n / (time.perf_counter() - start), tracked
+
+        source = VideoFile(d / "bench.avi")
+        images = [(f.image, f.t) for f in source.frames()]
+        source.close()
+        tracker = track.RobotTracker(setup)
+        start = time.perf_counter()
+        for image, t in images:
+            tracker.track(image, t)
+        track_only = len(images) / (time.perf_counter() - start)
+        both, tracked = decode_and_track()
+        whole, _ = decode_and_track(whole_frame=True)
+    print(f"tracking {len(images)} frames of {args.width} x {args.height} "
+          f"({args.seconds:g} s at {args.fps:g} fps), one core, OpenCV {cv2.__version__}")
+    print(f"  decode + track:          {both:6.1f} fps  ({tracked} frames with both markers)")
+    print(f"  track alone:             {track_only:6.1f} fps")
+    print(f"  whole-frame search only: {whole:6.1f} fps")
+    print(f"  target: {args.fps:g} fps (real time); load average "
+          f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores"
+          + (" (LOADED figures)" if os.getloadavg()[0] > 0.5 * (os.cpu_count() or 1) else ""))
+
+
+if __name__ == "__main__":
+    main()
