@@ -2,6 +2,11 @@
 asserts nothing.
 
     python -m benchmarks.bench_tracking [--seconds 10] [--fps 30] [--width 1280 --height 720]
+    python -m benchmarks.bench_tracking --accuracy
+
+`--accuracy` prints instead how close `snake-track` comes to the truth on the tests' valve-run
+video (tests/support/synthetic_video.valve_run_video): head and tail RMS error, frames tracked,
+and the speed against the simulator's own, with the start given and detected.
 
 The video is the tests' synthetic one (tests/support/synthetic_video.py): the simulator's
 valve-drive run at 0.55 MPa filmed by an oblique camera, with blur and noise, MJPG in an .avi.
@@ -27,7 +32,11 @@ def main() -> None:
     p.add_argument("--fps", type=float, default=30.0)
     p.add_argument("--width", type=int, default=1280)
     p.add_argument("--height", type=int, default=720)
+    p.add_argument("--accuracy", action="store_true", help="the accuracy figures instead")
     args = p.parse_args()
+    if args.accuracy:
+        accuracy()
+        return
 
     import cv2
 
@@ -80,6 +89,44 @@ def main() -> None:
     print(f"  target: {args.fps:g} fps (real time); load average "
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores"
           + (" (LOADED figures)" if os.getloadavg()[0] > 0.5 * (os.cpu_count() or 1) else ""))
+
+
+def accuracy() -> None:
+    import contextlib
+    import io
+    import json
+
+    import numpy as np
+
+    from snake_control.tracking import cli
+    from snake_control.tracking.track_csv import read_track_csv
+    from tests.support import synthetic_video as sv
+
+    def rms_mm(got: list[tuple[float, float] | None], truth: np.ndarray) -> float:
+        err = np.array([np.subtract(g, t) for g, t in zip(got, truth, strict=True)
+                        if g is not None])
+        return float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))) * 1000.0
+
+    with tempfile.TemporaryDirectory(prefix="bench-tracking-") as tmp:
+        d = Path(tmp)
+        case = sv.valve_run_video(d)
+        summaries = {}
+        for label, extra in (("given", ["--start", str(case.start_s)]), ("detected", [])):
+            out = io.StringIO()
+            with contextlib.redirect_stdout(out):
+                cli.main([str(case.video), "--setup", str(case.setup), "--out",
+                          str(d / label), "--json", "--quiet", *extra])
+            summaries[label] = json.loads(out.getvalue())
+        tracks = read_track_csv(d / "given" / "track.csv")
+    print(f"valve-run video: {len(tracks)} frames, {summaries['given']['tracked']} with both "
+          f"markers ({len(case.hidden_head | case.hidden_tail)} frames have one hidden)")
+    print(f"  head RMS error {rms_mm([f.head for f in tracks], case.truth.head):.2f} mm, "
+          f"tail {rms_mm([f.tail for f in tracks], case.truth.tail):.2f} mm")
+    for label, s in summaries.items():
+        print(f"  speed, start {label} ({s['start_s']:.2f} s; true {case.start_s:g} s): "
+              f"{s['speed_m_s'] * 100:.4f} cm/s, simulator {case.speed_m_s * 100:.4f} cm/s, "
+              f"{(s['speed_m_s'] / case.speed_m_s - 1) * 100:+.2f} %")
+    print(f"  load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
 
 
 if __name__ == "__main__":

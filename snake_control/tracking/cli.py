@@ -31,7 +31,7 @@ from snake_control.tracking.track import FrameTrack, RobotTracker
 from snake_control.tracking.track_csv import write_track_csv
 from snake_control.tracking.video import VideoError, VideoFile
 
-DEFAULT_SETUP = Path("config/tracking.yaml")
+SETUP_FILE = "tracking.yaml"
 #: Seconds between progress lines on stderr.
 PROGRESS_EVERY_S = 2.0
 
@@ -74,8 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="snake-track", description=__doc__.splitlines()[0],
                 epilog="snake-track calibrate --help: the camera calibration")
     p.add_argument("video", type=Path, metavar="VIDEO", help="a video of the bed")
-    p.add_argument("--setup", type=Path, default=DEFAULT_SETUP,
-                   help=f"tracking setup YAML (default {DEFAULT_SETUP})")
+    p.add_argument("--setup", type=Path, default=None,
+                   help=f"tracking setup YAML (default: the package's config/{SETUP_FILE})")
     p.add_argument("--out", type=Path, required=True, help="output directory: track.csv, "
                    "track.png")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
@@ -160,7 +160,13 @@ def _snapshots(video: Path, tracks: Sequence[FrameTrack], start: float,
 
 
 def run_track(args: argparse.Namespace) -> int:
-    setup = load_setup(args.setup)
+    from snake_control import resources
+
+    try:
+        path = args.setup or resources.config_file(SETUP_FILE, "--setup FILE")
+    except resources.ResourceError as exc:
+        raise SetupError(str(exc)) from None
+    setup = load_setup(path)
     tracks, tracker = track_video(args.video, setup, args.quiet)
     result = measure(tracks, args.period, args.start)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -24,7 +24,7 @@ from tests.support import rosproc
 pytestmark = [pytest.mark.ros, pytest.mark.colcon]
 
 PACKAGE = "snake_control"
-EXECUTABLES = ("gait", "sim", "bridge", "bringup", "campaign")
+EXECUTABLES = ("gait", "sim", "bridge", "bringup", "campaign", "tracker")
 #: What the lab's ROS 2 provides (the `ros` extra), colcon, and the runtime dependencies.
 VENV_PACKAGES = ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces",
                  "colcon-common-extensions", "ros-jazzy-ament-package",

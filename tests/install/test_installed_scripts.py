@@ -223,3 +223,17 @@ def test_bringup_hardware_with_the_virtual_uno(user) -> None:
     assert out.count("exited with code 0") == 2, bringup.output()
     assert uno.alive(), uno.output()
     assert uno.stop(STOP_TIMEOUT_S) == 0, uno.output()
+
+
+def test_snake_track_runs_installed_with_the_packages_setup(user) -> None:
+    """`snake-track` from outside the tree finds the installed config/tracking.yaml (the
+    refusal names the video, not a missing setup) and refuses a non-video in one line."""
+    pytest.importorskip("cv2", reason="snake-track needs OpenCV ('.[vision]')")
+    group, cwd = user
+    (cwd / "notes.avi").write_text("not a video\n", encoding="utf-8")
+    proc = run(group, cwd, "snake-track", "notes.avi", "--out", "out")
+    assert proc.wait(120) == 2, proc.output()
+    lines = proc.stderr().strip().splitlines()
+    assert len(lines) == 1 and "notes.avi': cannot be read as a video" in lines[0], \
+        proc.output()
+    assert (SHARE / "config" / "tracking.yaml").is_file()
