@@ -13,12 +13,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
 
 import numpy as np
 
@@ -31,29 +29,12 @@ from snake_control.tracking.track import FrameTrack, RobotTracker
 from snake_control.tracking.track_csv import write_track_csv
 from snake_control.tracking.video import VideoError, VideoFile
 
+# the project's CLI conventions, shared with snake-sim: a bad argument is one line, exit 2
+from snake_sim.cli import _Parser, _positive
+
 SETUP_FILE = "tracking.yaml"
 #: Seconds between progress lines on stderr.
 PROGRESS_EVERY_S = 2.0
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
-def _positive(name: str, unit: str, allow_zero: bool = False) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        try:
-            x = float(text)
-        except ValueError:
-            x = math.nan
-        if not math.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
-            bound = ">= 0" if allow_zero else "> 0"
-            raise argparse.ArgumentTypeError(f"{name} = {text!r}: allowed is a number {bound}"
-                                             f" {unit}".rstrip())
-        return x
-    parse.__name__ = name
-    return parse
 
 
 def _board(text: str) -> tuple[int, int]:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -40,5 +39,4 @@ def read_track_csv(path: Path) -> list[FrameTrack]:
     for row in rows:
         head, tail = pair(row, "head_x_m", "head_y_m"), pair(row, "tail_x_m", "tail_y_m")
         out.append(FrameTrack(float(row["t_s"]), head, tail))
-    assert all(math.isfinite(r.t) for r in out)
     return out

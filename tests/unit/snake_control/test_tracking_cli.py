@@ -15,8 +15,7 @@ pytest.importorskip("cv2", reason="the camera tracking needs OpenCV ('.[vision]'
 
 from snake_control.tracking import cli
 from snake_control.tracking.track_csv import COLUMNS
-
-PNG = b"\x89PNG\r\n\x1a\n"
+from tests.support.figures import assert_drawn_figure
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +59,7 @@ def test_track_writes_the_csv_the_plot_the_figure_and_the_json(
         assert body[i][1:3] == ["", ""] and body[i][5:] == ["", "", ""]
         assert body[i][3] != ""  # the tail was seen
     for name in ("track.png", "fig.png"):
-        assert (tracked_dir / name).read_bytes()[:8] == PNG
+        assert_drawn_figure(tracked_dir / name)
     assert "snake-track: frame" in err or n < 100  # progress lines on stderr
 
 
