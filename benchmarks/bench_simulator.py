@@ -28,8 +28,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from snake_msgs_py.directions import SIM_DIRECTIONS
 from snake_sim.reference import DEFAULT_RTOL, reference_tanh, reference_valves
-from snake_sim.simulate import DIRECTIONS, Result, run_tanh, run_valves
+from snake_sim.simulate import Result, run_tanh, run_valves
 from snake_sim.snake import DEFAULT_DT
 from snake_sim.sweep import sweep
 
@@ -104,7 +105,7 @@ def accuracy_table() -> None:
     for drive, runner, ref_runner, level in (("tanh", run_tanh, reference_tanh, AMPLITUDE_N),
                                              ("valves", run_valves, reference_valves,
                                               PRESSURE_MPA)):
-        for direction in DIRECTIONS:
+        for direction in SIM_DIRECTIONS:
             run: Result = runner(level, ACCURACY_S, direction)
             ref: Result = ref_runner(level, ACCURACY_S, direction)
             err = abs(run.speed_m_s - ref.speed_m_s)

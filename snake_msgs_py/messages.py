@@ -29,15 +29,10 @@ from rclpy.qos import (
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, UInt8MultiArray
 
+from snake_msgs_py.command import Command
 from snake_msgs_py.contract import (
     FRAME_BASE,
     FRAME_ODOM,
-    JOINT_NAMES,
-    N_JOINTS,
-    N_LINKS,
-    N_SEGMENTS,
-    N_VALVES,
-    REGULATOR_NAMES,
     TOPIC_APPLIED_PRESSURES,
     TOPIC_APPLIED_VALVES,
     TOPIC_DIAGNOSTICS,
@@ -48,13 +43,20 @@ from snake_msgs_py.contract import (
     TOPIC_ODOM,
     TOPIC_PRESSURE_SETPOINTS,
     TOPIC_VALVE_STATES,
-    VALVE_NAMES,
-    VALVE_OPEN,
-    VALVE_VENTED,
-    Command,
     CommandError,
     check_pressures,
     check_valves,
+)
+from snake_msgs_py.robot import (
+    JOINT_NAMES,
+    N_JOINTS,
+    N_LINKS,
+    N_SEGMENTS,
+    N_VALVES,
+    REGULATOR_NAMES,
+    VALVE_NAMES,
+    VALVE_OPEN,
+    VALVE_VENTED,
 )
 
 #: Commands and applied state: every message matters, the newest most.

@@ -20,6 +20,7 @@ from typing import NoReturn
 
 import numpy as np
 
+from snake_msgs_py.directions import SIM_DIRECTIONS
 from snake_sim.executor import ExecutorError, Progress, make_executor
 from snake_sim.params import (
     SCALE_SUFFIX,
@@ -29,7 +30,7 @@ from snake_sim.params import (
     load_params,
     load_ranges,
 )
-from snake_sim.simulate import DIRECTIONS, Result, run_tanh, run_valves
+from snake_sim.simulate import Result, run_tanh, run_valves
 from snake_sim.snake import DEFAULT_DT
 from snake_sim.sweep import DEFAULT_AMPLITUDES, DEFAULT_DIRECTIONS, sweep, write_csv
 
@@ -69,7 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="tanh drive amplitude A in N (default 20)")
     run.add_argument("--duration", type=_positive("--duration", "s"), default=60.0,
                      help="simulated seconds, a multiple of 0.01 (default 60)")
-    run.add_argument("--direction", choices=DIRECTIONS, default="forward")
+    run.add_argument("--direction", choices=SIM_DIRECTIONS, default="forward")
     run.add_argument("--drive", choices=("tanh", "valves"), default="tanh")
     run.add_argument("--pressure", type=_positive("--pressure", "MPa"), default=0.55,
                      help="valve drive: regulator setpoint in MPa (default 0.55)")
@@ -80,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw = sub.add_parser("sweep", parents=[common], help="speed over amplitudes (Fig. 4)")
     sw.add_argument("--amplitudes", type=_positive("--amplitudes", "N"), nargs="+",
                     default=list(DEFAULT_AMPLITUDES), help="N (default 5 10 ... 40)")
-    sw.add_argument("--directions", choices=DIRECTIONS, nargs="+",
+    sw.add_argument("--directions", choices=SIM_DIRECTIONS, nargs="+",
                     default=list(DEFAULT_DIRECTIONS))
     sw.add_argument("--duration", type=_positive("--duration", "s"), default=20.0,
                     help="simulated seconds per run (default 20)")
@@ -108,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--levels", type=_positive("--levels", "MPa or N"), nargs="+",
                     default=None, help="pressures in MPa (valves; default 0.40 0.55 0.65) "
                                        "or amplitudes in N (tanh; default 20 30 40)")
-    se.add_argument("--directions", choices=DIRECTIONS, nargs="+", default=None,
+    se.add_argument("--directions", choices=SIM_DIRECTIONS, nargs="+", default=None,
                     help="default: forward reverse-signals (valves), forward reverse-friction "
                          "(tanh)")
     se.add_argument("--vary", default=None, metavar="NAMES",

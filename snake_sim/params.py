@@ -20,14 +20,15 @@ from typing import Any
 
 import yaml
 
-# The robot's structure, defined here once for the whole project (the topic contract, the serial
-# protocol and the firmware's pin tables follow it): three segments of three links, one chamber
-# (valve) on each side of each segment, one regulator per segment.
-N_SEGMENTS = 3
-LINKS_PER_SEGMENT = 3
-N_LINKS = N_SEGMENTS * LINKS_PER_SEGMENT
-N_JOINTS = N_LINKS - 1
-N_ACTUATORS = 2 * N_SEGMENTS
+# The simulated robot's structure is the robot's (snake_msgs_py.robot, the contract's counts):
+# three segments of three links, one chamber (actuator, valve) on each side of each segment.
+from snake_msgs_py.robot import LINKS_PER_SEGMENT as LINKS_PER_SEGMENT
+from snake_msgs_py.robot import N_JOINTS as N_JOINTS
+from snake_msgs_py.robot import N_LINKS as N_LINKS
+from snake_msgs_py.robot import N_SEGMENTS as N_SEGMENTS
+from snake_msgs_py.robot import N_VALVES
+
+N_ACTUATORS = N_VALVES  # one actuator (chamber) per valve
 
 
 class ParameterError(ValueError):

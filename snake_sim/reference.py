@@ -18,11 +18,12 @@ from numba import njit
 from scipy.integrate import solve_ivp
 
 from snake_msgs_py.contract import PA_PER_MPA
+from snake_msgs_py.directions import gait_direction_of
+from snake_msgs_py.waveform import actuator_phases, edge_times, valve_pattern
 from snake_sim import integrator as integ
 from snake_sim import model
-from snake_sim.gait import actuator_phases, edge_times, valve_pattern
 from snake_sim.params import N_ACTUATORS, N_SEGMENTS, RobotParams
-from snake_sim.simulate import SAMPLE_DT, Result, _params_for, _samples, _signal_order
+from snake_sim.simulate import SAMPLE_DT, Result, _params_for, _samples
 
 DEFAULT_RTOL = 1e-8
 
@@ -64,7 +65,7 @@ def reference_tanh(amplitude: float, duration: float, direction: str = "forward"
     par = model.pack_params(p)
     coef = model.lever_arms(p.a, p.b)
     dp = np.array([amplitude, p.epsilon, p.period,
-                   *actuator_phases(p.shift_percent, _signal_order(direction))], dtype=float)
+                   *actuator_phases(p.shift_percent, gait_direction_of(direction))], dtype=float)
     n = _samples(duration)
     t = np.arange(n + 1) * SAMPLE_DT
     y0 = np.concatenate([model.straight_state(), np.zeros(model.NQ)])
@@ -82,7 +83,7 @@ def reference_valves(pressure_mpa: float, duration: float, direction: str = "for
     p = _params_for(params or RobotParams(), direction)
     par = model.pack_params(p)
     coef = model.lever_arms(p.a, p.b)
-    order = _signal_order(direction)
+    order = gait_direction_of(direction)
     n = _samples(duration)
     t = np.arange(n + 1) * SAMPLE_DT
     t_end = float(t[-1])

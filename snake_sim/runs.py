@@ -8,8 +8,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from snake_msgs_py.directions import SIM_DIRECTIONS, check_direction
 from snake_sim.params import RobotParams
-from snake_sim.simulate import DIRECTIONS, run_tanh, run_valves
+from snake_sim.simulate import run_tanh, run_valves
 from snake_sim.snake import DEFAULT_DT
 
 DRIVES = ("tanh", "valves")
@@ -31,8 +32,7 @@ class RunSpec:
     def __post_init__(self) -> None:
         if self.drive not in DRIVES:
             raise ValueError(f"drive = {self.drive!r}; allowed: {', '.join(DRIVES)}")
-        if self.direction not in DIRECTIONS:
-            raise ValueError(f"direction = {self.direction!r}; allowed: {', '.join(DIRECTIONS)}")
+        check_direction(self.direction, SIM_DIRECTIONS)
 
 
 def run_speed(spec: RunSpec) -> float:

@@ -1,8 +1,9 @@
 """Whole runs of the model: the paper's tanh drive and the valve drive, sampled at 100 Hz.
 
-Directions: `forward` (the scales' friction, mu_tf < mu_tb), `reverse-friction` (the paper's
-simulated reverse undulation: mu_tf and mu_tb swapped) and `reverse-signals` (the physical
-robot's reverse undulation: head and tail signals swapped).
+Directions (snake_msgs_py.directions.SIM_DIRECTIONS): `forward` (the scales' friction,
+mu_tf < mu_tb), `reverse-friction` (the paper's simulated reverse undulation: mu_tf and mu_tb
+swapped) and `reverse-signals` (the physical robot's reverse undulation: head and tail signals
+swapped).
 """
 
 from __future__ import annotations
@@ -14,13 +15,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from snake_msgs_py.contract import PA_PER_MPA
+from snake_msgs_py.directions import (
+    REVERSE_FRICTION,
+    SIM_DIRECTIONS,
+    check_direction,
+    gait_direction_of,
+)
+from snake_msgs_py.waveform import actuator_phases, edge_times, valve_pattern
 from snake_sim import model
-from snake_sim.gait import actuator_phases, edge_times, valve_pattern
 from snake_sim.metrics import undulation_speed
 from snake_sim.params import N_SEGMENTS, RobotParams
 from snake_sim.snake import DEFAULT_DT, TanhSnake, ValveSnake
 
-DIRECTIONS = ("forward", "reverse-friction", "reverse-signals")
 SAMPLE_DT = 0.01  # s: 100 Hz
 
 
@@ -71,32 +77,23 @@ class Result:
         }
 
 
-def _check_direction(direction: str) -> None:
-    if direction not in DIRECTIONS:
-        raise ValueError(f"direction = {direction!r}; allowed: {', '.join(DIRECTIONS)}")
-
-
 def _check_duration(duration: float) -> None:
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration = {duration!r} s: allowed is a number > 0 s")
 
 
 def _params_for(params: RobotParams, direction: str) -> RobotParams:
-    return params.with_reversed_friction() if direction == "reverse-friction" else params
-
-
-def _signal_order(direction: str) -> str:
-    return "reverse" if direction == "reverse-signals" else "forward"
+    return params.with_reversed_friction() if direction == REVERSE_FRICTION else params
 
 
 def run_tanh(amplitude: float, duration: float, direction: str = "forward",
              params: RobotParams | None = None, dt: float = DEFAULT_DT) -> Result:
     """The paper's simulation: tanh drive of amplitude A (N) for `duration` seconds."""
-    _check_direction(direction)
+    check_direction(direction, SIM_DIRECTIONS)
     _check_duration(duration)
     p = _params_for(params or RobotParams(), direction)
     every = _sample_every(dt)
-    snake = TanhSnake(amplitude, actuator_phases(p.shift_percent, _signal_order(direction)),
+    snake = TanhSnake(amplitude, actuator_phases(p.shift_percent, gait_direction_of(direction)),
                       p, dt)
     n = _samples(duration)
     q = np.empty((n + 1, model.NQ))
@@ -112,7 +109,7 @@ def run_valves(pressure_mpa: float, duration: float, direction: str = "forward",
 
     The valves switch exactly at the gait's edges; regulators start at zero and chambers vented.
     """
-    _check_direction(direction)
+    check_direction(direction, SIM_DIRECTIONS)
     _check_duration(duration)
     p = _params_for(params or RobotParams(), direction)
     snake = ValveSnake(p, dt)
@@ -120,7 +117,7 @@ def run_valves(pressure_mpa: float, duration: float, direction: str = "forward",
             and pressure_mpa * PA_PER_MPA <= snake.max_pressure_pa):
         raise ValueError(f"pressure = {pressure_mpa!r} MPa: allowed is 0 to "
                          f"{snake.max_pressure_pa / PA_PER_MPA:g} MPa")
-    order = _signal_order(direction)
+    order = gait_direction_of(direction)
     setpoints = (pressure_mpa * PA_PER_MPA,) * N_SEGMENTS
     n = _samples(duration)
     every = _sample_every(dt)

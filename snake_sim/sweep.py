@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from snake_msgs_py.directions import FORWARD, REVERSE_FRICTION
 from snake_sim.executor import Executor as ExecutorLike
 from snake_sim.executor import LocalExecutor, OnDone
 from snake_sim.params import RobotParams
@@ -14,7 +15,7 @@ from snake_sim.runs import RunSpec, run_speed
 from snake_sim.snake import DEFAULT_DT
 
 DEFAULT_AMPLITUDES = tuple(float(a) for a in range(5, 41, 5))
-DEFAULT_DIRECTIONS = ("forward", "reverse-friction")
+DEFAULT_DIRECTIONS = (FORWARD, REVERSE_FRICTION)
 
 
 @dataclass(frozen=True)

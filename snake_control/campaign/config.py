@@ -16,10 +16,10 @@ from typing import Any
 import yaml
 
 from snake_control.gait.scheduler import PERIOD_RANGE_S
+from snake_msgs_py.directions import GAIT_DIRECTIONS
 from snake_sim.metrics import WARMUP_PERIODS
 from snake_sim.simulate import SAMPLE_DT
 
-DIRECTIONS = ("forward", "reverse")
 #: The regulators' limit (MPa): max_pressure may not be set above it (the gait's rule).
 REGULATOR_LIMIT_MPA = 0.9
 #: The simulation node's allowed real_time_factor.
@@ -39,7 +39,7 @@ class CampaignConfig:
     """What a campaign runs: every direction x pressure, `trials` times, `duration_s` each."""
 
     pressures_MPa: tuple[float, ...] = (0.40, 0.45, 0.50, 0.55, 0.60, 0.65)
-    directions: tuple[str, ...] = DIRECTIONS
+    directions: tuple[str, ...] = GAIT_DIRECTIONS
     trials: int = 3
     duration_s: float = 60.0
     period: float = 2.0
@@ -129,9 +129,9 @@ def config_from_mapping(data: Any, source: str = "campaign config") -> CampaignC
         pressures.append(x)
     directions = []
     for direction in _list("directions", d["directions"]):
-        if direction not in DIRECTIONS:
+        if direction not in GAIT_DIRECTIONS:
             raise ConfigError(f"directions = {direction!r}: allowed is "
-                              + " or ".join(DIRECTIONS))
+                              + " or ".join(GAIT_DIRECTIONS))
         if direction in directions:
             raise ConfigError(f"directions = {direction!r} is listed twice: allowed is each once")
         directions.append(str(direction))

@@ -1,9 +1,9 @@
 """The gait's timing: valve states and setpoints as a function of clock time. No ROS in here.
 
-The pattern itself is the model's (snake_sim.gait): each segment's left valve opens for the first
-half of that segment's own cycle, which lags the leading segment's by `shift_percent` of the
-period per segment; the right valve is its complement (undulation) or its twin (peristaltic).
-The scheduler adds what a running robot needs:
+The pattern itself is the model's (snake_msgs_py.waveform, which the simulator runs too): each
+segment's left valve opens for the first half of that segment's own cycle, which lags the
+leading segment's by `shift_percent` of the period per segment; the right valve is its
+complement (undulation) or its twin (peristaltic). The scheduler adds what a running robot needs:
 
 - **Edges from the clock.** The state at time t is computed from t and the anchor (the start
   time), never by counting ticks, and `next_event_after(t)` gives the exact time of the next
@@ -27,8 +27,11 @@ import math
 from dataclasses import dataclass, replace
 from functools import cached_property
 
-from snake_msgs_py.contract import N_SEGMENTS, PA_PER_MPA, VALVE_VENTED, Command
-from snake_sim.gait import DIRECTIONS, MODES, segment_lag_fractions, valve_pattern
+from snake_msgs_py.command import Command
+from snake_msgs_py.contract import PA_PER_MPA
+from snake_msgs_py.directions import GAIT_DIRECTIONS
+from snake_msgs_py.robot import N_SEGMENTS, VALVE_VENTED
+from snake_msgs_py.waveform import MODES, segment_lag_fractions, valve_pattern
 
 #: A time this close (s) before an edge or a switch counts as after it. Times are seconds
 #: since some epoch near the start (the node subtracts its own): at 1e6 s a double still
@@ -64,9 +67,9 @@ class GaitSettings:
         if not (math.isfinite(self.shift_percent) and low <= self.shift_percent <= high):
             raise ValueError(f"shift_percent = {self.shift_percent!r} % refused: allowed is "
                              f"{low:g} to {high:g} %")
-        if self.direction not in DIRECTIONS:
+        if self.direction not in GAIT_DIRECTIONS:
             raise ValueError(f"direction = {self.direction!r} refused: allowed is "
-                             + " or ".join(repr(d) for d in DIRECTIONS))
+                             + " or ".join(repr(d) for d in GAIT_DIRECTIONS))
         if self.mode not in MODES:
             raise ValueError(f"mode = {self.mode!r} refused: allowed is "
                              + " or ".join(repr(m) for m in MODES))

@@ -15,10 +15,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from snake_control.hardware.pressure_monitor import tolerance_pa
-from snake_msgs_py.contract import (
+from snake_msgs_py.contract import PA_PER_MPA
+from snake_msgs_py.robot import (
     N_SEGMENTS,
     N_VALVES,
-    PA_PER_MPA,
     REGULATOR_NAMES,
     VALVE_NAMES,
     VALVE_OPEN,

@@ -16,7 +16,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from snake_msgs_py.contract import PA_PER_MPA, REGULATOR_NAMES
+from snake_msgs_py.contract import PA_PER_MPA
+from snake_msgs_py.robot import REGULATOR_NAMES
 
 #: A reading within this fraction of its setpoint, or within ABS_TOLERANCE_PA, is on target.
 REL_TOLERANCE = 0.10

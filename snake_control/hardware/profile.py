@@ -17,7 +17,8 @@ import yaml
 
 from snake_control import resources
 from snake_control.hardware.protocol import MONITOR_FULL_SCALE, SIGNAL_FULL_SCALE
-from snake_msgs_py.contract import N_SEGMENTS, N_VALVES, PA_PER_MPA, REGULATOR_NAMES, CommandError
+from snake_msgs_py.contract import PA_PER_MPA, CommandError
+from snake_msgs_py.robot import N_SEGMENTS, N_VALVES, REGULATOR_NAMES
 
 DEFAULT_PROFILE = "hardware_itv2050.yaml"
 #: How a user gives the bridge another profile; ends every "cannot use this file" line.

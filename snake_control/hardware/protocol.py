@@ -13,8 +13,8 @@ import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
-from snake_msgs_py.contract import N_REGULATORS as N_REGULATORS
-from snake_msgs_py.contract import N_VALVES as N_VALVES
+from snake_msgs_py.robot import N_REGULATORS as N_REGULATORS
+from snake_msgs_py.robot import N_VALVES as N_VALVES
 
 PROTOCOL_VERSION = 2
 DELIMITER = 0x00

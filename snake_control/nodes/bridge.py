@@ -23,7 +23,7 @@ command (a build for another regulator or limit, PROTOCOL.md) gets only the safe
 Parameters: `PARAMETERS` below, the one declaration (docs/parameters.md is generated from it);
 all read at start only.
 
-Freshness: the stack's one rule (snake_control.hardware.command_gate): the command streamed is
+Freshness: the stack's one rule (snake_msgs_py.command.LatestCommand): the command streamed is
 valid only until the older of its two halves is 0.5 s old, on the link's own clock.
 """
 
@@ -37,7 +37,6 @@ from rcl_interfaces.msg import ParameterDescriptor
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
 from snake_control.hardware import profile as hardware_profile
-from snake_control.hardware.command_gate import CommandGate
 from snake_control.hardware.pressure_monitor import PressureMonitor
 from snake_control.hardware.profile import HardwareProfile, ProfileError, SetpointOutOfRangeError
 from snake_control.hardware.protocol import FLAG_CLAMPED, PROTOCOL_VERSION, ReadyFrame, StatusFrame
@@ -45,6 +44,7 @@ from snake_control.hardware.serial_link import LinkConfig, LinkEvent, LinkState,
 from snake_control.nodes.actuator_status import LINK_CONNECTING, LINK_DOWN, LINK_UP, ActuatorStatus
 from snake_control.nodes.parameters import ParameterTable, ParamSpec, declare, described
 from snake_control.nodes.runtime import StackNode, StartupError, run_node
+from snake_msgs_py.command import LatestCommand
 from snake_msgs_py.contract import PA_PER_MPA, TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES
 from snake_msgs_py.messages import (
     COMMAND_QOS,
@@ -169,9 +169,9 @@ class BridgeNode(StackNode):
         self.pressure_monitor = PressureMonitor(self.profile.settling_time_s)
         self._fault_regulators: set[str] = set()
         self.status.extra_values["pressure check"] = "ok"
-        # Receive times and the link's expiry on one clock: the freshness rule (command_gate).
+        # Receive times and the link's expiry on one clock: the freshness rule (LatestCommand).
         self._link_clock = time.monotonic
-        self._gate = CommandGate(self._link_clock)
+        self._command = LatestCommand(self._link_clock)
         # Link thread -> executor: statuses and events, delivered through a guard condition.
         self._inbox: queue.SimpleQueue[StatusFrame | LinkEvent] = queue.SimpleQueue()
         self._wake = self.create_guard_condition(self._drain_inbox)
@@ -199,7 +199,7 @@ class BridgeNode(StackNode):
             self.status.command_refused(exc.kind, str(exc))
             return
         self.status.command_accepted()
-        self._gate.valves(valves)
+        self._command.receive_valves(valves)
         self._push()
 
     def _on_pressures(self, msg: Float64MultiArray) -> None:
@@ -213,16 +213,16 @@ class BridgeNode(StackNode):
             self.status.command_refused(exc.kind, str(exc))
             return
         self.status.command_accepted()
-        self._gate.pressures(pressures)
+        self._command.receive_pressures(pressures)
         self._push()
 
     def _explain(self, reason: str) -> str:
         return f"{reason} ({self.profile.regulator_model} profile {self.profile.source})"
 
     def _push(self) -> None:
-        """Stream the newest command until its older half is stale (command_gate), or the safe
+        """Stream the newest command until its older half is stale (LatestCommand), or the safe
         state."""
-        cmd, valid_for_s = self._gate.command()
+        cmd, valid_for_s = self._command.to_apply()
         signals = [self.profile.to_signal(p) for p in cmd.pressures_pa]
         self.link.set_command(cmd.valves, signals, valid_for_s=valid_for_s)
 

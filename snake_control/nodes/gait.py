@@ -40,13 +40,14 @@ from snake_control.gait.scheduler import (
 )
 from snake_control.nodes.parameters import ParameterTable, ParamSpec, declare, described
 from snake_control.nodes.runtime import StackNode, StartupError, logger, run_node
+from snake_msgs_py.command import Command
 from snake_msgs_py.contract import (
     PA_PER_MPA,
     TOPIC_GAIT_NEXT_EVENT,
     TOPIC_PRESSURE_SETPOINTS,
     TOPIC_VALVE_STATES,
-    Command,
 )
+from snake_msgs_py.directions import GAIT_DIRECTIONS
 from snake_msgs_py.messages import (
     COMMAND_QOS,
     NEXT_EVENT_QOS,
@@ -55,7 +56,7 @@ from snake_msgs_py.messages import (
     pressures_to_msg,
     valves_to_msg,
 )
-from snake_sim.gait import DIRECTIONS, MODES
+from snake_msgs_py.waveform import MODES
 
 NODE_NAME = "gait"
 PUBLISH_RATE_RANGE_HZ = (1, 1000)
@@ -108,7 +109,7 @@ boundary (`new gait ... from t = ... s`). `publish_rate_hz` takes effect at once
                   node_checks=True),
         ParamSpec("direction", "forward",
                   "`forward`: the head leads; `reverse`: the head's and the tail's signals "
-                  "swapped (the paper's experiment)", choices=DIRECTIONS, node_checks=True),
+                  "swapped (the paper's experiment)", choices=GAIT_DIRECTIONS, node_checks=True),
         ParamSpec("mode", "undulation",
                   "`undulation`: left and right in antiphase; `peristaltic`: both chambers of "
                   "a segment together (the paper's section 3.2)", choices=MODES,

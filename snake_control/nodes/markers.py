@@ -16,8 +16,9 @@ from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from snake_msgs_py.contract import FRAME_ODOM, N_SEGMENTS
+from snake_msgs_py.contract import FRAME_ODOM
 from snake_msgs_py.messages import yaw_quaternion
+from snake_msgs_py.robot import N_SEGMENTS
 
 PATH_POINTS = 2000
 #: The path gets a point each time the centre of mass has moved this far.

@@ -15,7 +15,7 @@ with the system clock, and `real_time_factor` must be 1. State is published at r
 seconds, so a faster simulation costs no more per message.
 
 Safety, as the firmware does it, by the stack's one freshness rule
-(snake_msgs_py.contract.commands_fresh, behind the bridge's command_to_apply too): a command
+(snake_msgs_py.command.LatestCommand, the bridge's too, on simulated time here): a command
 is applied only while both the valve states and the setpoints are fresh; if either is older than
 `command_timeout_s` (simulated time) every chamber vents and every regulator goes to zero until
 both arrive again. A malformed message (wrong length, NaN, out of range) is refused, logged once
@@ -69,10 +69,8 @@ from snake_control.nodes.actuator_status import LINK_UP, ActuatorStatus
 from snake_control.nodes.markers import MarkerBuilder
 from snake_control.nodes.parameters import ParameterTable, ParamSpec, declare
 from snake_control.nodes.runtime import StackNode, StartupError, logger, run_node
+from snake_msgs_py.command import COMMAND_TIMEOUT_S, Command, LatestCommand
 from snake_msgs_py.contract import (
-    COMMAND_TIMEOUT_S,
-    N_SEGMENTS,
-    N_VALVES,
     PA_PER_MPA,
     TOPIC_GAIT_NEXT_EVENT,
     TOPIC_JOINT_STATES,
@@ -81,10 +79,7 @@ from snake_msgs_py.contract import (
     TOPIC_ODOM,
     TOPIC_PRESSURE_SETPOINTS,
     TOPIC_VALVE_STATES,
-    VALVE_VENTED,
-    Command,
     CommandError,
-    commands_fresh,
 )
 from snake_msgs_py.messages import (
     CLOCK_QOS,
@@ -242,10 +237,8 @@ class SimNode(StackNode):
             self.create_subscription(Float64MultiArray, TOPIC_GAIT_NEXT_EVENT,
                                      self._on_next_event, NEXT_EVENT_QOS)
 
-        self._valves: tuple[int, ...] = (VALVE_VENTED,) * N_VALVES
-        self._pressures: tuple[float, ...] = (0.0,) * N_SEGMENTS
-        self._valves_at = -math.inf   # simulated time of the last accepted message of each
-        self._pressures_at = -math.inf
+        # the newest accepted valve states and setpoints, received on the simulated clock
+        self._command = LatestCommand(lambda: self.sim.time, self.timeout_s)
         self._ever_commanded = False
         self._prev_heading = self.sim.heading()
         self._prev_pub_t = self.sim.time
@@ -271,45 +264,40 @@ class SimNode(StackNode):
 
     def _on_valves(self, msg: UInt8MultiArray) -> None:
         try:
-            self._valves = valves_from_msg(msg)
+            self._command.receive_valves(valves_from_msg(msg))
         except MalformedCommand as exc:
             self.status.command_refused(exc.kind, str(exc))
             return
-        self._valves_at = self.sim.time
         self._stale_given_up = False
         self.status.command_accepted()
         self._apply()
 
     def _on_pressures(self, msg: Float64MultiArray) -> None:
         try:
-            self._pressures = pressures_from_msg(msg, self.max_pa)
+            self._command.receive_pressures(pressures_from_msg(msg, self.max_pa))
         except MalformedCommand as exc:
             self.status.command_refused(exc.kind, str(exc))
             return
-        self._pressures_at = self.sim.time
         self.status.command_accepted()
         self._apply()
 
-    def _fresh(self) -> bool:
-        """Both halves fresh, in simulated time (the contract's rule, as the bridge's)."""
-        return commands_fresh(self.sim.time - self._valves_at,
-                              self.sim.time - self._pressures_at, self.timeout_s)
-
     def _apply(self) -> None:
         """Apply the newest command once both halves are fresh; _watchdog vents otherwise."""
-        if not self._fresh():
+        if not self._command.fresh():
             return
-        self.sim.command(self._valves, self._pressures)
+        cmd = self._command.newest()
+        self.sim.command(cmd.valves, cmd.pressures_pa)
         self._ever_commanded = True
         if self.status.watchdog_tripped:
             self.status.set_watchdog(False)
             logger(self).info("commands are back: watchdog released")
 
     def _watchdog(self) -> None:
-        if self._ever_commanded and not self.status.watchdog_tripped and not self._fresh():
+        if self._ever_commanded and not self.status.watchdog_tripped \
+                and not self._command.fresh():
             self.sim.vent()
             self.status.set_watchdog(True)
-            older = min(self._valves_at, self._pressures_at)
+            older = self._command.older_received_at()
             logger(self).warn(f"no command for {self.timeout_s:g} s: watchdog vented every "
                               f"chamber and zeroed every setpoint at t = {self.sim.time:.4f} s "
                               f"(simulated; the older half of the last command came at "
@@ -318,7 +306,7 @@ class SimNode(StackNode):
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response
                   ) -> Trigger.Response:
         """The start state again, unless a gait is driving (a fresh command that is not safe)."""
-        if self._fresh() and (any(self._valves) or any(self._pressures)):
+        if self._command.fresh() and not self._command.newest().is_safe:
             response.success = False
             response.message = ("reset refused: a command that is not the safe state is fresh "
                                 f"(received within {self.timeout_s:g} s); stop the gait first")
@@ -366,7 +354,7 @@ class SimNode(StackNode):
         instead of tripping the watchdog (a gait that is gone still trips it)."""
         if not self.lockstep or not self._ever_commanded or self._stale_given_up:
             return math.inf
-        return min(self._valves_at, self._pressures_at) + 0.5 * self.timeout_s
+        return self._command.older_received_at() + 0.5 * self.timeout_s
 
     def _answered(self) -> bool:
         """At the hold: the gait has announced a later edge and the command it says it sent
@@ -374,8 +362,7 @@ class SimNode(StackNode):
         not order: the announcement, the valve states and the setpoints are three topics, and
         older repeats of the last command may still be queued behind them."""
         return (self._pending > self.sim.time + 1e-9
-                and self._valves == self._announced.valves
-                and self._pressures == self._announced.pressures_pa
+                and self._command.newest() == self._announced
                 and not (self._wait_for_start and math.isinf(self._pending)))
 
     def _held(self, wall: float) -> bool:

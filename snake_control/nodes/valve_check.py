@@ -39,15 +39,15 @@ from snake_control.hardware.commissioning import Step, judge_regulator, plan
 from snake_control.hardware.pressure_monitor import GRACE_S
 from snake_control.hardware.profile import HardwareProfile, ProfileError
 from snake_control.nodes.threaded_node import ThreadedNode
+from snake_msgs_py.command import Command
 from snake_msgs_py.contract import (
     PA_PER_MPA,
-    REGULATOR_NAMES,
     TOPIC_APPLIED_PRESSURES,
     TOPIC_APPLIED_VALVES,
     TOPIC_PRESSURE_SETPOINTS,
     TOPIC_VALVE_STATES,
-    Command,
 )
+from snake_msgs_py.robot import REGULATOR_NAMES
 
 NODE_NAME = "valve_check"
 #: Commands are repeated at this rate: the bridge applies only fresh ones (0.5 s).

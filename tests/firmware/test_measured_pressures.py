@@ -16,11 +16,11 @@ from snake_control.hardware import profile as hardware_profile
 from snake_control.hardware import protocol as P  # noqa: N812 - short name for a codec
 from snake_control.hardware.pressure_monitor import GRACE_S
 from snake_msgs_py.contract import (
-    REGULATOR_NAMES,
     TOPIC_APPLIED_PRESSURES,
     TOPIC_DIAGNOSTICS,
     TOPIC_PRESSURE_SETPOINTS,
 )
+from snake_msgs_py.robot import REGULATOR_NAMES
 from tests.support import firmware_harness as fh
 from tests.support import rosproc
 

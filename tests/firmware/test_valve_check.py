@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from snake_msgs_py.contract import REGULATOR_NAMES, TOPIC_APPLIED_VALVES, VALVE_NAMES
+from snake_msgs_py.contract import TOPIC_APPLIED_VALVES
+from snake_msgs_py.robot import REGULATOR_NAMES, VALVE_NAMES
 from tests.support import firmware_harness as fh
 from tests.support import rosproc
 

@@ -17,13 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from snake_msgs_py.contract import (
-    TOPIC_APPLIED_PRESSURES,
-    TOPIC_APPLIED_VALVES,
-    TOPIC_DIAGNOSTICS,
-    TOPIC_PRESSURE_SETPOINTS,
-    TOPIC_VALVE_STATES,
-)
+from snake_msgs_py.contract import TOPIC_APPLIED_PRESSURES, TOPIC_APPLIED_VALVES, TOPIC_DIAGNOSTICS, TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES
 from tests.support import rosproc
 
 pytestmark = pytest.mark.ros

@@ -7,8 +7,6 @@ import math
 import pytest
 
 from snake_msgs_py.contract import (
-    JOINT_NAMES,
-    N_LINKS,
     TOPIC_APPLIED_PRESSURES,
     TOPIC_APPLIED_VALVES,
     TOPIC_DIAGNOSTICS,
@@ -19,6 +17,7 @@ from snake_msgs_py.contract import (
     TOPIC_PRESSURE_SETPOINTS,
     TOPIC_VALVE_STATES,
 )
+from snake_msgs_py.robot import JOINT_NAMES, N_LINKS
 from tests.support import rosproc
 from tests.support.sim_watchdog import LOG_RESOLUTION_S, VENT_LOG, max_tick_s
 

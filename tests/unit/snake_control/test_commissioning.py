@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from snake_control.hardware.commissioning import judge_regulator, plan, segment_of_valve
-from snake_msgs_py.contract import REGULATOR_NAMES, VALVE_NAMES
+from snake_msgs_py.robot import REGULATOR_NAMES, VALVE_NAMES
 
 MPA = 1e6
 

@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from snake_control.gait.scheduler import GaitScheduler, GaitSettings
-from snake_msgs_py.contract import Command
-from snake_sim.gait import valve_pattern
+from snake_msgs_py.command import Command
+from snake_msgs_py.waveform import valve_pattern
 
 periods = st.floats(0.2, 5.0)
 shifts = st.floats(0.0, 100.0)
@@ -41,7 +41,7 @@ def _pulses(states: list[tuple[float, tuple[int, ...]]], valve: int) -> list[flo
 
 
 def _expected_valves(s: GaitSettings, t: float) -> tuple[int, ...]:
-    """The pattern as model.md states it, written out here (not through snake_sim.gait): a
+    """The pattern as model.md states it, written out here (not through snake_msgs_py.waveform): a
     segment's left valve is open while sin(2 pi (t / T - lag)) > 0; the head leads, each
     segment behind it lags `shift` more (reverse: the tail leads); the right valve is the left's
     complement (undulation) or twin (peristaltic)."""

@@ -10,7 +10,7 @@ rclpy = pytest.importorskip("rclpy", reason="needs the ROS 2 message packages")
 from std_msgs.msg import Float64MultiArray, UInt8MultiArray  # noqa: E402
 
 from snake_msgs_py import messages  # noqa: E402
-from snake_msgs_py.contract import VALVE_NAMES  # noqa: E402
+from snake_msgs_py.robot import VALVE_NAMES  # noqa: E402
 
 DOC = Path(__file__).resolve().parents[3] / "docs" / "ros.md"
 
@@ -53,23 +53,8 @@ def test_readme_topic_table_is_the_contracts():
     assert messages.topic_table_markdown() in DOC.read_text(encoding="utf-8")
 
 
-def test_one_freshness_rule_for_every_back_end() -> None:
-    """Both halves fresh: applied together; either missing or stale: the whole safe state."""
-    from snake_msgs_py.contract import COMMAND_TIMEOUT_S, Command, command_to_apply
-
-    valves, pressures = (1, 0, 1, 0, 1, 0), (2e5, 3e5, 4e5)
-    fresh = COMMAND_TIMEOUT_S
-    stale = COMMAND_TIMEOUT_S + 1e-3
-    assert command_to_apply(valves, 0.0, pressures, fresh) == Command(valves, pressures)
-    for v_age, p_age in ((stale, 0.0), (0.0, stale), (stale, stale)):
-        assert command_to_apply(valves, v_age, pressures, p_age).is_safe, (v_age, p_age)
-    assert command_to_apply(None, 0.0, pressures, 0.0).is_safe
-    assert command_to_apply(valves, 0.0, None, 0.0).is_safe
-    assert command_to_apply(valves, 0.2, pressures, 0.2, timeout_s=0.1).is_safe
-
-
 def test_next_event_carries_the_edge_time_and_the_command_just_sent():
-    from snake_msgs_py.contract import Command
+    from snake_msgs_py.command import Command
 
     sent = Command((1, 0, 0, 1, 1, 0), (5.5e5, 5.5e5, 5.5e5))
     msg = messages.next_event_to_msg(messages.NextEvent(12.345678901, sent))

@@ -15,13 +15,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from snake_msgs_py.directions import SIM_DIRECTIONS
 from snake_sim.reference import DEFAULT_RTOL, reference_tanh, reference_valves
-from snake_sim.simulate import DIRECTIONS, Result, run_tanh, run_valves
+from snake_sim.simulate import Result, run_tanh, run_valves
 
 DURATION = 6.0
 SPEED_REL, SPEED_ABS = 0.005, 2.5e-5  # 0.5 %, or 0.025 mm/s for speeds below 5 mm/s
 COM_AFTER_20_S = 1e-3
-CASES = [("tanh", 20.0, d) for d in DIRECTIONS] + [("valves", 0.55, d) for d in DIRECTIONS]
+CASES = [("tanh", 20.0, d) for d in SIM_DIRECTIONS] + [("valves", 0.55, d) for d in SIM_DIRECTIONS]
 
 
 def simulate(drive: str, level: float, duration: float, direction: str) -> tuple[Result, Result]:

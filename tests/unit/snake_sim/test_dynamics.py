@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from snake_msgs_py.waveform import actuator_phases
 from snake_sim import model
-from snake_sim.gait import actuator_phases
 from snake_sim.params import RobotParams
 from snake_sim.snake import TanhSnake, ValveSnake
 

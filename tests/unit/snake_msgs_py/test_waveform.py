@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from snake_sim.gait import actuator_phases, edge_times, valve_pattern
+from snake_msgs_py.waveform import actuator_phases, edge_times, valve_pattern
 
 T, P = 2.0, 33.0
 

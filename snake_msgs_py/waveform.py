@@ -1,31 +1,31 @@
-"""The gait of docs/model.md: phases of the six actuators and the valves' square wave.
+"""The gait's waveform of docs/model.md: phases of the six actuators, the valves' square wave
+and the times of its edges. The gait node's scheduler and the simulator both take it from here.
 
-Actuator order is the contract's (snake_msgs_py.contract): index 2*(s-1) + side, segment s = 1
-tail, 2 middle, 3 head, side 0 left, 1 right. The head leads; each segment lags the one ahead by
-`shift_percent` of the period; left and right are in antiphase. Reverse signals swap the head's
-and the tail's signals, so the wave runs from tail to head.
+Actuator order is the robot's (snake_msgs_py.robot): index 2*(s-1) + side, segment s = 1 tail,
+2 middle, 3 head, side 0 left, 1 right. The head leads; each segment lags the one ahead by
+`shift_percent` of the period; left and right are in antiphase. The gait's `reverse`
+(snake_msgs_py.directions) swaps the head's and the tail's signals, so the wave runs from tail
+to head.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Literal
 
 import numpy as np
 
-Direction = Literal["forward", "reverse"]
-Mode = Literal["undulation", "peristaltic"]
-DIRECTIONS: tuple[str, ...] = ("forward", "reverse")
+from snake_msgs_py.directions import GAIT_DIRECTIONS, REVERSE, check_direction
+
+#: The gait's modes: left and right in antiphase, or both chambers of a segment together.
 MODES: tuple[str, ...] = ("undulation", "peristaltic")
 
 
 def segment_lag_fractions(shift_percent: float, direction: str = "forward") -> np.ndarray:
     """Lag of each segment's left signal (tail, middle, head) as a fraction of the period."""
-    if direction not in DIRECTIONS:
-        raise ValueError(f"direction = {direction!r}; allowed: {', '.join(DIRECTIONS)}")
+    check_direction(direction, GAIT_DIRECTIONS)
     lag = shift_percent / 100.0
     lags = np.array([2.0 * lag, lag, 0.0])  # head leads, tail lags most
-    return lags[::-1].copy() if direction == "reverse" else lags
+    return lags[::-1].copy() if direction == REVERSE else lags
 
 
 def actuator_phases(shift_percent: float, direction: str = "forward") -> np.ndarray:

@@ -1,5 +1,6 @@
-"""The bridge's freshness rule on the serial link's own clock (snake_control.hardware.command_gate):
-a command is streamed only until the older of its two halves is 0.5 s old."""
+"""The serial link streams a command only as long as the stack's freshness rule allows
+(snake_msgs_py.command.LatestCommand on the link's own clock, as the bridge wires them): until
+the older of its two halves is 0.5 s old."""
 
 from __future__ import annotations
 
@@ -8,9 +9,8 @@ import math
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from snake_control.hardware.command_gate import CommandGate
 from snake_control.hardware.serial_link import SAFE_SIGNALS, SAFE_VALVES, LinkConfig, SerialLink
-from snake_msgs_py.contract import COMMAND_TIMEOUT_S, command_to_apply
+from snake_msgs_py.command import COMMAND_TIMEOUT_S, LatestCommand
 
 VALVES = (1, 0, 0, 1, 1, 0)
 PRESSURES = (0.5e6, 0.5e6, 0.5e6)
@@ -18,7 +18,7 @@ SIGNALS = (500, 500, 500)  # what the bridge would map PRESSURES to; any valid s
 
 
 class FakeClock:
-    """The clock hook of both the gate and the link: time moves only when the test says."""
+    """The clock of both the freshness rule and the link: time moves only when the test says."""
 
     def __init__(self) -> None:
         self.t = 1000.0
@@ -33,23 +33,23 @@ def _link(clock: FakeClock) -> SerialLink:
                       clock=clock)
 
 
-def _push(gate: CommandGate, link: SerialLink) -> None:
+def _push(latest: LatestCommand, link: SerialLink) -> None:
     """What BridgeNode._push does, without the profile's pressure-to-signal map."""
-    cmd, valid_for_s = gate.command()
+    cmd, valid_for_s = latest.to_apply()
     signals = SIGNALS if not cmd.is_safe else SAFE_SIGNALS
     link.set_command(cmd.valves, signals, valid_for_s=valid_for_s)
 
 
 def test_the_older_half_decides_when_the_command_expires() -> None:
     clock = FakeClock()
-    gate, link = CommandGate(clock), _link(clock)
+    latest, link = LatestCommand(clock), _link(clock)
     start = clock.t
-    gate.valves(VALVES)
-    _push(gate, link)
+    latest.receive_valves(VALVES)
+    _push(latest, link)
     assert link.current_command() == (SAFE_VALVES, SAFE_SIGNALS)  # no setpoints yet
     clock.t = start + 0.4
-    gate.pressures(PRESSURES)  # the newer half; the valves are 0.4 s old
-    _push(gate, link)
+    latest.receive_pressures(PRESSURES)  # the newer half; the valves are 0.4 s old
+    _push(latest, link)
     assert link.current_command() == (VALVES, SIGNALS)
     clock.t = start + COMMAND_TIMEOUT_S  # the valves exactly 0.5 s old: still fresh
     assert link.current_command() == (VALVES, SIGNALS)
@@ -57,8 +57,8 @@ def test_the_older_half_decides_when_the_command_expires() -> None:
     # the setpoints are only 0.101 s old, but the valves are stale: the safe state (the rule
     # before the fix streamed this command until 0.9 s after the valves arrived)
     assert link.current_command() == (SAFE_VALVES, SAFE_SIGNALS)
-    gate.valves(VALVES)  # fresh valves again: both halves fresh, the command is back
-    _push(gate, link)
+    latest.receive_valves(VALVES)  # fresh valves again: both halves fresh, the command is back
+    _push(latest, link)
     assert link.current_command() == (VALVES, SIGNALS)
     clock.t += 0.4 - 1e-3  # now the setpoints are the older half: 0.5 s old
     assert link.current_command() == (VALVES, SIGNALS)
@@ -66,37 +66,27 @@ def test_the_older_half_decides_when_the_command_expires() -> None:
     assert link.current_command() == (SAFE_VALVES, SAFE_SIGNALS)
 
 
-def test_a_stale_half_gives_the_safe_state_at_once() -> None:
-    clock = FakeClock()
-    gate = CommandGate(clock)
-    gate.pressures(PRESSURES)
-    clock.t += 0.6
-    gate.valves(VALVES)
-    cmd, valid_for_s = gate.command()
-    assert cmd.is_safe and valid_for_s is None
-
-
 @given(st.floats(0.0, 1.0), st.floats(0.0, 1.0), st.floats(0.0, 1.0))
 @settings(max_examples=200, deadline=None)
-def test_the_link_streams_exactly_what_the_contract_says(valves_at: float, pressures_at: float,
-                                                        later: float) -> None:
+def test_the_link_streams_exactly_what_the_freshness_rule_says(
+        valves_at: float, pressures_at: float, later: float) -> None:
     """Pushed at the newer half's arrival, then read `later`: the link streams the command
-    iff contract.command_to_apply (the simulation node's rule) applies it at that moment."""
+    iff the freshness rule (what the simulation node applies) holds it fresh at that moment."""
     clock = FakeClock()
     base = clock.t
-    gate, link = CommandGate(clock), _link(clock)
+    latest, link = LatestCommand(clock), _link(clock)
     for at, half in sorted([(valves_at, "valves"), (pressures_at, "pressures")]):
         clock.t = base + at
         if half == "valves":
-            gate.valves(VALVES)
+            latest.receive_valves(VALVES)
         else:
-            gate.pressures(PRESSURES)
-        _push(gate, link)
+            latest.receive_pressures(PRESSURES)
+        _push(latest, link)
     clock.t = base + max(valves_at, pressures_at) + later
     v_age, p_age = clock.t - (base + valves_at), clock.t - (base + pressures_at)
-    expected = command_to_apply(VALVES, v_age, PRESSURES, p_age)
+    fresh = latest.fresh()
     if math.isclose(max(v_age, p_age), COMMAND_TIMEOUT_S, abs_tol=1e-9):
         return  # on the boundary itself the float rounding of either side decides
     streamed = link.current_command()
-    assert streamed == ((SAFE_VALVES, SAFE_SIGNALS) if expected.is_safe else (VALVES, SIGNALS)), \
+    assert streamed == ((VALVES, SIGNALS) if fresh else (SAFE_VALVES, SAFE_SIGNALS)), \
         (valves_at, pressures_at, later)
