@@ -1,5 +1,8 @@
-"""The message contract between the gait, the simulation node and the hardware bridge.
+"""The bottom layer: what the gait, the simulation node, the bridge and the simulator share.
 
-`snake_msgs_py.contract` is plain Python (names, orders, units, checks); `snake_msgs_py.messages`
-converts to and from the standard ROS messages and holds the QoS profiles.
+Its ROS-free modules import nothing of the project: `robot` (the robot's counts, names and
+order), `contract` (topic names, frames, units, the checks every command passes), `command`
+(the command and its freshness rule), `waveform` (the gait's valve pattern and edge times) and
+`directions` (the direction names). `messages` is the one ROS adapter: it converts to and from
+the standard ROS messages and holds the QoS profiles.
 """
