@@ -100,10 +100,16 @@ def test_publishes_state_and_diagnostics(procs, probe) -> None:
 
 
 def test_malformed_commands_are_refused_counted_and_logged_once(procs, probe) -> None:
-    sim = SimWatch(procs, probe)
+    # A long watchdog keeps the good command fresh while the feed pauses for the burst: a
+    # malformed message that were accepted would be applied, and seen (10 s: the allowed most)
+    sim = SimWatch(procs, probe, "-p", "command_timeout_s:=10.0")
     feeding = probe.node.create_timer(0.05, lambda: sim.send(OPEN_LEFT, GOOD_PA))
     rosproc.wait_for(lambda: list(sim.applied_valves.last().data) == OPEN_LEFT, 10,
                      "the good command applied")
+    # The feed stops before the burst: the simulation's subscriptions keep the last 10 samples
+    # (COMMAND_QOS), and on a loaded machine a 20 Hz feed queued behind the burst pushed some of
+    # its 9 setpoint messages out before the node took them
+    feeding.cancel()
     from rclpy.qos import QoSProfile
     from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
@@ -131,10 +137,8 @@ def test_malformed_commands_are_refused_counted_and_logged_once(procs, probe) ->
     for kind, _, _ in bad:
         assert d[f"refused {kind}"] == "3", (kind, d)
     assert int(d["commands accepted"]) > 0
-    feeding.cancel()
-    # never applied: the valves only ever as commanded (or vented, should this process's
-    # feeding timer have stalled past the watchdog: the sim's safe state, not a malformed
-    # command), and the pressure never above the good one
+    # never applied: the valves only ever as commanded (or vented before the first command),
+    # and the pressure never above the good one
     seen = {tuple(m.data) for m in sim.applied_valves.messages()}
     assert seen <= {tuple(OPEN_LEFT), (0,) * 6} and tuple(OPEN_LEFT) in seen, seen
     assert max(max(m.data) for m in sim.applied_pa.messages()) <= GOOD_PA[0] + 1.0
