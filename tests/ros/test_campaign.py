@@ -8,6 +8,7 @@ import csv
 import itertools
 import os
 import signal
+import statistics
 import subprocess
 import sys
 from collections.abc import Sequence
@@ -17,13 +18,17 @@ from typing import Any
 import pytest
 import yaml
 
+from snake_sim.simulate import run_valves
 from tests.support import rosproc
+from tests.support.figures import assert_drawn_figure
 
 pytestmark = pytest.mark.ros
 
 #: The CI campaign: 2 pressures x 2 directions x 2 trials x 12 s, in sim time.
-CI_PROTOCOL = {"pressures_MPa": [0.40, 0.60], "directions": ["forward", "reverse"],
-               "trials": 2, "duration_s": 12.0, "real_time_factor": 50.0}
+CI_PRESSURES_MPA = (0.40, 0.60)
+CI_DURATION_S = 12.0
+CI_PROTOCOL = {"pressures_MPa": list(CI_PRESSURES_MPA), "directions": ["forward", "reverse"],
+               "trials": 2, "duration_s": CI_DURATION_S, "real_time_factor": 50.0}
 EDGES_PER_PERIOD = 6
 #: How close a lockstep trial is to the offline run_valves (measured: about 1e-7).
 LOCKSTEP_REL = 1e-3
@@ -100,9 +105,15 @@ def test_ci_campaign_on_the_simulation(ros_env: rosproc.RosEnv, tmp_path: Path) 
         (d, p, k) for d in ("forward", "reverse") for p in ("0.4", "0.6") for k in ("1", "2")]
     summary = {(r["direction"], r["pressure_MPa"]): r for r in rows(out / "summary.csv")}
     assert len(summary) == 4
+    # the oracle is the offline model run here, not the campaign's own model column
+    offline = {(d, str(p)): run_valves(p, CI_DURATION_S, simulated).speed_m_s
+               for d, simulated in (("forward", "forward"), ("reverse", "reverse-signals"))
+               for p in CI_PRESSURES_MPA}
+    for key, s in summary.items():
+        assert float(s["model_speed_m_s"]) == pytest.approx(offline[key], rel=1e-9), key
     for r in trials:
         assert (r["status"], r["source"], r["duration_s"]) == ("complete", "odom", "12.0"), r
-        model = float(summary[(r["direction"], r["pressure_MPa"])]["model_speed_m_s"])
+        model = offline[(r["direction"], r["pressure_MPa"])]
         assert abs(model) > 0.004, model  # the model moves: there is something to compare
         # the bound is 2 %; lockstep makes every trial the offline run to about 1e-7,
         # and a missed edge costs 0.1 % to several %, so 0.1 % is what tells the two apart
@@ -110,10 +121,11 @@ def test_ci_campaign_on_the_simulation(ros_env: rosproc.RosEnv, tmp_path: Path) 
         assert float(r["distance_m"]) > 0.03, r
     for s in summary.values():
         assert s["n"] == "2"
-        assert float(s["mean_speed_m_s"]) == pytest.approx(float(s["model_speed_m_s"]),
-                                                           rel=LOCKSTEP_REL)
-        assert float(s["std_speed_m_s"]) >= 0.0
-    assert (out / "campaign.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        speeds = [float(r["speed_m_s"]) for r in trials
+                  if (r["direction"], r["pressure_MPa"]) == (s["direction"], s["pressure_MPa"])]
+        assert float(s["mean_speed_m_s"]) == pytest.approx(statistics.mean(speeds), abs=1e-12)
+        assert float(s["std_speed_m_s"]) == pytest.approx(statistics.stdev(speeds), abs=1e-9)
+    assert_drawn_figure(out / "campaign.png")
     for r in trials:
         bag = read_bag(out / r["bag"])
         assert set(bag) == SIM_TOPICS, sorted(bag)
