@@ -30,13 +30,14 @@ TOPIC_ODOM = "odom"                            # sim -> users
 TOPIC_LINK_POSES = "link_poses"                # sim -> users
 TOPIC_JOINT_STATES = "joint_states"            # sim -> users
 TOPIC_MARKERS = "markers"                      # sim -> users
-#: gait -> sim (sim time only): std_msgs/Header whose stamp is when the gait's command changes
-#: next (0: not running). The
-#: simulation's `lockstep` holds its clock there until the command for that time has arrived.
+#: gait -> sim (sim time only): when the gait's command changes next (0: not running) and the
+#: command it has just sent (snake_msgs_py.messages.NextEvent). The simulation's `lockstep`
+#: holds its clock there until the command for that time has arrived.
 TOPIC_GAIT_NEXT_EVENT = "gait/next_event"
 
 FRAME_ODOM = "odom"        # world-fixed, the robot starts with its tail centroid at the origin
 FRAME_BASE = "base_link"   # at the centre of mass, x along the mean body axis (tail to head)
+
 
 class CommandError(ValueError):
     """A command that must not be applied; the message says which value and what is allowed."""
