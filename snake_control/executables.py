@@ -19,7 +19,7 @@ MODULES = {
     "sim": "snake_control.nodes.sim",
     "bringup": "snake_control.bringup.main",
     "valve_check": "snake_control.nodes.valve_check",
-    "campaign": "snake_control.campaign.runner",
+    "campaign": "snake_control.campaign.main",
 }
 
 

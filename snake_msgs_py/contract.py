@@ -44,6 +44,14 @@ TOPIC_MARKERS = "markers"                      # sim -> users
 #: next (0: not running). The
 #: simulation's `lockstep` holds its clock there until the command for that time has arrived.
 TOPIC_GAIT_NEXT_EVENT = "gait/next_event"
+#: Answers as data (builtin_interfaces/Time, latched): the time the gait's running pattern is
+#: anchored at, published at every start; the simulated time of the simulation's last reset.
+TOPIC_GAIT_STARTED_AT = "gait/started_at"      # gait -> callers of gait/enable
+TOPIC_SIM_RESET_AT = "sim/reset_at"            # sim -> callers of sim/reset
+#: Services: the gait's std_srvs/SetBool (true starts, false stops into the safe state) and
+#: the simulation's std_srvs/Trigger (the start state again).
+SERVICE_GAIT_ENABLE = "gait/enable"
+SERVICE_SIM_RESET = "sim/reset"
 
 FRAME_ODOM = "odom"        # world-fixed, the robot starts with its tail centroid at the origin
 FRAME_BASE = "base_link"   # at the centre of mass, x along the mean body axis (tail to head)

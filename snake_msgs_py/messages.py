@@ -38,15 +38,18 @@ from snake_msgs_py.contract import (
     N_SEGMENTS,
     N_VALVES,
     REGULATOR_NAMES,
+    SERVICE_GAIT_ENABLE,
     TOPIC_APPLIED_PRESSURES,
     TOPIC_APPLIED_VALVES,
     TOPIC_DIAGNOSTICS,
     TOPIC_GAIT_NEXT_EVENT,
+    TOPIC_GAIT_STARTED_AT,
     TOPIC_JOINT_STATES,
     TOPIC_LINK_POSES,
     TOPIC_MARKERS,
     TOPIC_ODOM,
     TOPIC_PRESSURE_SETPOINTS,
+    TOPIC_SIM_RESET_AT,
     TOPIC_VALVE_STATES,
     VALVE_NAMES,
     VALVE_OPEN,
@@ -73,6 +76,8 @@ NEXT_EVENT_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1,
 )
+#: gait/started_at and sim/reset_at: the newest answer, kept for a reader that joins late.
+LATCHED_QOS = NEXT_EVENT_QOS
 #: Odometry, poses, joint states, markers: what RViz subscribes to by default.
 STATE_QOS = COMMAND_QOS
 #: /diagnostics, as diagnostic_aggregator and rqt_robot_monitor expect it.
@@ -89,8 +94,6 @@ CLOCK_QOS = QoSProfile(
 VALVE_LABEL = "valve:" + ",".join(VALVE_NAMES)
 PRESSURE_LABEL = "regulator_pa:" + ",".join(REGULATOR_NAMES)
 
-#: Services of the gait node (std_srvs/SetBool: true starts, false stops into the safe state).
-SERVICE_GAIT_ENABLE = "gait/enable"
 
 #: Kinds of refused command, as counted in /diagnostics and logged once each.
 REFUSAL_KINDS = (
@@ -151,6 +154,13 @@ TOPICS: tuple[TopicSpec, ...] = (
               "s (sim time), 0/1, Pa: [the gait's next edge (0 when stopped), the 6 valve "
               "states and 3 setpoints it has just sent]; only with use_sim_time", "gait",
               "sim with lockstep"),
+    TopicSpec(TOPIC_GAIT_STARTED_AT, "builtin_interfaces/Time",
+              "reliable, transient local, last 1",
+              "s on the gait's clock: the anchor of the pattern, at every start (and to a "
+              "start while running)", "gait", "bringup, campaign"),
+    TopicSpec(TOPIC_SIM_RESET_AT, "builtin_interfaces/Time", "reliable, transient local, last 1",
+              "s (the simulation's clock): the time of the last `sim/reset`", "sim",
+              "campaign"),
 )
 
 
@@ -313,6 +323,7 @@ __all__ = [
     "CLOCK_QOS",
     "COMMAND_QOS",
     "DIAGNOSTICS_QOS",
+    "LATCHED_QOS",
     "NEXT_EVENT_QOS",
     "REFUSAL_KINDS",
     "SERVICE_GAIT_ENABLE",

@@ -13,8 +13,9 @@ of the path. With `--hardware` it starts `bridge` instead of `sim`, in real time
 
 Ctrl-C (or SIGTERM) stops everything in order: the gait first (its safe state goes out), then
 the simulation or bridge, each by its own pid, SIGINT then SIGKILL; further SIGINT/SIGTERM are
-ignored until that is done, and each child's exit code is printed. The parts: processes.py
-(the children), recorder.py (bringup's node), report.py, plot.py and csv_file.py (the output).
+ignored until that is done, and each child's exit code is printed. The parts: the stack's
+launcher and client (snake_control.stack, shared with the campaign), processes.py (the
+children), recorder.py (bringup's node), report.py, plot.py and csv_file.py (the output).
 """
 
 from __future__ import annotations
@@ -22,14 +23,14 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import re
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from snake_control.bringup.processes import Child, say
+from snake_control.bringup.processes import say
+from snake_control.stack.launcher import StackLauncher
 
 if TYPE_CHECKING:
     from snake_control.bringup.recorder import Recorder
@@ -112,51 +113,45 @@ def main(argv: list[str] | None = None) -> int:
     if not params_file.exists():
         say(f"snake-bringup: parameter file {params_file} does not exist", err=True)
         return 2
-    env = dict(os.environ)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     sim = not args.hardware
-    common = ["--ros-args", "--params-file", str(params_file)]
     forwarded = ros_args[1:]
-    time_args = ["-p", "use_sim_time:=true"] if sim else []
     # ROS is imported only now: --help and a bad argument answer without it
     from snake_control.bringup.recorder import Recorder
     from snake_control.nodes.runtime import catch_stop_signals, ignore_stop_signals
 
     catch_stop_signals()
-    children: list[Child] = []
+    stack = StackLauncher(hardware=args.hardware, params_file=params_file, forwarded=forwarded)
     rec: Recorder | None = None
     t0: float | None = None
     t1 = math.inf
     period = 2.0
     code = 0
     try:
-        children.append(Child("sim" if sim else "bridge", [*common, *time_args, *forwarded],
-                              env))
-        children.append(Child("gait", [*common, *time_args, *forwarded,
-                                       "-p", "autostart:=false"], env))
-        say("started " + ", ".join(f"{c.name} (pid {c.pid})" for c in children)
-            + f" with {params_file}")
-        rec = Recorder(forwarded and ["--ros-args", *forwarded], children)
-        rec.wait_for_stack(args.startup_timeout, sim)
-        gait_params = rec.gait_parameters(args.startup_timeout)
+        stack.start()
+        say(f"started {stack.describe()} with {params_file}")
+        rec = Recorder(forwarded and ["--ros-args", *forwarded], sim, stack.check)
+        rec.wait_for_stack(args.startup_timeout)
+        if sim:
+            rec.wait_for(lambda: rec is not None and rec.latest_stamp() > -math.inf,
+                         args.startup_timeout, "the simulation's first odometry")
+        else:
+            rec.wait_for_link_up(args.startup_timeout)
+        gait_params = rec.gait_parameters(["period", "pressure"], args.startup_timeout)
         period = gait_params["period"]
         say(f"gait parameters: pressure {gait_params['pressure']:g} MPa, period {period:g} s")
-        message = rec.enable(True, args.startup_timeout)
-        match = re.search(r"anchored at t = ([0-9.eE+-]+) s", message)
-        t0 = float(match.group(1)) if match else rec.latest_stamp()
+        t0 = rec.start_gait(args.startup_timeout)
         say(f"gait started at t = {t0:.3f} s; "
             + (f"running {args.duration:g} s" if args.duration else "Ctrl-C to stop"))
         while True:
-            for child in children:
-                child.check_alive()
+            stack.check()
             if args.duration is not None and (
                     (sim and rec.latest_stamp() >= t0 + args.duration)
                     or (not sim and time.time() >= t0 + args.duration)):
                 break
             time.sleep(0.05)
         t1 = t0 + args.duration if args.duration is not None else rec.latest_stamp()
-        rec.enable(False, 10.0)
+        rec.stop_gait(10.0)
     except KeyboardInterrupt:
         say("snake-bringup: stopping", err=True)
         if rec is not None:
@@ -166,8 +161,7 @@ def main(argv: list[str] | None = None) -> int:
         code = 1
     finally:
         ignore_stop_signals()  # a second Ctrl-C or a SIGTERM must not cut the stop short
-        for child in reversed(children):  # the gait first: its safe state goes out
-            child_code = child.stop()
+        for child, child_code in stack.stop():  # the gait first: its safe state goes out
             say(f"{child.name} (pid {child.pid}) exited with code {child_code}")
             if child_code != 0:
                 say(f"snake-bringup: the end of {child.name}'s stderr:\n{child.stderr_tail()}",

@@ -1,4 +1,4 @@
-"""Bringup's own node: it waits for the stack, starts and stops the gait, and records the path.
+"""Bringup's own node: the stack's client (snake_control.stack.client) that records the path.
 
 It subscribes to `odom` and `link_poses` and keeps every stamped sample; `snapshot()` hands
 them over as plain arrays for snake_control.bringup.report, plot and csv_file.
@@ -8,40 +8,30 @@ from __future__ import annotations
 
 import math
 import threading
-import time
-from collections.abc import Sequence
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
 
-from snake_control.bringup.processes import Child
 from snake_control.bringup.report import Recording
-from snake_control.nodes.threaded_node import ThreadedNode
-from snake_msgs_py.contract import (
-    TOPIC_LINK_POSES,
-    TOPIC_ODOM,
-    TOPIC_PRESSURE_SETPOINTS,
-    TOPIC_VALVE_STATES,
-)
-from snake_msgs_py.messages import SERVICE_GAIT_ENABLE, STATE_QOS
-
-#: The gait's node name; its `enable` service and parameters are relative to the namespace.
-GAIT_NODE = "gait"
+from snake_control.stack.client import StackClient
+from snake_msgs_py.contract import TOPIC_LINK_POSES, TOPIC_ODOM
+from snake_msgs_py.messages import STATE_QOS
 
 
 def _seconds(stamp: Any) -> float:
     return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
 
 
-class Recorder(ThreadedNode):
+class Recorder(StackClient):
     """The bringup node, spun in a thread of its own, in a context of its own."""
 
-    def __init__(self, ros_args: list[str], children: Sequence[Child] = ()) -> None:
-        """`children`: checked while waiting, so an early exit is reported at once."""
-        super().__init__("snake-bringup", "bringup", ros_args, parameter_services=False)
-        self.children = list(children)
+    def __init__(self, ros_args: list[str], sim: bool,
+                 check: Callable[[], None] = lambda: None) -> None:
+        """`check`: the launcher's, called while waiting, so an early exit is reported at once."""
+        super().__init__("snake-bringup", "bringup", ros_args, sim=sim, check=check)
         self.lock = threading.Lock()
         self.odom: list[tuple[float, float, float]] = []
         self.poses: list[tuple[float, np.ndarray]] = []
@@ -71,46 +61,5 @@ class Recorder(ThreadedNode):
         with self.lock:
             return self.odom[-1][0] if self.odom else -math.inf
 
-    def check(self) -> None:
-        for child in self.children:
-            child.check_alive()  # RuntimeError at once, naming the child that exited
-
     def timeout_error(self, what: str, timeout: float) -> Exception:
         return TimeoutError(f"{what} within {timeout:g} s")
-
-    def gait_follows_clock(self) -> bool:
-        """Whether the gait node (in our namespace) subscribes to /clock."""
-        ns = self.node.get_namespace()
-        return any(info.node_name == GAIT_NODE and info.node_namespace == ns
-                   for info in self.node.get_subscriptions_info_by_topic("/clock"))
-
-    def wait_for_stack(self, timeout: float, sim: bool) -> None:
-        n = self.node
-        self.wait_for(lambda: n.count_subscribers(TOPIC_VALVE_STATES) >= 1
-                      and n.count_subscribers(TOPIC_PRESSURE_SETPOINTS) >= 1
-                      and n.count_publishers(TOPIC_VALVE_STATES) >= 1, timeout,
-                      "the gait and the actuator node did not discover each other")
-        if sim:
-            self.wait_for(lambda: self.gait_follows_clock() and bool(self.odom),
-                          timeout, "the gait did not subscribe to the simulation's /clock")
-
-    def enable(self, on: bool, timeout: float) -> str:
-        """Start or stop the gait; its answer's message."""
-        from std_srvs.srv import SetBool
-
-        deadline = time.monotonic() + timeout
-        while True:  # in sim time the gait refuses to start until its first /clock: ask again
-            res = self.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=on), timeout)
-            if res.success or time.monotonic() > deadline:
-                return str(res.message)
-            self.check()
-            time.sleep(0.05)  # poll interval
-
-    def gait_parameters(self, timeout: float) -> dict[str, float]:
-        """The gait's period (s) and pressure (MPa), as it runs them."""
-        from rcl_interfaces.srv import GetParameters
-
-        names = ["period", "pressure"]
-        res = self.call(f"{GAIT_NODE}/get_parameters", GetParameters,
-                        GetParameters.Request(names=names), timeout)
-        return {n: float(v.double_value) for n, v in zip(names, res.values, strict=True)}

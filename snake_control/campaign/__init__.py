@@ -2,5 +2,7 @@
 
 ROS-free: `config` (the protocol file and its checks), `results` (trials.csv, summary.csv),
 `speed` (speed from stamped poses by snake_sim.metrics), `bag` (rosbag2 MCAP writer), `plot`
-(campaign.png). ROS: `runner` (the stacks, the recorder node, the operator's prompts, main).
+(campaign.png), `operator` (the prompts on the robot), `bookkeeping` (the output directory and
+the progress). The run, with ROS imported only when a node is made: `main` (the command line),
+`stack` (one stack), `recorder` (the campaign's node), `trial` (one trial), `pool` (the workers).
 """

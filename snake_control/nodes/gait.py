@@ -11,8 +11,9 @@ value, its unit and the range, is logged, and leaves the old values running) and
 post-set callback, once rclpy has stored it; the scheduler then runs it from the next period
 boundary (snake_control.gait.scheduler says exactly how each segment switches over).
 
-Service `~/enable` (std_srvs/SetBool): true starts (the response message gives the start time on
-the node clock; in sim time before the first /clock it answers success = false, so the caller
+Service `~/enable` (std_srvs/SetBool): true starts (the start time on the node clock, the
+pattern's anchor, goes out on the latched `gait/started_at` before the answer, again to a start
+while running; in sim time before the first /clock it answers success = false, so the caller
 asks again), false stops: every valve vented and every setpoint zero, published at once and
 repeated at publish_rate_hz. Ctrl-C/SIGTERM sends the same safe state last, before exiting.
 
@@ -26,6 +27,7 @@ from __future__ import annotations
 import math
 import time
 
+from builtin_interfaces.msg import Time as TimeMsg
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.duration import Duration
 from rclpy.parameter import Parameter
@@ -43,12 +45,14 @@ from snake_control.nodes.runtime import StackNode, StartupError, logger, run_nod
 from snake_msgs_py.contract import (
     PA_PER_MPA,
     TOPIC_GAIT_NEXT_EVENT,
+    TOPIC_GAIT_STARTED_AT,
     TOPIC_PRESSURE_SETPOINTS,
     TOPIC_VALVE_STATES,
     Command,
 )
 from snake_msgs_py.messages import (
     COMMAND_QOS,
+    LATCHED_QOS,
     NEXT_EVENT_QOS,
     NextEvent,
     next_event_to_msg,
@@ -193,6 +197,8 @@ class GaitNode(StackNode):
         self._next_event_pub = (
             self.create_publisher(Float64MultiArray, TOPIC_GAIT_NEXT_EVENT, NEXT_EVENT_QOS)
             if self.get_parameter("use_sim_time").value else None)
+        self._started_pub = self.create_publisher(TimeMsg, TOPIC_GAIT_STARTED_AT, LATCHED_QOS)
+        self._anchor_ns = 0  # the running pattern's anchor on the node clock
         self._sent = Command.safe()
         self._sched: GaitScheduler | None = None
         self._epoch_ns = int(self.get_clock().now().nanoseconds)
@@ -292,10 +298,17 @@ class GaitNode(StackNode):
         self._last_t = now
         self._publish(self._sched.command_at(now))
         self._arm(now)
+        self._anchor_ns = self._epoch_ns + round(now * 1e9)
+        self._publish_started_at()
         anchor = self._clock_text(now)
         logger(self).info(f"gait running: {self._describe(self._settings)}, "
                           f"anchored at t = {anchor} s")
         return anchor
+
+    def _publish_started_at(self) -> None:
+        """gait/started_at: the running pattern's anchor, the answer to a start as data."""
+        ns = self._anchor_ns
+        self._started_pub.publish(TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000))
 
     def stop(self) -> None:
         """Safe state at once: every valve vented, every setpoint zero."""
@@ -379,6 +392,7 @@ class GaitNode(StackNode):
                    ) -> SetBool.Response:
         if request.data:
             if self.running:
+                self._publish_started_at()  # the caller's answer: the anchor it runs from
                 response.message = "already running"
             elif self._sim_time and self.get_clock().now().nanoseconds == 0:
                 # no anchor to give before the clock runs: refused, the caller asks again

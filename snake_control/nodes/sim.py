@@ -23,20 +23,17 @@ per kind, counted in /diagnostics and never applied.
 
 Service `~/reset` (std_srvs/Trigger): the model's start state again (straight along +x, tail
 centroid at the origin, at rest, every chamber vented, every regulator at zero), without a
-restart and with the clock running on (no jump back). Refused (success false) while a command
+restart and with the clock running on (no jump back); the simulated time of the reset goes out
+on the latched `sim/reset_at` before the answer. Refused (success false) while a command
 that is not the safe state is fresh, that is while a gait drives the robot: stop it first.
 
-Lockstep (`lockstep:=true`, sim time only, off by default): the gait's commands reach the
-simulation one wall latency late, and at a high real-time factor that is a large and uneven
-delay in simulated time. In lockstep the clock stops at the gait's next edge (announced on
-`gait/next_event`, plus 1 µs) until the gait has announced the edge after it and the command
-that announcement says was sent is the newest received (content, not arrival order: three
-topics, and older repeats may still be queued), so every edge is applied at its own time
-whatever the factor or the machine's load. The clock goes from before the edge straight to the
-hold: a /clock at the edge's own time would let the gait answer while the clock still runs.
-If nothing comes within `lockstep_timeout_s` wall seconds (the gait is gone), the clock runs on
-and the watchdog vents as usual. After a reset the clock waits the same way for the gait to
-start.
+Lockstep (`lockstep:=true`, sim time only, off by default): the clock stops at each edge the
+gait announces on `gait/next_event` until the gait's command for that edge has arrived, so
+every edge is applied at its own time whatever the factor or the machine's load. The rules are
+snake_control.sim.lockstep.LockstepClock's (plain Python, tested without ROS); this node feeds it
+what it receives and steps as far as it allows. If nothing comes within `lockstep_timeout_s`
+wall seconds (the gait is gone), the clock runs on and the watchdog vents as usual. After a
+reset the clock waits the same way for the gait to start.
 
 The node does not follow /clock itself (it is the clock): with use_sim_time it drops rclpy's
 /clock subscription and stamps everything, /diagnostics included, from the simulation's time.
@@ -69,6 +66,7 @@ from snake_control.nodes.actuator_status import LINK_UP, ActuatorStatus
 from snake_control.nodes.markers import MarkerBuilder
 from snake_control.nodes.parameters import ParameterTable, ParamSpec, declare
 from snake_control.nodes.runtime import StackNode, StartupError, logger, run_node
+from snake_control.sim.lockstep import LockstepClock
 from snake_msgs_py.contract import (
     COMMAND_TIMEOUT_S,
     N_SEGMENTS,
@@ -80,15 +78,16 @@ from snake_msgs_py.contract import (
     TOPIC_MARKERS,
     TOPIC_ODOM,
     TOPIC_PRESSURE_SETPOINTS,
+    TOPIC_SIM_RESET_AT,
     TOPIC_VALVE_STATES,
     VALVE_VENTED,
-    Command,
     CommandError,
     commands_fresh,
 )
 from snake_msgs_py.messages import (
     CLOCK_QOS,
     COMMAND_QOS,
+    LATCHED_QOS,
     NEXT_EVENT_QOS,
     STATE_QOS,
     MalformedCommand,
@@ -107,9 +106,6 @@ NODE_NAME = "sim"
 ROBOT_PARAMS = "robot.yaml"
 #: Behind the wall clock by more than this, the sim stops trying to catch up (it runs slower).
 MAX_LAG_S = 0.1
-#: In lockstep the clock stops this long after the gait's announced edge, so that the gait's
-#: timer (set to the nanosecond on its own clock) has certainly fired there.
-LOCKSTEP_AFTER_S = 1e-6
 #: While the clock is held, /clock (best effort) is published again this often (wall s).
 HELD_CLOCK_S = 0.01
 
@@ -227,18 +223,13 @@ class SimNode(StackNode):
         self.create_subscription(Float64MultiArray, TOPIC_PRESSURE_SETPOINTS,
                                  self._on_pressures, COMMAND_QOS)
         self.create_service(Trigger, "~/reset", self._on_reset)
-        # lockstep: the clock may not pass _hold, the gait's announced next edge; there it
-        # waits until the gait announces a later one (_pending), which it does right after
-        # publishing that edge's command (after a reset: until the gait starts)
-        self._hold = math.inf
-        self._pending = math.inf
-        self._at_hold = False
-        self._wait_for_start = False
-        self._hold_wall = 0.0
-        self._announced = Command.safe()  # what the gait says it sent for the held edge
-        self._stale_since: float | None = None  # wall time the clock began waiting for a repeat
-        self._stale_given_up = False
+        self._reset_at_pub = self.create_publisher(TimeMsg, TOPIC_SIM_RESET_AT, LATCHED_QOS)
+        # lockstep: the clock may not pass the gait's announced next edge until the edge's
+        # command has arrived (after a reset: until the gait starts)
+        self._lockstep: LockstepClock | None = None
         if self.lockstep:
+            self._lockstep = LockstepClock(self.lockstep_timeout_s, self.timeout_s,
+                                           warn=logger(self).warn)
             self.create_subscription(Float64MultiArray, TOPIC_GAIT_NEXT_EVENT,
                                      self._on_next_event, NEXT_EVENT_QOS)
 
@@ -276,7 +267,8 @@ class SimNode(StackNode):
             self.status.command_refused(exc.kind, str(exc))
             return
         self._valves_at = self.sim.time
-        self._stale_given_up = False
+        if self._lockstep is not None:
+            self._lockstep.valves_received(self._valves, self.sim.time)
         self.status.command_accepted()
         self._apply()
 
@@ -287,6 +279,8 @@ class SimNode(StackNode):
             self.status.command_refused(exc.kind, str(exc))
             return
         self._pressures_at = self.sim.time
+        if self._lockstep is not None:
+            self._lockstep.pressures_received(self._pressures, self.sim.time)
         self.status.command_accepted()
         self._apply()
 
@@ -329,11 +323,10 @@ class SimNode(StackNode):
         self._prev_heading, self._prev_pub_t = self.sim.heading(), self.sim.time
         self._markers.path.clear()
         self.status.publish_diagnostics()  # a recording of the next run starts with one
-        if self.lockstep:  # the clock waits here for the gait to start
-            self._arrive(time.monotonic())
-            self._pending, self._wait_for_start = math.inf, True
-        else:
-            self._publish_state()
+        self._publish_state()
+        if self._lockstep is not None:  # the clock waits here for the gait to start
+            self._lockstep.reset(self.sim.time, time.monotonic())
+        self._reset_at_pub.publish(self._stamp())  # the answer as data
         response.success = True
         response.message = (f"reset at t = {self.sim.time:.9f} s: straight at the origin, at "
                             "rest, chambers vented")
@@ -348,61 +341,13 @@ class SimNode(StackNode):
         except CommandError as exc:
             logger(self).warn(f"gait/next_event refused: {exc}", once=True)
             return
-        self._announced = event.sent
-        self._pending = event.next_edge_s + LOCKSTEP_AFTER_S
-        if not self._at_hold:
-            self._hold = self._pending
-
-    def _arrive(self, wall: float) -> None:
-        """At the hold: publish the state of this exact time, wait for the gait's answer."""
-        self._hold = self.sim.time
-        self._at_hold = True
-        self._hold_wall = wall
-        self._publish_state()
-
-    def _fresh_limit(self) -> float:
-        """In lockstep, how far the clock may run ahead of the gait's last commands: half the
-        watchdog's timeout, so a gait slowed down by a loaded machine slows the clock down
-        instead of tripping the watchdog (a gait that is gone still trips it)."""
-        if not self.lockstep or not self._ever_commanded or self._stale_given_up:
-            return math.inf
-        return min(self._valves_at, self._pressures_at) + 0.5 * self.timeout_s
-
-    def _answered(self) -> bool:
-        """At the hold: the gait has announced a later edge and the command it says it sent
-        for this one is the newest received (after a reset: the gait has started). Content,
-        not order: the announcement, the valve states and the setpoints are three topics, and
-        older repeats of the last command may still be queued behind them."""
-        return (self._pending > self.sim.time + 1e-9
-                and self._valves == self._announced.valves
-                and self._pressures == self._announced.pressures_pa
-                and not (self._wait_for_start and math.isinf(self._pending)))
+        if self._lockstep is not None:
+            self._lockstep.announced_edge(event.next_edge_s, event.sent)
 
     def _held(self, wall: float) -> bool:
-        """Whether the clock must wait (lockstep); releases it once the gait has answered."""
-        if not self._at_hold:
-            if self.sim.time + self.step_s <= self._fresh_limit() + 1e-9:  # room for a step
-                self._stale_since = None
-                return False
-            if self._stale_since is None:
-                self._stale_since = wall
-            if wall - self._stale_since <= self.lockstep_timeout_s:
-                return True
-            logger(self).warn(f"lockstep: no command from the gait since t = "
-                              f"{self.sim.time - 0.5 * self.timeout_s:.3f} s for "
-                              f"{self.lockstep_timeout_s:g} s; the clock runs on")
-            self._stale_given_up, self._stale_since = True, None
-            return False
-        if self._answered():
-            self._hold, self._at_hold, self._wait_for_start = self._pending, False, False
-            return False
-        if wall - self._hold_wall > self.lockstep_timeout_s:
-            logger(self).warn(f"lockstep: no command from the gait for t = {self.sim.time:.6f} s "
-                              f"within {self.lockstep_timeout_s:g} s; the clock runs on")
-            self._hold = self._pending = math.inf
-            self._at_hold = self._wait_for_start = False
-            return False
-        return True
+        """Whether the clock must wait for the gait (lockstep)."""
+        return self._lockstep is not None and self._lockstep.held(self.sim.time, self.step_s,
+                                                                  wall)
 
     # --- stepping -----------------------------------------------------------------------------
 
@@ -421,21 +366,15 @@ class SimNode(StackNode):
         target = self._sim0 + (wall - self._wall0) * self.rtf
         steps = max(1, math.floor((target - self.sim.time) / self.step_s + 1e-9))
         steps = min(steps, self._max_steps)
-        # whole steps up to the freshness limit (the clock stays on the edges' grid, as the
-        # offline run's steps do), and exactly up to the gait's next edge
-        limit = self._fresh_limit()
-        if math.isfinite(limit):
-            steps = min(steps, math.floor((limit - self.sim.time) / self.step_s + 1e-9))
-        span = min(steps * self.step_s, self._hold - self.sim.time)
-        if self._hold - (self.sim.time + span) <= 2 * LOCKSTEP_AFTER_S:
-            # straight to the hold: a /clock at the edge itself but short of the hold would
-            # let the gait answer before the clock stops, and the clock would run on past
-            # the edge before the edge's command arrived
-            span = self._hold - self.sim.time
+        lockstep = self._lockstep
+        span = (steps * self.step_s if lockstep is None
+                else lockstep.span(self.sim.time, steps, self.step_s))
         if span > 0.0:
             self.sim.advance(span)
-        if self.lockstep and self.sim.time >= self._hold - 1e-9:
-            self._arrive(wall)
+        if lockstep is not None and lockstep.reached_hold(self.sim.time):
+            # at the hold: the state of this exact time, then wait for the gait's answer
+            lockstep.arrive(self.sim.time, wall)
+            self._publish_state()
         if self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=self._stamp()))
         if wall >= self._next_state_wall:
