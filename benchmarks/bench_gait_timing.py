@@ -12,7 +12,6 @@ gait's timer to a subscriber: timer wake-up + publish + DDS delivery on localhos
 from __future__ import annotations
 
 import argparse
-import re
 import tempfile
 from pathlib import Path
 
@@ -32,12 +31,13 @@ def main(argv: list[str] | None = None) -> int:
                         help="receive with rclpy's EventsExecutor (less receive overhead)")
     args = parser.parse_args(argv)
 
+    from builtin_interfaces.msg import Time
     from std_msgs.msg import UInt8MultiArray
     from std_srvs.srv import SetBool
 
     from snake_control.gait.scheduler import GaitScheduler, GaitSettings
-    from snake_msgs_py.contract import TOPIC_VALVE_STATES
-    from snake_msgs_py.messages import COMMAND_QOS, SERVICE_GAIT_ENABLE
+    from snake_msgs_py.contract import TOPIC_GAIT_STARTED_AT, TOPIC_VALVE_STATES
+    from snake_msgs_py.messages import COMMAND_QOS, LATCHED_QOS, SERVICE_GAIT_ENABLE
 
     with tempfile.TemporaryDirectory(prefix="bench-gait-") as tmp:
         rosproc.isolate_this_process(Path(tmp) / "log")
@@ -52,10 +52,11 @@ def main(argv: list[str] | None = None) -> int:
                                         "-p", f"publish_rate_hz:={args.rate}")
                 probe.wait_for_publishers(TOPIC_VALVE_STATES)
                 probe.wait_for_messages(rec, 1)
+                started_at = probe.record(TOPIC_GAIT_STARTED_AT, Time, LATCHED_QOS)
+                seen = len(started_at)
                 res = probe.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=True))
-                match = re.search(r"anchored at t = ([0-9.]+) s", res.message)
-                assert match, res.message
-                anchor = float(match.group(1))
+                assert res.success, res.message
+                anchor = rosproc.answer_s(started_at, seen)
                 cpu0 = cpu_seconds(gait.pid)
                 end = anchor + args.duration
                 rosproc.wait_for(lambda: rec.snapshot()[-1].wall >= end, args.duration + 30,

@@ -16,7 +16,6 @@ the end of the window within 10 % of the offline run's distance (+ 5 mm) of wher
 from __future__ import annotations
 
 import argparse
-import re
 import tempfile
 import time
 from dataclasses import dataclass
@@ -51,17 +50,24 @@ def _stamp_s(stamp: object) -> float:
 
 def measure(env: rosproc.RosEnv, window: float, rtf: float | None) -> Figures:
     """The figures of one configuration (CPU as fractions of a core)."""
+    from builtin_interfaces.msg import Time
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import UInt8MultiArray
     from std_srvs.srv import SetBool
 
-    from snake_msgs_py.contract import TOPIC_APPLIED_VALVES, TOPIC_DIAGNOSTICS, TOPIC_ODOM
+    from snake_msgs_py.contract import (
+        TOPIC_APPLIED_VALVES,
+        TOPIC_DIAGNOSTICS,
+        TOPIC_GAIT_STARTED_AT,
+        TOPIC_ODOM,
+    )
     from snake_msgs_py.messages import (
         CLOCK_QOS,
         COMMAND_QOS,
         DIAGNOSTICS_QOS,
+        LATCHED_QOS,
         SERVICE_GAIT_ENABLE,
         STATE_QOS,
     )
@@ -86,17 +92,16 @@ def measure(env: rosproc.RosEnv, window: float, rtf: float | None) -> Figures:
         if rtf:
             probe.wait_for_node_subscribed("/clock", "/gait", 60)
         probe.wait_for_messages(odom, 1, 60)
+        started_at = probe.record(TOPIC_GAIT_STARTED_AT, Time, LATCHED_QOS)
         answers = []
 
         def started() -> bool:  # refused until the gait has received /clock (sim time)
             answers.append(probe.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=True)))
             return bool(answers[-1].success)
 
+        seen = len(started_at)
         rosproc.wait_for(started, 60, "the gait to start", poll_s=0.05)
-        res = answers[-1]
-        match = re.search(r"anchored at t = ([0-9.]+) s", res.message)
-        assert match, res.message
-        anchor = float(match.group(1))
+        anchor = rosproc.answer_s(started_at, seen)
         rosproc.wait_for(lambda: len({bytes(m.data) for m in applied.messages()}) >= 3, 60,
                          "the gait driving the simulation")
         n_diag = len(diag)

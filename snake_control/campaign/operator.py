@@ -21,11 +21,12 @@ class OperatorGoneError(Exception):
 
 
 def travel_hint(direction: str) -> str:
-    """What the operator should expect of the robot's travel in a trial of `direction`."""
+    """What the prompts add for a trial of `direction`: nothing forward (head first, positive);
+    in reverse that the robot travels tail first, and that tail first is negative."""
     if direction == "reverse":
-        return ("reverse: the robot travels tail first, and tail first is negative (speeds "
-                "are signed, positive head first)")
-    return "forward: the robot travels head first, which is positive"
+        return ("reverse: the robot travels tail first, and tail first is negative (speeds are "
+                "signed, positive head first)")
+    return ""
 
 
 class Operator:
@@ -42,19 +43,21 @@ class Operator:
 
     def ready(self, key: TrialKey, index: int, total: int) -> None:
         """Until the operator presses Enter; OperatorGoneError at the end of the input."""
-        answer = self._ask(f"trial {index}/{total}, {key.describe()} ({travel_hint(key.direction)}"
-                           "): level the sand, place the robot straight at the start, then press "
-                           "Enter to start ")
+        hint = travel_hint(key.direction)
+        answer = self._ask(f"trial {index}/{total}, {key.describe()}"
+                           + (f" ({hint})" if hint else "")
+                           + ": level the sand, place the robot straight at the start, then "
+                           "press Enter to start ")
         if answer is None:
             raise OperatorGoneError("standard input ended: no operator to start the next trial")
 
     def distance_m(self, key: TrialKey) -> float | None:
         """The distance travelled, typed in cm (signed: + head first); None if left empty."""
-        sign = ("negative: tail first" if key.direction == "reverse"
-                else "positive: head first")
+        tail_first = "; tail first, as in reverse, is negative" if key.direction == "reverse" \
+            else ""
         while True:
-            answer = self._ask(f"{key.describe()} done: distance travelled in cm (+ head first, "
-                               f"- tail first; expected {sign}; empty: none): ")
+            answer = self._ask(f"{key.describe()} done: distance travelled in cm (+ head first"
+                               f"{tail_first}; empty: none): ")
             if not answer:
                 return None
             try:

@@ -18,7 +18,7 @@ from typing import Any
 from snake_control.campaign.bag import TrialBag
 from snake_control.campaign.speed import Pose2D, yaw_from_quaternion
 from snake_control.stack.client import StackClient
-from snake_msgs_py.contract import TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES
+from snake_msgs_py.contract import TOPIC_DIAGNOSTICS, TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES
 
 #: Reader queue of each of the campaign's subscriptions (messages).
 RECORDER_DEPTH = 2000
@@ -48,7 +48,7 @@ class TrialRecorder(StackClient):
         from snake_msgs_py.messages import COMMAND_QOS
 
         super().__init__("snake-campaign", "campaign", ros_args, sim=sim, check=check,
-                         domain_id=domain_id, use_sim_time=sim)
+                         domain_id=domain_id, use_sim_time=sim, subscribe_diagnostics=False)
         self.lock = threading.Lock()
         self.topics = dict(topics)
         self.pose_topic = "odom" if sim else tracker_topic
@@ -110,6 +110,12 @@ class TrialRecorder(StackClient):
                     self.poses.append(pose)
         if bag is not None:
             bag.write(topic, t_ns, data)
+        if topic == TOPIC_DIAGNOSTICS and not self.sim:
+            # the link state after the bag has the report: a trial's gait starts only after
+            # a report in its own bag said the link is up
+            from rclpy.serialization import deserialize_message
+
+            self.take_diagnostics(deserialize_message(data, msg_class(self.topics[topic])))
 
     def _is_safe(self, topic: str, data: bytes) -> bool:
         """Whether a command message is the safe state (every valve vented, setpoints zero)."""

@@ -250,7 +250,10 @@ class BridgeNode(StackNode):
                 self._on_event(item)
             else:
                 self._on_status(item)
-        self.status.set_link(_LINK_STATES[self.link.state])
+        link = _LINK_STATES[self.link.state]
+        if link != self.status.link:  # a change is reported at once: callers wait for "up"
+            self.status.set_link(link)
+            self.status.publish_diagnostics()
 
     def _on_event(self, event: LinkEvent) -> None:
         log = self._log

@@ -15,11 +15,13 @@ with the system clock, and `real_time_factor` must be 1. State is published at r
 seconds, so a faster simulation costs no more per message.
 
 Safety, as the firmware does it, by the stack's one freshness rule
-(snake_msgs_py.contract.commands_fresh, behind the bridge's command_to_apply too): a command
+(snake_msgs_py.contract.commands_fresh, which the bridge's command gate applies too): a command
 is applied only while both the valve states and the setpoints are fresh; if either is older than
 `command_timeout_s` (simulated time) every chamber vents and every regulator goes to zero until
-both arrive again. A malformed message (wrong length, NaN, out of range) is refused, logged once
-per kind, counted in /diagnostics and never applied.
+both arrive again, with a WARN and `watchdog: tripped` in /diagnostics. Commands that end with
+the safe state (a gait that stopped, or exited, sends it last) are a stop, not a fault: one
+INFO line, and the watchdog stays `ok`. A malformed message (wrong length, NaN, out of range)
+is refused, logged once per kind, counted in /diagnostics and never applied.
 
 Service `~/reset` (std_srvs/Trigger): the model's start state again (straight along +x, tail
 centroid at the origin, at rest, every chamber vented, every regulator at zero), without a
@@ -238,6 +240,9 @@ class SimNode(StackNode):
         self._valves_at = -math.inf   # simulated time of the last accepted message of each
         self._pressures_at = -math.inf
         self._ever_commanded = False
+        # the newest command applied was the safe state: its expiry is a stop, not a fault
+        self._applied_safe = False
+        self._stop_noted = False
         self._prev_heading = self.sim.heading()
         self._prev_pub_t = self.sim.time
         self._wall0 = time.monotonic()
@@ -295,12 +300,22 @@ class SimNode(StackNode):
             return
         self.sim.command(self._valves, self._pressures)
         self._ever_commanded = True
+        self._applied_safe = not any(self._valves) and not any(self._pressures)
+        self._stop_noted = False
         if self.status.watchdog_tripped:
             self.status.set_watchdog(False)
             logger(self).info("commands are back: watchdog released")
 
     def _watchdog(self) -> None:
         if self._ever_commanded and not self.status.watchdog_tripped and not self._fresh():
+            if self._applied_safe:  # the gait stopped (its safe state came last): no fault
+                if not self._stop_noted:
+                    self._stop_noted = True
+                    logger(self).info(f"commands ended with the safe state (every chamber "
+                                      f"vented, every setpoint zero) at t = "
+                                      f"{min(self._valves_at, self._pressures_at):.4f} s "
+                                      "(simulated): the gait has stopped")
+                return
             self.sim.vent()
             self.status.set_watchdog(True)
             older = min(self._valves_at, self._pressures_at)

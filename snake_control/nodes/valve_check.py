@@ -30,18 +30,23 @@ import argparse
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from snake_control.bringup.processes import say
 from snake_control.hardware import profile as hardware_profile
-from snake_control.hardware.commissioning import Step, judge_regulator, plan
-from snake_control.hardware.pressure_monitor import GRACE_S
-from snake_control.hardware.profile import HardwareProfile, ProfileError
+from snake_control.hardware.commissioning import (
+    RefusedError,
+    Routine,
+    check_options,
+    plan,
+    refusal_from_report,
+)
+from snake_control.hardware.profile import ProfileError
 from snake_control.nodes.threaded_node import ThreadedNode
 from snake_msgs_py.contract import (
     PA_PER_MPA,
-    REGULATOR_NAMES,
     TOPIC_APPLIED_PRESSURES,
     TOPIC_APPLIED_VALVES,
     TOPIC_PRESSURE_SETPOINTS,
@@ -50,20 +55,7 @@ from snake_msgs_py.contract import (
 )
 
 NODE_NAME = "valve_check"
-#: Commands are repeated at this rate: the bridge applies only fresh ones (0.5 s).
-REPEAT_HZ = 20.0
 EXIT_FAILED, EXIT_REFUSED, EXIT_INTERRUPTED = 1, 2, 130
-#: A bridge that accepted a command more recently than this is being driven by someone else.
-BUSY_COMMAND_AGE_S = 1.0
-
-
-class RefusedError(Exception):
-    """valve_check cannot (or must not) start, or must stop: the message says why."""
-
-
-def say(text: str) -> None:
-    sys.stdout.write(text + "\n")
-    sys.stdout.flush()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -85,30 +77,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--discovery-timeout", type=float, default=60.0,
                    help="seconds to wait for the bridge")
     return p
-
-
-def settling_time_s(profile: HardwareProfile) -> float:
-    """The regulator's settling time from the profile."""
-    return profile.settling_time_s
-
-
-def check_options(args: argparse.Namespace, profile: HardwareProfile) -> tuple[float, float]:
-    """(test pressure Pa, regulator hold s), or RefusedError naming the value and its range."""
-    test_pa = args.pressure * PA_PER_MPA
-    low, high = profile.pressure_min_pa, profile.max_setpoint_pa
-    if not low <= test_pa <= high:
-        raise RefusedError(f"--pressure {args.pressure:g} MPa; allowed {low / PA_PER_MPA:g} to "
-                      f"{high / PA_PER_MPA:g} MPa ({profile.regulator_model} profile "
-                      f"{profile.source})")
-    hold = args.regulator_time if args.regulator_time is not None \
-        else settling_time_s(profile) + GRACE_S
-    for name, value, lo, hi in (("--valve-time", args.valve_time, 0.1, 60.0),
-                                ("--regulator-time", hold, 0.1, 60.0),
-                                ("--print-period", args.print_period, 0.02, 10.0),
-                                ("--discovery-timeout", args.discovery_timeout, 0.5, 600.0)):
-        if not lo <= value <= hi:
-            raise RefusedError(f"{name} {value:g} s; allowed {lo:g} to {hi:g} s")
-    return test_pa, hold
 
 
 #: What rmw reports as the node of an endpoint whose node is not discovered yet.
@@ -134,13 +102,10 @@ def refuse_if_commanded(vc: ValveCheck) -> None:
         raise RefusedError(f"refused: {', '.join(named)} publish(es) {TOPIC_VALVE_STATES}; stop "
                            "the gait (or that node) first: two command sources would fight")
     with vc.latest.lock:
-        diag = dict(vc.latest.diagnostics or {})
-    if diag.get("link", "up") != "up":
-        raise RefusedError(f"refused: the bridge's link is {diag['link']} (see /diagnostics)")
-    age = diag.get("command age s", "never")
-    if age != "never" and float(age) < BUSY_COMMAND_AGE_S:
-        raise RefusedError(f"refused: the bridge accepted a command {float(age):.2f} s ago from "
-                           "another node; stop the gait (or that node) first")
+        report = dict(vc.latest.diagnostics or {})
+    why = refusal_from_report(report)
+    if why is not None:
+        raise RefusedError(why)
 
 
 @dataclass
@@ -256,86 +221,6 @@ class ValveCheck(ThreadedNode):
                 and self._pressures_pub.get_subscription_count() >= 1)
 
 
-def _mpa(values: Sequence[float] | None) -> str:
-    if values is None:
-        return "none yet"
-    return " ".join(f"{n.split('_')[0]} {p / PA_PER_MPA:.3f}"
-                    for n, p in zip(REGULATOR_NAMES, values, strict=False)) + " MPa"
-
-
-def _bits(values: Sequence[int] | None) -> str:
-    return "none yet" if values is None else "".join(str(v) for v in values)
-
-
-class Routine:
-    """Runs the plan on a ValveCheck, checking for other publishers all along."""
-
-    def __init__(self, vc: ValveCheck, print_period_s: float) -> None:
-        self.vc = vc
-        self.print_period_s = print_period_s
-
-    def hold(self, cmd: Command, duration_s: float,
-             on_tick: Callable[[float], None] | None = None) -> None:
-        """Publish `cmd` at REPEAT_HZ for `duration_s`; `on_tick(elapsed)` at print_period."""
-        start = time.monotonic()
-        next_print = start + self.print_period_s
-        while True:
-            now = time.monotonic()
-            if now - start >= duration_s:
-                return
-            others = self.vc.other_command_publishers()
-            if others:
-                raise RefusedError(f"{', '.join(others)} started publishing commands: stopping")
-            self.vc.publish(cmd)
-            if on_tick is not None and now >= next_print:
-                on_tick(now - start)
-                next_print += self.print_period_s
-            time.sleep(min(1.0 / REPEAT_HZ, max(0.0, start + duration_s - now)))
-
-    def run_step(self, step: Step) -> bool:
-        """One step; True if it passed (a valve: the bridge applied it; a regulator: judged)."""
-        say(step.describe())
-        cmd = Command(step.valves, step.pressures_pa)
-        if step.kind == "regulator":
-            self.hold(cmd, step.duration_s, lambda t: say(
-                f"  t = {t:5.2f} s  measured {_mpa(self.vc.readings()[1])}"))
-        else:
-            self.hold(cmd, step.duration_s)
-        valves, pressures = self.vc.readings()
-        if step.kind == "valve":
-            ok = valves == step.valves
-            seg = step.index // 2
-            reading = "none yet" if pressures is None else \
-                f"{pressures[seg] / PA_PER_MPA:.3f} MPa"
-            say(f"  applied valves {_bits(valves)} (commanded {_bits(step.valves)}): "
-                f"{'ok' if ok else 'FAIL'}; {REGULATOR_NAMES[seg]} monitor reads {reading}")
-            return ok
-        if pressures is None:
-            say(f"FAIL {step.name}: no measured pressures from the bridge")
-            return False
-        verdict = judge_regulator(step.index, step.pressures_pa[step.index], pressures)
-        say(verdict.line)
-        return verdict.passed
-
-    def safe_stop(self) -> None:
-        """Publish the safe state until the bridge applies it (at most 2 s)."""
-        safe = Command.safe()
-        deadline = time.monotonic() + 2.0
-        applied = False
-        while time.monotonic() < deadline:
-            self.vc.publish(safe)
-            valves, _ = self.vc.readings()
-            if valves is not None and not any(valves):
-                applied = True
-                break
-            time.sleep(1.0 / REPEAT_HZ)
-        for _ in range(3):  # a last few, so the newest message the bridge holds is safe
-            self.vc.publish(safe)
-            time.sleep(0.01)
-        say("valve_check: sent the safe state (every valve vented, every setpoint 0)"
-            + ("" if applied else "; the bridge did not confirm it within 2 s"))
-
-
 def main(argv: list[str] | None = None) -> int:
     from snake_control.nodes.runtime import catch_stop_signals, ignore_stop_signals
 
@@ -346,7 +231,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         profile = hardware_profile.load(args.hardware_profile
                                         or hardware_profile.default_path())
-        test_pa, hold_s = check_options(args, profile)
+        test_pa, hold_s = check_options(args.pressure, args.valve_time, args.regulator_time,
+                                        args.print_period, args.discovery_timeout, profile)
     except (ProfileError, RefusedError) as exc:
         print(f"valve_check: {exc}", file=sys.stderr)
         return EXIT_REFUSED
@@ -356,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     code = 0
     try:
         vc = ValveCheck(ros_args)
-        routine = Routine(vc, args.print_period)
+        routine = Routine(vc, args.print_period, say)
         topics = (vc.node.resolve_topic_name(TOPIC_VALVE_STATES),
                   vc.node.resolve_topic_name(TOPIC_APPLIED_PRESSURES))
         vc.wait_for(lambda: bool(vc.bridge_nodes()), args.discovery_timeout,
@@ -373,17 +259,9 @@ def main(argv: list[str] | None = None) -> int:
         say(f"valve_check: bridge {', '.join(vc.bridge_nodes())}; profile {profile.source} "
             f"({profile.regulator_model}); test pressure {test_pa / PA_PER_MPA:.3f} MPa; "
             f"valves {args.valve_time:g} s each, regulators {hold_s:g} s each")
-        results = [(step, routine.run_step(step)) for step in
-                   plan(test_pa, args.valve_time, hold_s)]
-        valves_ok = sum(ok for s, ok in results if s.kind == "valve")
-        regs_ok = sum(ok for s, ok in results if s.kind == "regulator")
-        n_valves = sum(s.kind == "valve" for s, _ in results)
-        n_regs = sum(s.kind == "regulator" for s, _ in results)
-        routine.safe_stop()
-        routine = None
-        passed = valves_ok == n_valves and regs_ok == n_regs
-        say(f"valve_check: {'PASS' if passed else 'FAIL'}: {regs_ok} of {n_regs} regulators "
-            f"passed, {valves_ok} of {n_valves} valves applied")
+        passed, line = routine.run(plan(test_pa, args.valve_time, hold_s))
+        routine = None  # its safe state is out
+        say(line)
         code = 0 if passed else EXIT_FAILED
     except RefusedError as exc:
         print(f"valve_check: {exc}", file=sys.stderr)

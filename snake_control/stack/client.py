@@ -55,7 +55,9 @@ class StackClient(ThreadedNode):
 
     def __init__(self, program: str, name: str, ros_args: Sequence[str], *, sim: bool,
                  check: Callable[[], None] = lambda: None, domain_id: int | None = None,
-                 use_sim_time: bool | None = None) -> None:
+                 use_sim_time: bool | None = None, subscribe_diagnostics: bool = True) -> None:
+        """`subscribe_diagnostics`: on the robot, follow the bridge's link on /diagnostics
+        (False: a subclass that receives /diagnostics itself feeds `take_diagnostics`)."""
         from builtin_interfaces.msg import Time
 
         from snake_msgs_py.messages import LATCHED_QOS
@@ -67,25 +69,28 @@ class StackClient(ThreadedNode):
         self.started_at = Latched()
         self.reset_at = Latched()
         self.link = ""  # the bridge's link state, from its newest /diagnostics report
+        self.link_reports = 0  # how many reports have been received
         self.node.create_subscription(Time, TOPIC_GAIT_STARTED_AT, self.started_at.take,
                                       LATCHED_QOS)
         if sim:
             self.node.create_subscription(Time, TOPIC_SIM_RESET_AT, self.reset_at.take,
                                           LATCHED_QOS)
-        else:
+        elif subscribe_diagnostics:
             from diagnostic_msgs.msg import DiagnosticArray
 
             from snake_msgs_py.messages import DIAGNOSTICS_QOS
 
-            self.node.create_subscription(DiagnosticArray, TOPIC_DIAGNOSTICS, self._on_diagnostics,
-                                          DIAGNOSTICS_QOS)
+            self.node.create_subscription(DiagnosticArray, TOPIC_DIAGNOSTICS,
+                                          self.take_diagnostics, DIAGNOSTICS_QOS)
 
-    def _on_diagnostics(self, msg: Any) -> None:
+    def take_diagnostics(self, msg: Any) -> None:
+        """A /diagnostics message: the actuators' report's `link` value, if it has one."""
         from snake_control.nodes.actuator_status import STATUS_NAME
 
         for status in msg.status:
             if status.name == STATUS_NAME:
                 self.link = next((kv.value for kv in status.values if kv.key == "link"), "")
+                self.link_reports += 1
 
     # --- waiting ------------------------------------------------------------------------------
 
@@ -133,10 +138,12 @@ class StackClient(ThreadedNode):
                           "the gait did not subscribe to the simulation's /clock")
 
     def wait_for_link_up(self, timeout: float, stop: threading.Event | None = None) -> None:
-        """On the robot: until the bridge's newest /diagnostics says the link is up."""
+        """On the robot: until a /diagnostics report received from now on says the bridge's
+        link is up (the firmware has said READY), so the gait's first commands reach it."""
         from snake_control.nodes.actuator_status import LINK_UP
 
-        self.wait_for(lambda: self.link == LINK_UP, timeout,
+        seen = self.link_reports
+        self.wait_for(lambda: self.link_reports > seen and self.link == LINK_UP, timeout,
                       "the bridge's link to the firmware to come up (link = "
                       f"{self.link or 'no /diagnostics yet'})", stop)
 

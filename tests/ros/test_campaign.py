@@ -316,6 +316,58 @@ def test_hardware_campaign_measures_from_a_tracker(ros_env: rosproc.RosEnv,
     assert float(trials[1]["distance_m"]) == pytest.approx(0.03, rel=0.05)  # the tracker's
 
 
+@pytest.mark.firmware
+def test_hardware_trial_starts_only_once_the_link_is_up(ros_env: rosproc.RosEnv,
+                                                        tmp_path: Path) -> None:
+    """Against snake-virtual-uno with the bridge listening 10 s for a READY before its HELLO
+    (boot_wait_s, as for a real Uno's DTR reset): the operator's Enter comes at once, but the
+    trial's gait starts only after a /diagnostics report in the trial's own bag said the link
+    is up, so its first commands reach the firmware (the bridge applies them)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import UInt8MultiArray
+
+    from tests.support import firmware_harness as fh
+    from tests.support.virtual_uno import VirtualUno
+
+    fh.skip_without_toolchain("the --hardware campaign tests")
+    uno = VirtualUno(tmp_path)
+    try:
+        profile = rosproc.SOURCE_ROOT / "config" / "hardware_itv2050.yaml"
+        out = tmp_path / "late_link"
+        proc = campaign(ros_env, tmp_path, {**ROBOT_PROTOCOL, "trials": 1}, out, "--hardware",
+                        "--ros-args", "-p", f"port:={uno.pty()}", "-p", "boot_wait_s:=10.0",
+                        "-p", f"hardware_profile:={profile}",
+                        "-p", "diagnostics_period_s:=0.2", stdin=subprocess.PIPE)
+        code, stdout, stderr = finish(proc, stdin="\n\n")
+    finally:
+        uno.stop()
+    assert code == 0, stdout + stderr
+    (trial,) = rows(out / "trials.csv")
+    assert trial["status"] == "complete", trial
+    bag = read_bag(out / trial["bag"])
+
+    def link(data: bytes) -> str:
+        msg = deserialize_message(data, DiagnosticArray)
+        return str(next(kv.value for st in msg.status for kv in st.values if kv.key == "link"))
+
+    def first_open(topic: str) -> int:
+        return next(t for t, d in bag[topic]
+                    if any(deserialize_message(d, UInt8MultiArray).data))
+
+    reports = [(t, link(d)) for t, d in bag["/diagnostics"]]
+    assert reports[0][1] != "up", "the link was up before the trial: nothing was waited for"
+    first_up = next(t for t, state in reports if state == "up")
+    assert first_up <= first_open("valve_states"), (reports, first_open("valve_states"))
+    # the first pattern the gait sent is the first the bridge applied
+    commanded = next(d for _, d in bag["valve_states"]
+                     if any(deserialize_message(d, UInt8MultiArray).data))
+    applied = next(d for _, d in bag["applied/valve_states"]
+                   if any(deserialize_message(d, UInt8MultiArray).data))
+    assert bytes(deserialize_message(commanded, UInt8MultiArray).data) == \
+        bytes(deserialize_message(applied, UInt8MultiArray).data)
+
+
 def fh_profile_pins() -> Sequence[int]:
     from snake_control.hardware import profile as hardware_profile
 

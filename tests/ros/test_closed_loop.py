@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 import pytest
 
@@ -34,10 +32,12 @@ def start_closed_loop(procs: rosproc.ProcessGroup, probe: rosproc.Probe,
 
     The gait runs the offline run's period and shift (RobotParams), passed explicitly.
     """
+    from builtin_interfaces.msg import Time
     from nav_msgs.msg import Odometry
     from std_srvs.srv import SetBool, Trigger
 
-    from snake_msgs_py.messages import SERVICE_GAIT_ENABLE, STATE_QOS
+    from snake_msgs_py.contract import TOPIC_GAIT_STARTED_AT, TOPIC_SIM_RESET_AT
+    from snake_msgs_py.messages import LATCHED_QOS, SERVICE_GAIT_ENABLE, STATE_QOS
 
     procs.executable("sim", "-p", "use_sim_time:=true", "-p", f"real_time_factor:={rtf}",
                      "-p", f"lockstep:={str(lockstep).lower()}", "-p", "state_rate_hz:=200")
@@ -47,6 +47,8 @@ def start_closed_loop(procs: rosproc.ProcessGroup, probe: rosproc.Probe,
                      "-p", f"pressure:={PRESSURE_MPA}", "-p", f"period:={float(ROBOT.period)}",
                      "-p", f"shift_percent:={shift}", *gait_args)
     probe.odom = probe.record(TOPIC_ODOM, Odometry, STATE_QOS)  # type: ignore[attr-defined]
+    started_at = probe.record(TOPIC_GAIT_STARTED_AT, Time, LATCHED_QOS)
+    reset_at = probe.record(TOPIC_SIM_RESET_AT, Time, LATCHED_QOS)
     probe.wait_for_node_subscribed("/clock", "/gait")  # the gait follows the sim's /clock
     probe.wait_for_subscribers(TOPIC_VALVE_STATES, 1)
     probe.wait_for_subscribers(TOPIC_PRESSURE_SETPOINTS, 1)
@@ -60,27 +62,26 @@ def start_closed_loop(procs: rosproc.ProcessGroup, probe: rosproc.Probe,
         answers.append(probe.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=True)))
         return bool(answers[-1].success)
 
-    def start() -> float:
+    def start() -> float:  # the anchor is the answer on gait/started_at
+        seen = len(started_at)
         rosproc.wait_for(started, 30, "the gait to start on the sim's clock", poll_s=0.05)
-        match = re.search(r"anchored at t = ([0-9.]+) s", answers[-1].message)
-        assert match, answers[-1].message
-        return float(match.group(1))
+        return rosproc.answer_s(started_at, seen)
 
     if not lockstep:
         return start()
     # lockstep: the sim's clock waits at a reset for the gait's start, which is anchored at
     # the reset unless the gait's clock (a /clock behind) is not there yet: then again
     for _ in range(5):
+        seen = len(reset_at)
         reset = probe.call("sim/reset", Trigger, Trigger.Request())
         assert reset.success, reset.message
-        match = re.search(r"reset at t = ([0-9.]+) s", reset.message)
-        assert match, reset.message
+        reset_s = rosproc.answer_s(reset_at, seen)
         anchor = start()
-        if abs(anchor - float(match.group(1))) <= 1e-6:
+        if abs(anchor - reset_s) <= 1e-6:
             return anchor
         assert probe.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=False)).success
-    raise AssertionError(f"the gait never started at the reset: {reset.message}, "
-                         f"{answers[-1].message}")
+    raise AssertionError(f"the gait never started at the reset: reset at {reset_s} s, "
+                         f"started at {anchor} s")
 
 
 def odom_track(rec: rosproc.Recorder) -> tuple[np.ndarray, np.ndarray]:

@@ -247,8 +247,13 @@ def test_refused_parameters_leave_the_pattern_running(procs, probe) -> None:
         assert refusal in log and "keeping the running values" in log, log
 
 def test_stop_and_start_by_service_and_safe_on_sigint(procs, probe) -> None:
+    from builtin_interfaces.msg import Time
     from std_srvs.srv import SetBool
 
+    from snake_msgs_py.contract import TOPIC_GAIT_STARTED_AT
+    from snake_msgs_py.messages import LATCHED_QOS
+
+    started_at = probe.record(TOPIC_GAIT_STARTED_AT, Time, LATCHED_QOS)
     gait = GaitWatch(procs, probe)
     gait.wait_periods(0.5)
     res = probe.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=False))
@@ -265,8 +270,15 @@ def test_stop_and_start_by_service_and_safe_on_sigint(procs, probe) -> None:
     assert len(msgs) - first_safe >= 10, "the safe state is not repeated while stopped"
     pressures = gait.pressures.messages()[-5:]
     assert all(not any(m.data) for m in pressures)
+    seen, before = len(started_at), gait.now()
     res = probe.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=True))
-    assert res.success and "anchored" in res.message, res.message
+    assert res.success, res.message
+    # the answer as data: the new anchor on the gait's (stepped) clock, at the call
+    anchor = rosproc.answer_s(started_at, seen)
+    assert before <= anchor < before + PERIOD, (before, anchor)
+    seen = len(started_at)  # a start while running answers with the same anchor
+    assert probe.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=True)).success
+    assert rosproc.answer_s(started_at, seen) == anchor
     since = gait.now()
     gait.wait_periods(3.2)
     check_pattern(gait.samples(since=since), leader=2, lagger=0)
@@ -278,11 +290,14 @@ def test_stop_and_start_by_service_and_safe_on_sigint(procs, probe) -> None:
 
 
 def test_sim_time_autostart_waits_for_the_clock_and_survives_a_jump_back(procs, probe) -> None:
+    from builtin_interfaces.msg import Time
     from std_msgs.msg import UInt8MultiArray
 
-    from snake_msgs_py.messages import COMMAND_QOS
+    from snake_msgs_py.contract import TOPIC_GAIT_STARTED_AT
+    from snake_msgs_py.messages import COMMAND_QOS, LATCHED_QOS
 
     valves = probe.record(TOPIC_VALVE_STATES, UInt8MultiArray, COMMAND_QOS)
+    started_at = probe.record(TOPIC_GAIT_STARTED_AT, Time, LATCHED_QOS)
     gait = procs.executable("gait", "-p", "use_sim_time:=true", "-p", f"period:={PERIOD}",
                             "-p", "publish_rate_hz:=1000")
     probe.wait_for_node_subscribed("/clock", "/gait")
@@ -292,10 +307,7 @@ def test_sim_time_autostart_waits_for_the_clock_and_survives_a_jump_back(procs, 
     assert len(valves) <= 1 and not any(any(bytes(m.data)) for m in valves.messages()), \
         "a valve opened before the clock ran"
     clock = rosproc.SteppedClock(probe, valves, CLOCK_START_S, STEP_S).start()
-    rosproc.wait_for(lambda: "anchored at t =" in gait.stderr(), 60, "the gait to start")
-    started = re.search(r"anchored at t = ([0-9.]+) s", gait.stderr())
-    assert started, gait.output()
-    anchor = float(started.group(1))
+    anchor = rosproc.answer_s(started_at, 0, 60)  # autostart publishes its anchor too
     # at the clock's start (its first tick or the next), not at t = 0
     assert CLOCK_START_S <= anchor <= CLOCK_START_S + 2 * STEP_S, anchor
 

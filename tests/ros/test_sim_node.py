@@ -170,6 +170,29 @@ def test_silence_vents_the_chambers(procs, probe) -> None:
     assert d["commands refused"] == "0"
 
 
+def test_commands_ending_with_the_safe_state_are_a_stop_not_a_fault(procs, probe) -> None:
+    """A gait that stops (or exits) sends the safe state last: its expiry vents nothing more,
+    logs no WARN and leaves /diagnostics' watchdog ok. (A gait gone silent mid-pattern trips
+    it: test_silence_vents_the_chambers.)"""
+    sim = SimWatch(procs, probe)
+    feeding = probe.node.create_timer(0.05, lambda: sim.send(OPEN_LEFT, GOOD_PA))
+    rosproc.wait_for(lambda: list(sim.applied_valves.last().data) == OPEN_LEFT, 10,
+                     "the command applied")
+    feeding.cancel()
+    stopping = probe.node.create_timer(0.05, lambda: sim.send([0] * 6, [0.0] * 3))
+    rosproc.wait_for(lambda: not any(sim.applied_valves.last().data)
+                     and max(sim.applied_pa.last().data) < 1e3, 10, "the safe state applied")
+    stopping.cancel()
+    rosproc.wait_for(lambda: "commands ended with the safe state" in sim.proc.stderr(), 10,
+                     "the stop noted")
+    d = sim.wait_diag(lambda d: d["command age s"] != "never"
+                      and float(d["command age s"]) > 1.0, "a report after the expiry")
+    assert d["watchdog"] == "ok", d
+    assert sim.diag.last().status[0].level == b"\x00", sim.diag.last().status[0]  # OK
+    assert "watchdog vented" not in sim.proc.stderr(), sim.proc.stderr()
+    assert not any(sim.applied_valves.last().data)
+
+
 #: The watchdog's log line: when it vented, and when the older half of the last command came.
 def _silence_before_vent(sim: SimWatch) -> float:
     """Simulated seconds from the last command to the latest watchdog vent, as the node logs

@@ -272,6 +272,14 @@ class Recorder:
             self.samples.clear()
 
 
+def answer_s(rec: Recorder, seen: int, timeout: float = 15.0) -> float:
+    """The answer on a latched time topic (gait/started_at, sim/reset_at) to a call made when
+    `rec` held `seen` messages: the first one after them, as seconds."""
+    wait_for(lambda: len(rec) > seen, timeout, f"a message on {rec.topic}")
+    stamp = rec.snapshot()[seen].msg
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
 def wait_for(predicate: Callable[[], bool], timeout: float, what: str,
              poll_s: float = 0.01) -> None:
     """Poll `predicate` until it holds; TimeoutError naming `what` after `timeout` s."""

@@ -1,4 +1,5 @@
-"""Pure core, thin shell, held by a test: every module outside the ROS shell imports without ROS.
+"""Pure core, thin shell, held by a test: every module outside the ROS shell imports without ROS,
+and rclpy nodes (Node subclasses) are defined only in the node modules listed.
 
 The modules are found by walking the project's packages, so a new module is covered the day it
 is added; the ROS shell is the explicit list below. Each module is imported in a fresh
@@ -31,6 +32,15 @@ ROS_MODULES = frozenset({
     "snake_control.bringup.recorder",
 })
 
+#: The modules that may define an rclpy Node subclass: the stack's nodes. A program's own node
+#: (bringup, campaign, valve_check) is a ThreadedNode, which holds a node and is none.
+NODE_MODULES = frozenset({
+    "snake_control.nodes.runtime",
+    "snake_control.nodes.bridge",
+    "snake_control.nodes.gait",
+    "snake_control.nodes.sim",
+})
+
 #: Top-level modules that are ROS whether or not a ROS wheel is installed to say so.
 ROS_NAMES = ("rclpy", "rpyutils", "ament_index_python", "builtin_interfaces", "rcl_interfaces",
              "std_msgs", "std_srvs", "sensor_msgs", "geometry_msgs", "nav_msgs",
@@ -61,6 +71,23 @@ for module in ["rclpy", "std_msgs.msg", *sys.argv[2:]]:
     except Exception as exc:
         failed[module] = f"{type(exc).__name__}: {exc}"
 print(json.dumps(failed))
+"""
+
+
+#: Run in the child, with ROS: import each module given and print its own Node subclasses.
+NODE_CHILD = r"""
+import importlib, inspect, json, sys
+
+sys.path.insert(0, sys.argv[1])
+from rclpy.node import Node
+
+found = {}
+for module in sys.argv[2:]:
+    for name, obj in vars(importlib.import_module(module)).items():
+        if (inspect.isclass(obj) and issubclass(obj, Node) and obj is not Node
+                and obj.__module__ == module):
+            found.setdefault(module, []).append(name)
+print(json.dumps(found))
 """
 
 
@@ -111,3 +138,41 @@ def test_the_walk_finds_a_new_module(tmp_path: Path) -> None:
         (tmp_path / rel).write_text("")
     assert sorted(project_modules(tmp_path)) == ["snake_control", "snake_control.newpart",
                                                  "snake_control.newpart.core", "snake_sim.extra"]
+
+
+def node_classes(modules: list[str], root: Path = rosproc.SOURCE_ROOT) -> dict[str, list[str]]:
+    """{module: [its own rclpy Node subclasses]}, imported with ROS from `root`."""
+    done = subprocess.run([sys.executable, "-c", NODE_CHILD, str(root), *modules],
+                          capture_output=True, text=True, timeout=600,
+                          cwd=rosproc.SOURCE_ROOT, check=False)
+    assert done.returncode == 0, done.stderr
+    result: dict[str, list[str]] = json.loads(done.stdout.strip().splitlines()[-1])
+    return result
+
+
+def nodes_outside(found: dict[str, list[str]]) -> dict[str, list[str]]:
+    return {m: sorted(names) for m, names in found.items() if m not in NODE_MODULES}
+
+
+def test_rclpy_nodes_are_defined_only_in_the_node_modules() -> None:
+    found = node_classes(project_modules())
+    # the check sees the stack's nodes (so it would see one elsewhere)
+    assert {"snake_control.nodes.gait", "snake_control.nodes.sim"} <= set(found), found
+    outside = nodes_outside(found)
+    assert not outside, ("rclpy Node subclasses outside the node modules (put the logic in a "
+                         f"pure module and the node in snake_control/nodes): {outside}")
+    assert NODE_MODULES <= ROS_MODULES
+
+
+def test_the_node_check_catches_a_node_class_in_another_module(tmp_path: Path) -> None:
+    """A Node subclass, direct or through the stack's StackNode, in a module not listed."""
+    (tmp_path / "probe_pkg").mkdir()
+    (tmp_path / "probe_pkg" / "__init__.py").write_text("")
+    (tmp_path / "probe_pkg" / "logic.py").write_text(
+        "from rclpy.node import Node\n"
+        "from snake_control.nodes.runtime import StackNode\n\n\n"
+        "class Direct(Node):\n    pass\n\n\n"
+        "class Indirect(StackNode):\n    pass\n\n\n"
+        "class Plain:\n    pass\n")
+    found = node_classes(["probe_pkg.logic"], root=tmp_path)
+    assert nodes_outside(found) == {"probe_pkg.logic": ["Direct", "Indirect"]}
