@@ -2,7 +2,18 @@
 
 from __future__ import annotations
 
-from snake_control.hardware.commissioning import judge_regulator, plan, segment_of_valve
+import pytest
+
+from snake_control.hardware import profile as hardware_profile
+from snake_control.hardware.commissioning import (
+    RefusedError,
+    check_options,
+    judge_regulator,
+    plan,
+    refusal_from_report,
+    segment_of_valve,
+    summary,
+)
 from snake_msgs_py.contract import REGULATOR_NAMES, VALVE_NAMES
 
 MPA = 1e6
@@ -44,3 +55,31 @@ def test_swapped_wiring_fails_naming_both() -> None:
     assert not v.passed
     assert "FAIL tail_regulator" in v.line
     assert "middle_regulator reads 0.300 MPa though commanded 0" in v.line
+
+
+def test_the_bridge_report_refuses_a_link_not_up_or_a_command_just_accepted() -> None:
+    assert refusal_from_report({"link": "up", "command age s": "never"}) is None
+    assert refusal_from_report({"link": "up", "command age s": "5.000"}) is None
+    why = refusal_from_report({"link": "connecting", "command age s": "never"})
+    assert why is not None and "link is connecting" in why
+    why = refusal_from_report({"link": "up", "command age s": "0.250"})
+    assert why is not None and "0.25 s ago" in why and "stop the gait" in why
+
+
+def test_options_out_of_range_are_refused_naming_value_and_range() -> None:
+    profile = hardware_profile.load()
+    test_pa, hold = check_options(0.3, 2.0, None, 0.25, 60.0, profile)
+    assert test_pa == pytest.approx(0.3 * MPA)
+    assert hold > profile.settling_time_s  # the settling time and the monitor's grace
+    with pytest.raises(RefusedError, match=r"--pressure 2 MPa; allowed .* to 0\.\d+ MPa"):
+        check_options(2.0, 2.0, None, 0.25, 60.0, profile)
+    with pytest.raises(RefusedError, match=r"--valve-time 0.01 s; allowed 0.1 to 60 s"):
+        check_options(0.3, 0.01, None, 0.25, 60.0, profile)
+
+
+def test_the_summary_passes_only_if_every_step_passed() -> None:
+    steps = plan(0.3 * MPA, 2.0, 1.5)
+    passed, line = summary([(s, True) for s in steps])
+    assert passed and line.endswith("PASS: 3 of 3 regulators passed, 6 of 6 valves applied")
+    passed, line = summary([(s, s.name != "head_regulator") for s in steps])
+    assert not passed and "FAIL: 2 of 3 regulators passed, 6 of 6 valves applied" in line
