@@ -36,6 +36,9 @@ REPEAT_HZ = 20.0
 BUSY_COMMAND_AGE_S = 1.0
 #: How long the safe state at the end may take to be applied before the routine says so.
 SAFE_CONFIRM_S = 2.0
+#: After a valve's time, how much longer its command is held while the bridge has not yet
+#: reported it applied (a loaded host's messages come late; a valve that never applies fails).
+APPLY_WAIT_S = 2.0
 
 
 class RefusedError(Exception):
@@ -197,13 +200,15 @@ class Routine:
         self.say = say
 
     def hold(self, cmd: Command, duration_s: float,
-             on_tick: Callable[[float], None] | None = None) -> None:
-        """Publish `cmd` at REPEAT_HZ for `duration_s`; `on_tick(elapsed)` at print_period."""
+             on_tick: Callable[[float], None] | None = None,
+             until: Callable[[], bool] = lambda: True, extra_s: float = 0.0) -> None:
+        """Publish `cmd` at REPEAT_HZ for `duration_s`, then on while `until()` does not hold,
+        for at most `extra_s` more; `on_tick(elapsed)` at print_period."""
         start = time.monotonic()
         next_print = start + self.print_period_s
         while True:
             now = time.monotonic()
-            if now - start >= duration_s:
+            if now - start >= duration_s and (until() or now - start >= duration_s + extra_s):
                 return
             others = self.actuators.other_command_publishers()
             if others:
@@ -212,7 +217,8 @@ class Routine:
             if on_tick is not None and now >= next_print:
                 on_tick(now - start)
                 next_print += self.print_period_s
-            time.sleep(min(1.0 / REPEAT_HZ, max(0.0, start + duration_s - now)))
+            left = start + duration_s - now  # the duration's end, then the repeat rate
+            time.sleep(min(1.0 / REPEAT_HZ, left) if left > 0 else 1.0 / REPEAT_HZ)
 
     def run_step(self, step: Step) -> bool:
         """One step; True if it passed (a valve: the bridge applied it; a regulator: judged)."""
@@ -221,8 +227,9 @@ class Routine:
         if step.kind == "regulator":
             self.hold(cmd, step.duration_s, lambda t: self.say(
                 f"  t = {t:5.2f} s  measured {_mpa(self.actuators.readings()[1])}"))
-        else:
-            self.hold(cmd, step.duration_s)
+        else:  # judged on what the bridge applied: wait for its report, not a wall-clock window
+            self.hold(cmd, step.duration_s, until=lambda: self.actuators.readings()[0]
+                      == step.valves, extra_s=APPLY_WAIT_S)
         valves, pressures = self.actuators.readings()
         if step.kind == "valve":
             ok = valves == step.valves
