@@ -11,6 +11,7 @@ import math
 from typing import IO
 
 from snake_control.campaign.results import TrialKey
+from snake_msgs_py.directions import REVERSE
 
 #: The largest distance the operator may type, in cm (either sign).
 MAX_DISTANCE_CM = 1e4
@@ -23,7 +24,7 @@ class OperatorGoneError(Exception):
 def travel_hint(direction: str) -> str:
     """What the prompts add for a trial of `direction`: nothing forward (head first, positive);
     in reverse that the robot travels tail first, and that tail first is negative."""
-    if direction == "reverse":
+    if direction == REVERSE:
         return ("reverse: the robot travels tail first, and tail first is negative (speeds are "
                 "signed, positive head first)")
     return ""
@@ -53,7 +54,7 @@ class Operator:
 
     def distance_m(self, key: TrialKey) -> float | None:
         """The distance travelled, typed in cm (signed: + head first); None if left empty."""
-        tail_first = "; tail first, as in reverse, is negative" if key.direction == "reverse" \
+        tail_first = "; tail first, as in reverse, is negative" if key.direction == REVERSE \
             else ""
         while True:
             answer = self._ask(f"{key.describe()} done: distance travelled in cm (+ head first"

@@ -19,15 +19,15 @@ from typing import Protocol
 
 from snake_control.hardware.pressure_monitor import GRACE_S, tolerance_pa
 from snake_control.hardware.profile import HardwareProfile
-from snake_msgs_py.contract import (
+from snake_msgs_py.command import Command
+from snake_msgs_py.contract import PA_PER_MPA
+from snake_msgs_py.robot import (
     N_SEGMENTS,
     N_VALVES,
-    PA_PER_MPA,
     REGULATOR_NAMES,
     VALVE_NAMES,
     VALVE_OPEN,
     VALVE_VENTED,
-    Command,
 )
 
 #: Commands are repeated at this rate: the bridge applies only fresh ones (0.5 s).

@@ -45,13 +45,13 @@ from snake_control.hardware.commissioning import (
 )
 from snake_control.hardware.profile import ProfileError
 from snake_control.nodes.threaded_node import ThreadedNode
+from snake_msgs_py.command import Command
 from snake_msgs_py.contract import (
     PA_PER_MPA,
     TOPIC_APPLIED_PRESSURES,
     TOPIC_APPLIED_VALVES,
     TOPIC_PRESSURE_SETPOINTS,
     TOPIC_VALVE_STATES,
-    Command,
 )
 
 NODE_NAME = "valve_check"

@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from snake_msgs_py.contract import Command
+from snake_msgs_py.command import Command, LatestCommand
 
 #: The clock stops this long after the gait's announced edge (simulated s).
 AFTER_S = 1e-6
@@ -39,10 +39,13 @@ EPS_S = 1e-9
 class LockstepClock:
     """Where the simulated clock may go, from the gait's announcements and commands."""
 
-    def __init__(self, timeout_wall_s: float, command_timeout_s: float,
+    def __init__(self, timeout_wall_s: float, command: LatestCommand,
                  warn: Callable[[str], None] = lambda text: None) -> None:
+        """`command`: the node's newest received command (on the simulated clock), which the
+        clock compares with the gait's announcements."""
         self.timeout_wall_s = timeout_wall_s
-        self.command_timeout_s = command_timeout_s
+        self.command = command
+        self.command_timeout_s = command.timeout_s
         self.warn = warn
         self.hold = math.inf         # the clock may not pass this (the announced edge + AFTER_S)
         self.pending = math.inf      # the newest announced edge + AFTER_S
@@ -50,22 +53,14 @@ class LockstepClock:
         self.wait_for_start = False  # after a reset: until the gait announces its first edge
         self.hold_wall = 0.0         # wall time the clock arrived at the hold
         self.announced = Command.safe()  # what the gait says it sent for the held edge
-        safe = Command.safe()
-        self.valves = safe.valves               # the newest received, and when (simulated s)
-        self.pressures_pa = safe.pressures_pa
-        self.valves_at = -math.inf
-        self.pressures_at = -math.inf
         self.stale_since: float | None = None  # wall time the clock began waiting for a repeat
         self.stale_given_up = False
 
     # --- fed by the node ------------------------------------------------------------------
 
-    def valves_received(self, valves: tuple[int, ...], t: float) -> None:
-        self.valves, self.valves_at = tuple(valves), t
+    def valves_received(self) -> None:
+        """The gait's valve states came (into `command`): it is alive, the limit holds again."""
         self.stale_given_up = False
-
-    def pressures_received(self, pressures_pa: tuple[float, ...], t: float) -> None:
-        self.pressures_pa, self.pressures_at = tuple(pressures_pa), t
 
     def announced_edge(self, next_edge_s: float, sent: Command) -> None:
         """gait/next_event: its next edge (inf when stopped) and the command it just sent."""
@@ -88,16 +83,16 @@ class LockstepClock:
     def fresh_limit(self) -> float:
         """How far the clock may run: half the watchdog's timeout past the older half of the
         gait's last command (no limit before the first command or after a give-up)."""
-        if not math.isfinite(min(self.valves_at, self.pressures_at)) or self.stale_given_up:
+        older = self.command.older_received_at()
+        if not math.isfinite(older) or self.stale_given_up:
             return math.inf
-        return min(self.valves_at, self.pressures_at) + 0.5 * self.command_timeout_s
+        return older + 0.5 * self.command_timeout_s
 
     def answered(self, t: float) -> bool:
         """At the hold: the gait has announced a later edge and the command it says it sent
         for this one is the newest received (after a reset: the gait has started)."""
         return (self.pending > t + EPS_S
-                and self.valves == self.announced.valves
-                and self.pressures_pa == self.announced.pressures_pa
+                and self.command.newest() == self.announced
                 and not (self.wait_for_start and math.isinf(self.pending)))
 
     def held(self, t: float, step_s: float, wall: float) -> bool:

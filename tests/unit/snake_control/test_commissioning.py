@@ -14,7 +14,7 @@ from snake_control.hardware.commissioning import (
     segment_of_valve,
     summary,
 )
-from snake_msgs_py.contract import REGULATOR_NAMES, VALVE_NAMES
+from snake_msgs_py.robot import REGULATOR_NAMES, VALVE_NAMES
 
 MPA = 1e6
 

@@ -12,7 +12,7 @@ import math
 import pytest
 
 from snake_control.sim.lockstep import AFTER_S, LockstepClock
-from snake_msgs_py.contract import Command
+from snake_msgs_py.command import Command, LatestCommand
 
 STEP_S = 0.005
 TIMEOUT_WALL_S = 5.0
@@ -26,15 +26,23 @@ class Sim:
 
     def __init__(self) -> None:
         self.warnings: list[str] = []
-        self.clock = LockstepClock(TIMEOUT_WALL_S, COMMAND_TIMEOUT_S, self.warnings.append)
         self.t = 0.0
+        self.command = LatestCommand(lambda: self.t, COMMAND_TIMEOUT_S)
+        self.clock = LockstepClock(TIMEOUT_WALL_S, self.command, self.warnings.append)
         self.wall = 0.0
         self.published: list[float] = []  # every /clock the gait could have acted on
 
+    def valves(self, valves: tuple[int, ...]) -> None:
+        self.command.receive_valves(valves)
+        self.clock.valves_received()
+
+    def pressures(self, pressures_pa: tuple[float, ...]) -> None:
+        self.command.receive_pressures(pressures_pa)
+
     def send(self, cmd: Command) -> None:
         """The gait's command arrives whole (valves, then setpoints)."""
-        self.clock.valves_received(cmd.valves, self.t)
-        self.clock.pressures_received(cmd.pressures_pa, self.t)
+        self.valves(cmd.valves)
+        self.pressures(cmd.pressures_pa)
 
     def tick(self, steps: int = 1) -> bool:
         """One tick of `steps` wanted steps; whether the clock moved."""
@@ -103,9 +111,9 @@ def test_release_waits_for_the_announced_command_not_only_the_announcement() -> 
     assert not sim.tick(), "released on the announcement alone"
     sim.send(A)                           # an older repeat of A, still queued
     assert not sim.tick(), "released on a repeat of the old command"
-    sim.clock.valves_received(B.valves, sim.t)
+    sim.valves(B.valves)
     assert not sim.tick(), "released with the new valves but the old setpoints"
-    sim.clock.pressures_received(B.pressures_pa, sim.t)
+    sim.pressures(B.pressures_pa)
     assert sim.tick(), "the edge's command is in: the clock runs on"
     assert sim.t > held_at
     sim.run_until_held()
