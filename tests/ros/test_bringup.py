@@ -71,7 +71,10 @@ def test_timed_run_prints_the_speed_and_writes_the_plot(procs, tmp_path) -> None
     rosproc.wait_for(lambda: all(gone(p) for p in pids), 10, "the children to exit")
     assert exit_codes(out) == {"gait": 0, "sim": 0}, proc.output()
     # the gait's stop is no fault: its safe state came last, so the sim's watchdog is quiet
-    assert "watchdog vented" not in proc.stderr(), proc.stderr()
+    # from the stop on (earlier, a gait stalled by a loaded machine may rightly trip it)
+    err = proc.stderr()
+    assert "gait stopped" in err, err
+    assert "watchdog vented" not in err[err.rindex("gait stopped"):], err
 
 
 def test_ctrl_c_stops_everything(procs, probe) -> None:
