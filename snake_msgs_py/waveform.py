@@ -15,27 +15,35 @@ import math
 import numpy as np
 
 from snake_msgs_py.directions import GAIT_DIRECTIONS, REVERSE, check_direction
+from snake_msgs_py.robot import N_SEGMENTS
 
 #: The gait's modes: left and right in antiphase, or both chambers of a segment together.
 MODES: tuple[str, ...] = ("undulation", "peristaltic")
 
 
-def segment_lag_fractions(shift_percent: float, direction: str = "forward") -> np.ndarray:
-    """Lag of each segment's left signal (tail, middle, head) as a fraction of the period."""
+def segment_lag_fractions(shift_percent: float, direction: str = "forward",
+                          segments: int = N_SEGMENTS) -> np.ndarray:
+    """Lag of each segment's left signal (tail first) as a fraction of the period.
+
+    `segments` is the robot's three but for a simulated chain of another length
+    (snake_sim's axial model): the head leads and each segment lags the one ahead of it.
+    """
     check_direction(direction, GAIT_DIRECTIONS)
     lag = shift_percent / 100.0
-    lags = np.array([2.0 * lag, lag, 0.0])  # head leads, tail lags most
+    lags = lag * np.arange(segments - 1, -1, -1, dtype=float)  # head leads, tail lags most
     return lags[::-1].copy() if direction == REVERSE else lags
 
 
-def actuator_phases(shift_percent: float, direction: str = "forward") -> np.ndarray:
-    """psi_k of docs/model.md (rad) for the six actuators, contract order."""
-    left = -2.0 * math.pi * segment_lag_fractions(shift_percent, direction)
+def actuator_phases(shift_percent: float, direction: str = "forward",
+                    segments: int = N_SEGMENTS) -> np.ndarray:
+    """psi_k of docs/model.md (rad) for the actuators (two a segment), contract order."""
+    left = -2.0 * math.pi * segment_lag_fractions(shift_percent, direction, segments)
     return np.stack([left, left + math.pi], axis=1).reshape(-1)
 
 
 def valve_pattern(t: float, period: float, shift_percent: float,
-                  direction: str = "forward", mode: str = "undulation") -> tuple[int, ...]:
+                  direction: str = "forward", mode: str = "undulation",
+                  segments: int = N_SEGMENTS) -> tuple[int, ...]:
     """The six valve states at time t (1 open, 0 vented), contract order.
 
     A segment's left valve is open during the first half of its own period (the model's
@@ -45,18 +53,18 @@ def valve_pattern(t: float, period: float, shift_percent: float,
     if mode not in MODES:
         raise ValueError(f"mode = {mode!r}; allowed: {', '.join(MODES)}")
     states: list[int] = []
-    for lag in segment_lag_fractions(shift_percent, direction):
+    for lag in segment_lag_fractions(shift_percent, direction, segments):
         left = int(((t / period) - lag) % 1.0 < 0.5)
         states += [left, left if mode == "peristaltic" else 1 - left]
     return tuple(states)
 
 
 def edge_times(t0: float, t1: float, period: float, shift_percent: float,
-               direction: str = "forward") -> np.ndarray:
+               direction: str = "forward", segments: int = N_SEGMENTS) -> np.ndarray:
     """Sorted times in (t0, t1] at which some valve of the pattern changes state."""
     times: list[float] = []
     half = period / 2.0
-    for lag in segment_lag_fractions(shift_percent, direction):
+    for lag in segment_lag_fractions(shift_percent, direction, segments):
         first = math.floor((t0 - lag * period) / half) + 1
         k = first
         while True:

@@ -21,8 +21,11 @@ from typing import NoReturn
 import numpy as np
 
 from snake_msgs_py.directions import SIM_DIRECTIONS
+from snake_msgs_py.waveform import MODES
 from snake_sim.executor import ExecutorError, Progress, make_executor
 from snake_sim.params import (
+    MAX_SEGMENTS,
+    MODELS,
     SCALE_SUFFIX,
     SPEC,
     ParameterError,
@@ -64,6 +67,14 @@ def build_parser() -> argparse.ArgumentParser:
                         help="robot parameter YAML (default: Table 1, as config/robot.yaml)")
     common.add_argument("--dt", type=_positive("--dt", "s"), default=DEFAULT_DT,
                         help=f"integrator step in s, dividing 0.01 (default {DEFAULT_DT})")
+    common.add_argument("--model", choices=MODELS, default=None,
+                        help="prb (the paper's) or axial (chambers stretch); default: the "
+                             "parameter file's, prb")
+    common.add_argument("--segments", type=int, default=None,
+                        help=f"segments of the simulated chain, 1 to {MAX_SEGMENTS} (axial "
+                             "model only; default: the parameter file's, 3)")
+    common.add_argument("--period", type=_positive("--period", "s"), default=None,
+                        help="gait period T in s (default: the parameter file's, 2)")
 
     run = sub.add_parser("run", parents=[common], help="one run; CSV, plot, JSON summary")
     run.add_argument("--amplitude", type=_positive("--amplitude", "N", True), default=20.0,
@@ -72,6 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="simulated seconds, a multiple of 0.01 (default 60)")
     run.add_argument("--direction", choices=SIM_DIRECTIONS, default="forward")
     run.add_argument("--drive", choices=("tanh", "valves"), default="tanh")
+    run.add_argument("--mode", choices=MODES, default="undulation",
+                     help="valve drive: the gait's mode (peristaltic: both chambers of a "
+                          "segment together)")
     run.add_argument("--pressure", type=_positive("--pressure", "MPa"), default=0.55,
                      help="valve drive: regulator setpoint in MPa (default 0.55)")
     run.add_argument("--csv", type=Path, help="write t,com_x,com_y,theta_1..theta_9 at 100 Hz")
@@ -143,15 +157,19 @@ def write_run_csv(result: Result, path: Path) -> None:
     com = result.com
     with open(path, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
-        w.writerow(["t", "com_x", "com_y", *[f"theta_{i}" for i in range(1, 10)]])
-        for row in np.column_stack([result.t, com, result.q[:, 2:]]):
+        w.writerow(["t", "com_x", "com_y",
+                    *[f"theta_{i}" for i in range(1, result.n_links + 1)]])
+        for row in np.column_stack([result.t, com, result.angles]):
             w.writerow([f"{row[0]:.2f}", *[f"{x:.9g}" for x in row[1:]]])
 
 
 def _run(args: argparse.Namespace, params: RobotParams) -> int:
     start = time.perf_counter()
     if args.drive == "valves":
-        result = run_valves(args.pressure, args.duration, args.direction, params, args.dt)
+        result = run_valves(args.pressure, args.duration, args.direction, params, args.dt,
+                            args.mode)
+    elif args.mode != "undulation":
+        raise ValueError(f"--mode = {args.mode}: the tanh drive undulates; use --drive valves")
     else:
         result = run_tanh(args.amplitude, args.duration, args.direction, params, args.dt)
     wall = time.perf_counter() - start
@@ -289,6 +307,18 @@ def _sensitivity(args: argparse.Namespace, params: RobotParams) -> int:
     return 0
 
 
+def with_model_args(params: RobotParams, args: argparse.Namespace) -> RobotParams:
+    """The parameter file's values with --model, --segments and --period applied."""
+    model = args.model or params.model
+    if args.segments is not None:
+        params = params.with_segments(args.segments, model)
+    elif model != params.model:
+        params = params.replace(model=model)
+    if args.period is not None:
+        params = params.replace(period=args.period)
+    return params
+
+
 COMMANDS = {"run": _run, "sweep": _sweep, "fit": _fit, "sensitivity": _sensitivity}
 
 
@@ -302,7 +332,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if jobs is not None and jobs < 1:
         parser.exit(2, f"snake-sim: error: --jobs = {jobs}: allowed is a whole number >= 1\n")
     try:
-        params = load_params(args.params)
+        params = with_model_args(load_params(args.params), args)
         return COMMANDS[args.command](args, params)
     except (ParameterError, FitError, SensitivityError, ExecutorError, ValueError) as err:
         parser.exit(2, f"snake-sim: error: {err}\n")

@@ -30,6 +30,12 @@ from snake_msgs_py.robot import N_VALVES
 
 N_ACTUATORS = N_VALVES  # one actuator (chamber) per valve
 
+#: The models (docs/model.md): `prb`, the paper's pseudo-rigid-body model, and `axial`, which
+#: adds an axial (stretch) degree of freedom to every soft joint inside a segment.
+MODELS: tuple[str, ...] = ("prb", "axial")
+#: Most segments a simulated chain may have (the axial model; the prb model has the robot's 3).
+MAX_SEGMENTS = 9
+
 
 class ParameterError(ValueError):
     """A parameter that is unknown, of the wrong shape or out of its allowed range."""
@@ -45,6 +51,7 @@ class Spec:
     high: float = math.inf
     low_inclusive: bool = True
     length: int = 0
+    integer: bool = False
 
     def allowed(self) -> str:
         if math.isinf(self.high):
@@ -53,14 +60,14 @@ class Spec:
             rng = f"{'[' if self.low_inclusive else '('}{self.low:g}, {self.high:g}]"
         if self.length:
             return f"a list of {self.length} numbers, each {rng} {self.unit}".rstrip()
-        return f"a number {rng} {self.unit}".rstrip()
+        return f"{'an integer' if self.integer else 'a number'} {rng} {self.unit}".rstrip()
 
     def check_number(self, key: str, value: Any) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParameterError(f"{key} = {value!r}: allowed is {self.allowed()}")
         x = float(value)
         below = x < self.low if self.low_inclusive else x <= self.low
-        if not math.isfinite(x) or below or x > self.high:
+        if not math.isfinite(x) or below or x > self.high or (self.integer and x != int(x)):
             raise ParameterError(f"{key} = {value!r}: allowed is {self.allowed()}")
         return x
 
@@ -86,7 +93,22 @@ SPEC: dict[str, Spec] = {
     "chamber_lag": Spec("s", "chamber pneumatic lag tau", 0.0, low_inclusive=False),
     "regulator_lag": Spec("s", "regulator first-order lag", 0.0, low_inclusive=False),
     "k_A": Spec("N/MPa", "actuator force per unit gauge pressure", 0.0),
+    "segments": Spec("", "segments of the simulated chain (prb: the robot's 3)", 1.0,
+                     MAX_SEGMENTS, integer=True),
+    "k_axial": Spec("N/m", "axial stiffness of a soft joint inside a segment (axial model)",
+                    0.0, low_inclusive=False),
+    "zeta_axial": Spec("N*s/m", "axial damping of a soft joint inside a segment (axial model)",
+                       0.0),
 }
+
+#: Parameters that are not study variables: the chain's structure.
+STRUCTURE_PARAMS = ("segments",)
+
+
+def list_length(name: str, segments: int) -> int:
+    """Entries of a list parameter for a chain of `segments` segments (3 links each): one
+    per chamber (2 per segment) or one per joint (3 per segment less one)."""
+    return 2 * segments if name == "c_k" else 3 * segments - 1
 
 
 @dataclass(frozen=True)
@@ -113,15 +135,30 @@ class RobotParams:
     chamber_lag: float = 0.1
     regulator_lag: float = 0.2
     k_A: float = 40.0
+    segments: int = 3
+    k_axial: float = 3.0e4
+    zeta_axial: float = 30.0
+    model: str = "prb"
 
     def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise ParameterError(f"model = {self.model!r}: allowed is one of {', '.join(MODELS)}")
+        segments = int(SPEC["segments"].check_number("segments", self.segments))
+        object.__setattr__(self, "segments", segments)
+        if self.model == "prb" and segments != 3:
+            raise ParameterError(f"segments = {segments}: the prb model has the robot's 3 "
+                                 f"segments; 1 to {MAX_SEGMENTS} need model: axial")
         for f in dataclasses.fields(self):
+            if f.name in ("model", "segments"):
+                continue
             spec = SPEC[f.name]
             value = getattr(self, f.name)
             if spec.length:
+                spec = dataclasses.replace(spec, length=list_length(f.name, segments))
                 if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") \
                         or len(value) != spec.length:
-                    raise ParameterError(f"{f.name} = {value!r}: allowed is {spec.allowed()}")
+                    raise ParameterError(f"{f.name} = {value!r}: allowed is {spec.allowed()}"
+                                         f" (segments = {segments})")
                 checked: Any = tuple(spec.check_number(f"{f.name}[{i}]", x)
                                      for i, x in enumerate(value))
             else:
@@ -141,8 +178,28 @@ class RobotParams:
         """The paper's simulated reverse undulation: mu_tf and mu_tb swapped."""
         return dataclasses.replace(self, mu_tf=self.mu_tb, mu_tb=self.mu_tf)
 
+    def with_segments(self, segments: int, model: str = "axial") -> RobotParams:
+        """This robot as a chain of `segments` segments under `model`: segment s keeps the
+        robot's segment s's chamber dampers and joints (segments past the third repeat the
+        head's), every joint between two segments the robot's first such joint."""
+        n = int(SPEC["segments"].check_number("segments", segments))
+        last = self.segments - 1
+        robot = RobotParams()
+
+        def joint(values: tuple[float, ...], default: tuple[float, ...], j: int) -> float:
+            s, pos = divmod(j, 3)
+            if pos < 2:
+                return values[3 * min(s, last) + pos]
+            return values[3 * min(s, last - 1) + 2] if last >= 1 else default[2]
+
+        return dataclasses.replace(
+            self, model=model, segments=n,
+            c_k=tuple(self.c_k[2 * min(k // 2, last) + k % 2] for k in range(2 * n)),
+            k_w=tuple(joint(self.k_w, robot.k_w, j) for j in range(3 * n - 1)),
+            zeta_w=tuple(joint(self.zeta_w, robot.zeta_w, j) for j in range(3 * n - 1)))
+
     def replace(self, **changes: Any) -> RobotParams:
-        unknown = set(changes) - set(SPEC)
+        unknown = set(changes) - set(SPEC) - {"model"}
         if unknown:
             raise ParameterError(f"unknown parameter(s) {sorted(unknown)}; known: {sorted(SPEC)}")
         return dataclasses.replace(self, **changes)
@@ -181,10 +238,13 @@ DEFAULT_RANGES: dict[str, Range] = {
     "c_k_scale": Range(0.25, 4.0, log=True),
     "k_w_scale": Range(0.25, 4.0, log=True),
     "zeta_w_scale": Range(0.25, 4.0, log=True),
+    "k_axial": Range(1.5e4, 8.0e4, log=True),
+    "zeta_axial": Range(3.0, 300.0, log=True),
 }
 
 #: Every name a study may vary: the scalar parameters and `<list>_scale`.
-STUDY_VARIABLES = tuple([name for name, spec in SPEC.items() if not spec.length]
+STUDY_VARIABLES = tuple([name for name, spec in SPEC.items()
+                         if not spec.length and name not in STRUCTURE_PARAMS]
                         + [name + SCALE_SUFFIX for name in LIST_PARAMS])
 
 
@@ -257,11 +317,19 @@ def params_from_mapping(data: Mapping[str, Any], source: str = "parameters") -> 
     if not isinstance(data, Mapping):
         raise ParameterError(f"{source}: expected a mapping of parameter names to values, "
                              f"got {type(data).__name__}")
-    unknown = sorted(set(data) - set(SPEC))
+    unknown = sorted(set(data) - set(SPEC) - {"model"})
     if unknown:
-        raise ParameterError(f"{source}: unknown key(s) {unknown}; known keys: {sorted(SPEC)}")
+        raise ParameterError(f"{source}: unknown key(s) {unknown}; known keys: "
+                             f"{sorted([*SPEC, 'model'])}")
     values: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
                               for k, v in data.items()}
+    segments = values.get("segments", 3)
+    if segments != 3 and isinstance(segments, int) and not isinstance(segments, bool) \
+            and 1 <= segments <= MAX_SEGMENTS:
+        # lists not given follow the robot's pattern for this many segments
+        chain = RobotParams().with_segments(segments, str(values.get("model", "axial")))
+        for name in LIST_PARAMS:
+            values.setdefault(name, getattr(chain, name))
     try:
         return RobotParams(**values)
     except ParameterError as err:
@@ -319,10 +387,11 @@ def write_params(params: RobotParams, ranges: Mapping[str, Range], path: str | P
     """A complete parameter file (`robot:` and `ranges:`), loadable by `load_params`."""
     lines = [f"# {line}".rstrip() for line in header.splitlines()]
     lines.append("robot:")
+    lines.append(f"  model: {params.model}  # -, one of {', '.join(MODELS)} (docs/model.md)")
     for name, spec in SPEC.items():
         value = getattr(params, name)
         text = (f"[{', '.join(yaml_number(x) for x in value)}]" if spec.length
-                else yaml_number(value))
+                else str(int(value)) if spec.integer else yaml_number(value))
         lines.append(f"  {name}: {text}  # {spec.unit or '-'}, {spec.meaning}")
     lines.append("ranges:")
     for name, rng in ranges.items():

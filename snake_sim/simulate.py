@@ -21,18 +21,19 @@ from snake_msgs_py.directions import (
     check_direction,
     gait_direction_of,
 )
-from snake_msgs_py.waveform import actuator_phases, edge_times, valve_pattern
-from snake_sim import model
+from snake_msgs_py.waveform import MODES, actuator_phases, edge_times, valve_pattern
+from snake_sim import axial_model, model
+from snake_sim.axial_snake import tanh_snake, valve_snake
 from snake_sim.metrics import undulation_speed
-from snake_sim.params import N_SEGMENTS, RobotParams
-from snake_sim.snake import DEFAULT_DT, TanhSnake, ValveSnake
+from snake_sim.params import RobotParams
+from snake_sim.snake import DEFAULT_DT
 
 SAMPLE_DT = 0.01  # s: 100 Hz
 
 
 @dataclass
 class Result:
-    """A sampled run: t (n,), q (n, 11), and what follows from them."""
+    """A sampled run: t (n,), q (n, number of coordinates), and what follows from them."""
 
     t: np.ndarray
     q: np.ndarray
@@ -40,15 +41,27 @@ class Result:
     info: dict[str, object] = field(default_factory=dict)
 
     @property
+    def n_links(self) -> int:
+        return 3 * self.params.segments
+
+    @property
+    def angles(self) -> np.ndarray:
+        """(n, links): every link's absolute angle theta (rad), tail first."""
+        return np.asarray(self.q[:, 2:2 + self.n_links])
+
+    @property
     def link_positions(self) -> np.ndarray:
-        """(n, 9, 2) centroids."""
+        """(n, links, 2) centroids."""
+        if self.params.model == "axial":
+            par = axial_model.pack_params(self.params)
+            return np.stack([axial_model.link_positions(q, par) for q in self.q])
         par = model.pack_params(self.params)
         return np.stack([model.link_positions(q, par) for q in self.q])
 
     @property
     def link_poses(self) -> np.ndarray:
-        """(n, 9, 3): x, y (m) and theta (rad) of each link, tail first."""
-        return np.concatenate([self.link_positions, self.q[:, 2:, None]], axis=2)
+        """(n, links, 3): x, y (m) and theta (rad) of each link, tail first."""
+        return np.concatenate([self.link_positions, self.angles[:, :, None]], axis=2)
 
     @property
     def com(self) -> np.ndarray:
@@ -56,7 +69,7 @@ class Result:
 
     @property
     def joint_angles(self) -> np.ndarray:
-        return np.asarray(np.diff(self.q[:, 2:], axis=1))
+        return np.asarray(np.diff(self.angles, axis=1))
 
     @property
     def speed_m_s(self) -> float:
@@ -86,6 +99,11 @@ def _params_for(params: RobotParams, direction: str) -> RobotParams:
     return params.with_reversed_friction() if direction == REVERSE_FRICTION else params
 
 
+def check_mode(mode: str) -> None:
+    if mode not in MODES:
+        raise ValueError(f"mode = {mode!r}: allowed is one of {', '.join(MODES)}")
+
+
 def run_tanh(amplitude: float, duration: float, direction: str = "forward",
              params: RobotParams | None = None, dt: float = DEFAULT_DT) -> Result:
     """The paper's simulation: tanh drive of amplitude A (N) for `duration` seconds."""
@@ -93,43 +111,49 @@ def run_tanh(amplitude: float, duration: float, direction: str = "forward",
     _check_duration(duration)
     p = _params_for(params or RobotParams(), direction)
     every = _sample_every(dt)
-    snake = TanhSnake(amplitude, actuator_phases(p.shift_percent, gait_direction_of(direction)),
-                      p, dt)
+    phases = actuator_phases(p.shift_percent, gait_direction_of(direction), p.segments)
+    snake = tanh_snake(amplitude, phases, p, dt)
     n = _samples(duration)
-    q = np.empty((n + 1, model.NQ))
+    q = np.empty((n + 1, snake.q.shape[0]))
     q[0] = snake.q
     q[1:], _ = snake.advance(n * SAMPLE_DT, sample_every=every)
-    info = {"drive": "tanh", "amplitude_N": float(amplitude), "direction": direction, "dt_s": dt}
+    info = {"drive": "tanh", "amplitude_N": float(amplitude), "direction": direction, "dt_s": dt,
+            **_model_info(p)}
     return Result(np.arange(n + 1) * SAMPLE_DT, q, p, info)
 
 
 def run_valves(pressure_mpa: float, duration: float, direction: str = "forward",
-               params: RobotParams | None = None, dt: float = DEFAULT_DT) -> Result:
+               params: RobotParams | None = None, dt: float = DEFAULT_DT,
+               mode: str = "undulation") -> Result:
     """The valve drive: the gait's square waves, every regulator set to `pressure_mpa`.
 
     The valves switch exactly at the gait's edges; regulators start at zero and chambers vented.
+    `mode` is the gait's: `undulation` (a segment's chambers in antiphase) or `peristaltic`
+    (both together, the paper's section 3.2).
     """
     check_direction(direction, SIM_DIRECTIONS)
+    check_mode(mode)
     _check_duration(duration)
     p = _params_for(params or RobotParams(), direction)
-    snake = ValveSnake(p, dt)
+    snake = valve_snake(p, dt)
     if not (isinstance(pressure_mpa, (int, float)) and pressure_mpa >= 0.0
             and pressure_mpa * PA_PER_MPA <= snake.max_pressure_pa):
         raise ValueError(f"pressure = {pressure_mpa!r} MPa: allowed is 0 to "
                          f"{snake.max_pressure_pa / PA_PER_MPA:g} MPa")
     order = gait_direction_of(direction)
-    setpoints = (pressure_mpa * PA_PER_MPA,) * N_SEGMENTS
+    setpoints = (pressure_mpa * PA_PER_MPA,) * p.segments
     n = _samples(duration)
     every = _sample_every(dt)
-    q = np.empty((n + 1, model.NQ))
+    q = np.empty((n + 1, snake.q.shape[0]))
     q[0] = snake.q
     # smooth pieces between the switches: each is one advance() under one command
     t_end = n * SAMPLE_DT
-    bounds = [0.0, *[float(e) for e in edge_times(0.0, t_end, p.period, p.shift_percent, order)
-                     if e < t_end - 1e-9], t_end]
+    edges = edge_times(0.0, t_end, p.period, p.shift_percent, order, p.segments)
+    bounds = [0.0, *[float(e) for e in edges if e < t_end - 1e-9], t_end]
     for b0, b1 in itertools.pairwise(bounds):
         # the pattern just after the switch
-        snake.command(valve_pattern(b0 + 1e-9, p.period, p.shift_percent, order), setpoints)
+        snake.command(valve_pattern(b0 + 1e-9, p.period, p.shift_percent, order, mode,
+                                    p.segments), setpoints)
         first, last = _sample_index(b0) + 1, _sample_index(b1)
         if _on_sample_grid(b0) and _on_sample_grid(b1):
             q[first:last + 1], _ = snake.advance(b1 - b0, sample_every=every)
@@ -141,8 +165,12 @@ def run_valves(pressure_mpa: float, duration: float, direction: str = "forward",
             snake.advance(max(b1 - snake.time, 0.0))
         snake.time = b1
     info = {"drive": "valves", "pressure_MPa": float(pressure_mpa), "direction": direction,
-            "dt_s": dt}
+            "mode": mode, "dt_s": dt, **_model_info(p)}
     return Result(np.arange(n + 1) * SAMPLE_DT, q, p, info)
+
+
+def _model_info(p: RobotParams) -> dict[str, object]:
+    return {"model": p.model, "segments": p.segments, "period_s": p.period}
 
 
 def _sample_index(t: float) -> int:

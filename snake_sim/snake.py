@@ -50,15 +50,20 @@ class Snake:
         n_full = math.floor(duration / self.dt + 1e-9)
         rest = duration - n_full * self.dt
         rows = n_full // sample_every if sample_every > 0 else 0
-        out_q = np.empty((rows, model.NQ))
-        out_v = np.empty((rows, model.NQ))
-        integ.integrate(self.q, self.v, self.time, self.dt, n_full, mode, dp, self._par,
-                        self.friction, sample_every, out_q, out_v)
+        out_q = np.empty((rows, self.q.shape[0]))
+        out_v = np.empty((rows, self.q.shape[0]))
+        self._steps(self.time, self.dt, n_full, mode, dp, sample_every, out_q, out_v)
         if rest > 1e-9:
-            integ.integrate(self.q, self.v, self.time + n_full * self.dt, rest, 1, mode, dp,
-                            self._par, self.friction, 0, out_q[:0], out_v[:0])
+            self._steps(self.time + n_full * self.dt, rest, 1, mode, dp, 0, out_q[:0],
+                        out_v[:0])
         self.time += duration
         return out_q, out_v
+
+    def _steps(self, t0: float, h: float, n_steps: int, mode: int, dp: np.ndarray,
+               sample_every: int, out_q: np.ndarray, out_v: np.ndarray) -> None:
+        """n_steps integrator steps of h from t0 (the model's integrator: snake_sim.integrator)."""
+        integ.integrate(self.q, self.v, t0, h, n_steps, mode, dp, self._par, self.friction,
+                        sample_every, out_q, out_v)
 
     # --- what can be read off --------------------------------------------------------------
     def link_positions(self) -> np.ndarray:

@@ -94,8 +94,9 @@ from snake_msgs_py.messages import (
     pressures_from_msg,
     valves_from_msg,
 )
+from snake_msgs_py.robot import N_SEGMENTS
+from snake_sim.axial_snake import valve_snake
 from snake_sim.params import ParameterError, load_params
-from snake_sim.snake import ValveSnake
 
 NODE_NAME = "sim"
 #: The robot parameter file used when `robot_params` is empty (the paper's Table 1).
@@ -189,7 +190,11 @@ class SimNode(StackNode):
         except ParameterError as exc:
             raise StartupError(f"{self.get_name()}: robot_params: {exc}; pass another with "
                                f"{hint}") from None
-        self.sim = ValveSnake(params, max_pressure_pa=self.max_pa)
+        if params.segments != N_SEGMENTS:
+            raise StartupError(f"{self.get_name()}: robot_params: segments = "
+                               f"{params.segments}: the simulation node drives the robot's "
+                               f"{N_SEGMENTS} segments; pass another with {hint}")
+        self.sim = valve_snake(params, max_pressure_pa=self.max_pa)
         # Wall-clock pacing: at most clock_rate_hz ticks a second, each one or more whole steps;
         # state and markers at their rates in wall seconds, whatever the real-time factor.
         self._tick_period = 1.0 / float(gp("clock_rate_hz").value)
@@ -312,7 +317,7 @@ class SimNode(StackNode):
                                 f"(received within {self.timeout_s:g} s); stop the gait first")
             return response
         old = self.sim
-        self.sim = ValveSnake(old.params, old.dt, max_pressure_pa=self.max_pa)
+        self.sim = valve_snake(old.params, old.dt, max_pressure_pa=self.max_pa)
         self.sim.time = old.time  # the clock runs on: no jump back for the nodes following it
         self._prev_heading, self._prev_pub_t = self.sim.heading(), self.sim.time
         self._markers.path.clear()

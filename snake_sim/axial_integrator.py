@@ -1,0 +1,134 @@
+"""Fixed-step integration of the axial model (snake_sim.axial_model) by the same ROS34PW2
+Rosenbrock-W method as the prb model (snake_sim.integrator, whose tableau and Cholesky
+helpers this module imports), for a chain of any number of segments.
+
+What differs from snake_sim.integrator, and why: the axial springs are stiff (a stretch
+oscillates at sqrt(k_axial / m_b) ~ 10^3 rad/s, faster than the 1 ms step can follow), so the
+method's Jacobian approximation takes their slope -k_axial as well as the dissipative Dmp:
+T = [[0, I], [M0^-1 Kq, M0^-1 Dmp]], Kq = -k_axial on every stretch. Each stage's system then
+reduces to (M0 - gamma h Dmp + gamma^2 h^2 k_axial I_e) kv_i = h M0 M_i^-1 Q_i + h Dmp sv_i
++ h Kq sq_i + gamma h^2 Kq (v_i + sv_i), and kq_i = h (v_i + sv_i) + gamma h kv_i. The
+drive's arrays are sized by the chain (2S chambers, S regulators):
+- TANH: dp = [A, epsilon, T, psi_0 .. psi_{2S-1}]
+- VALVES: dp = [t0, tau, tau_r, k_A (N/Pa), v_k (2S), w_k at t0 (2S), P*_s (S), P_s at t0 (S)]
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from snake_sim.axial_model import K_AX, SEGMENTS, mass_and_forces
+from snake_sim.integrator import (
+    ALPHA,
+    B_WEIGHTS,
+    C_NODES,
+    GAMMA,
+    GAMMA_DIAG,
+    NONE,
+    STAGES,
+    TANH,
+    VALVES,
+    cholesky_in_place,
+    cholesky_solve_in_place,
+)
+
+__all__ = ["NONE", "TANH", "VALVES", "chamber_state", "drive_forces", "integrate"]
+
+V_T0, V_TAU, V_TAU_R, V_KA, V_TARGET = 0, 1, 2, 3, 4
+
+
+@njit(cache=True)
+def chamber_state(t: float, dp: np.ndarray, segments: int) -> tuple[np.ndarray, np.ndarray]:
+    """Chamber drives w_k (2S) and regulator pressures P_s (S, Pa) at time t >= t0: the
+    first-order lags of docs/model.md, solved exactly."""
+    na = 2 * segments
+    ec = math.exp(-(t - dp[V_T0]) / dp[V_TAU])
+    er = math.exp(-(t - dp[V_T0]) / dp[V_TAU_R])
+    w = np.empty(na)
+    P = np.empty(segments)
+    for k in range(na):
+        target = dp[V_TARGET + k]
+        w[k] = target + (dp[V_TARGET + na + k] - target) * ec
+    for s in range(segments):
+        target = dp[V_TARGET + 2 * na + s]
+        P[s] = target + (dp[V_TARGET + 2 * na + segments + s] - target) * er
+    return w, P
+
+
+@njit(cache=True)
+def drive_forces(t: float, mode: int, dp: np.ndarray, segments: int) -> np.ndarray:
+    """The 2S chamber forces F_k = A_s w_k(t) (N, positive pushes the chord's tips apart)."""
+    F = np.zeros(2 * segments)
+    if mode == TANH:
+        for k in range(2 * segments):
+            F[k] = dp[0] * math.tanh(dp[1] * math.sin(2.0 * math.pi * t / dp[2] + dp[3 + k]))
+    elif mode == VALVES:
+        w, P = chamber_state(t, dp, segments)
+        for k in range(2 * segments):
+            F[k] = dp[V_KA] * P[k // 2] * w[k]
+    return F
+
+
+@njit(cache=True, error_model="numpy")
+def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: int,
+                      dp: np.ndarray, par: np.ndarray, friction_on: bool) -> None:
+    """Advance (q, v) in place from t to t + h by one ROS34PW2 step (module docstring)."""
+    segs = int(par[SEGMENTS])
+    nq = q.shape[0]
+    first_e = nq - 2 * segs
+    gh = GAMMA_DIAG * h
+    kax = par[K_AX]
+    kq = np.zeros((STAGES, nq))
+    kv = np.zeros((STAGES, nq))
+    qs, vs, sq, sv = np.empty(nq), np.empty(nq), np.empty(nq), np.empty(nq)
+    M0, Q, Dmp = mass_and_forces(q, v, drive_forces(t, mode, dp, segs), par, friction_on, True)
+    LW = M0 - gh * Dmp
+    for col in range(first_e, nq):
+        LW[col, col] += gh * gh * kax
+    cholesky_in_place(LW)
+    for i in range(STAGES):
+        for n in range(nq):
+            qs[n], vs[n], sq[n], sv[n] = q[n], v[n], 0.0, 0.0
+            for j in range(i):
+                qs[n] += ALPHA[i, j] * kq[j, n]
+                vs[n] += ALPHA[i, j] * kv[j, n]
+                sq[n] += GAMMA[i, j] * kq[j, n]
+                sv[n] += GAMMA[i, j] * kv[j, n]
+        rhs = kv[i]
+        if i == 0:
+            rhs[:] = h * Q
+        else:
+            Ms, Qi, _ = mass_and_forces(qs, vs, drive_forces(t + C_NODES[i] * h, mode, dp, segs),
+                                        par, friction_on, False)
+            cholesky_in_place(Ms)
+            cholesky_solve_in_place(Ms, Qi)  # Qi := M_i^-1 Q_i
+            rhs[:] = h * (M0 @ Qi + Dmp @ sv)
+        for col in range(first_e, nq):  # the axial springs' part of T
+            rhs[col] -= kax * (h * sq[col] + gh * h * (vs[col] + sv[col]))
+        cholesky_solve_in_place(LW, rhs)
+        for n in range(nq):
+            kq[i, n] = h * (vs[n] + sv[n]) + gh * rhs[n]
+    for i in range(STAGES):
+        for n in range(nq):
+            q[n] += B_WEIGHTS[i] * kq[i, n]
+            v[n] += B_WEIGHTS[i] * kv[i, n]
+
+
+@njit(cache=True)
+def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, mode: int,
+              dp: np.ndarray, par: np.ndarray, friction_on: bool, sample_every: int,
+              out_q: np.ndarray, out_v: np.ndarray) -> int:
+    """Take n_steps steps of h from t0, updating (q, v) in place; every `sample_every` steps
+    the state goes to the next row of out_q / out_v (as snake_sim.integrator.integrate).
+    Returns the rows written."""
+    rows = 0
+    for n in range(n_steps):
+        rosenbrock_w_step(q, v, t0 + n * h, h, mode, dp, par, friction_on)
+        if sample_every > 0 and (n + 1) % sample_every == 0 and rows < out_q.shape[0]:
+            out_q[rows, :] = q
+            out_v[rows, :] = v
+            rows += 1
+    return rows
