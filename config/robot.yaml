@@ -2,6 +2,7 @@
 # Every value is in SI units unless the comment says otherwise. Load with
 # snake_sim.params.load_params("config/robot.yaml"); unknown keys are refused.
 robot:
+  model: prb         # -, prb (the paper's model) or axial (chambers stretch), docs/model.md
   m_b: 0.02          # kg, mass of one link
   a: 0.018           # m, link centroid to its rear end
   b: 0.018           # m, link centroid to its front end
@@ -22,6 +23,10 @@ robot:
   chamber_lag: 0.1   # s, chamber pneumatic lag tau (valve drive)
   regulator_lag: 0.2 # s, regulator first-order lag (valve drive)
   k_A: 40.0          # N/MPa, actuator force per unit gauge pressure (valve drive)
+  # axial model only (model: axial); the prb model ignores them and has the robot's 3 segments
+  segments: 3        # -, segments of the simulated chain, 1 to 9 (ROS node: 3)
+  k_axial: 30000.0   # N/m, axial stiffness of each soft joint inside a segment
+  zeta_axial: 30.0   # N*s/m, axial damping of each soft joint inside a segment
 # Physical ranges: where the real robot's values plausibly lie. `snake-sim fit` keeps fitted values
 # inside them, `snake-sim sensitivity` samples them; the simulation itself does not read them.
 # [low, high] or [low, high, log] (log: sampled and scaled in log10). `<list>_scale` is one factor
@@ -42,3 +47,5 @@ ranges:
   c_k_scale: [0.25, 4.0, log]      # factor on the actuator dampers
   k_w_scale: [0.25, 4.0, log]      # factor on the joint springs
   zeta_w_scale: [0.25, 4.0, log]   # factor on the joint dampers (the rigid joints' too)
+  k_axial: [15000.0, 80000.0, log] # N/m: a segment's stroke of 10-2 % at 0.55 MPa (docs/model.md)
+  zeta_axial: [3.0, 300.0, log]    # N*s/m: under- to overdamped stretch

@@ -17,6 +17,7 @@ import yaml
 
 from snake_control.gait.scheduler import PERIOD_RANGE_S
 from snake_msgs_py.directions import GAIT_DIRECTIONS
+from snake_msgs_py.waveform import MODES
 from snake_sim.metrics import WARMUP_PERIODS
 from snake_sim.simulate import SAMPLE_DT
 
@@ -48,6 +49,7 @@ class CampaignConfig:
     real_time_factor: float = 100.0
     robot_params: str = ""
     tracker_topic: str = ""
+    mode: str = "undulation"
     source: str = field(default="", compare=False)
 
     @property
@@ -60,7 +62,7 @@ class CampaignConfig:
                 "trials": self.trials, "duration_s": self.duration_s, "period": self.period,
                 "shift_percent": self.shift_percent, "max_pressure": self.max_pressure,
                 "real_time_factor": self.real_time_factor, "robot_params": self.robot_params,
-                "tracker_topic": self.tracker_topic}
+                "tracker_topic": self.tracker_topic, "mode": self.mode}
 
 
 KEYS = tuple(CampaignConfig().as_dict())
@@ -160,8 +162,11 @@ def config_from_mapping(data: Any, source: str = "campaign config") -> CampaignC
     if not isinstance(tracker, str) or (tracker and not _TOPIC.match(tracker)):
         raise ConfigError(f"tracker_topic = {tracker!r}: allowed is a ROS topic name (letters, "
                           "digits, _ and /) or empty for none")
+    if d["mode"] not in MODES:
+        raise ConfigError(f"mode = {d['mode']!r}: allowed is one of {', '.join(MODES)} (the "
+                          "gait's; peristaltic: both chambers of a segment together)")
     return CampaignConfig(tuple(pressures), tuple(directions), trials, duration, period, shift,
-                          max_p, rtf, robot_params, tracker, source)
+                          max_p, rtf, robot_params, tracker, str(d["mode"]), source)
 
 
 def load_config(path: str | Path) -> CampaignConfig:

@@ -180,7 +180,8 @@ def model_speed(config: CampaignConfig, direction: str, pressure_mpa: float) -> 
 
     params = load_params(config.robot_params or None).replace(
         period=config.period, shift_percent=float(config.shift_percent))
-    result = run_valves(pressure_mpa, config.duration_s, OFFLINE_DIRECTION[direction], params)
+    result = run_valves(pressure_mpa, config.duration_s, OFFLINE_DIRECTION[direction], params,
+                        mode=config.mode)
     return result.speed_m_s
 
 

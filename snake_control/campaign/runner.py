@@ -425,7 +425,7 @@ class Stack:
                 "-p", f"shift_percent:={c.shift_percent}",
                 "-p", f"max_pressure:={c.max_pressure!r}",
                 "-p", f"pressure:={c.pressures_MPa[0]!r}",
-                "-p", f"direction:={c.directions[0]}"]
+                "-p", f"direction:={c.directions[0]}", "-p", f"mode:={c.mode}"]
         name = "bridge" if self.hardware else "sim"
         self.children.append(Child(name, [*common, *time_args, *actuator, *self.forwarded], env))
         self.children.append(Child("gait", [*common, *time_args, *gait, *self.forwarded], env))

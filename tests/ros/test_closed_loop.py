@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from snake_msgs_py.contract import TOPIC_ODOM, TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES
-from snake_sim.params import RobotParams
-from snake_sim.simulate import run_valves
+from snake_sim.params import RobotParams, load_params
+from snake_sim.simulate import Result, run_valves
 from tests.support import rosproc
 
 pytestmark = pytest.mark.ros
@@ -26,10 +27,13 @@ RTF = 20.0
 PATH_TOLERANCE = 0.001
 #: The offline run's gait, passed to the node explicitly (not left to the node's defaults).
 ROBOT = RobotParams()
+#: The robot under the axial model (docs/model.md), as a parameter file the node is given.
+AXIAL_PARAMS = str(Path(__file__).resolve().parents[2] / "config" / "robot_axial.yaml")
 
 
 def start_closed_loop(procs: rosproc.ProcessGroup, probe: rosproc.Probe,
-                      *gait_args: str, lockstep: bool = True, rtf: float = RTF) -> float:
+                      *gait_args: str, lockstep: bool = True, rtf: float = RTF,
+                      sim_args: tuple[str, ...] = ()) -> float:
     """Sim (the clock) and a stopped gait, both discovered; start the gait; its anchor time.
 
     The gait runs the offline run's period and shift (RobotParams), passed explicitly.
@@ -40,7 +44,8 @@ def start_closed_loop(procs: rosproc.ProcessGroup, probe: rosproc.Probe,
     from snake_msgs_py.messages import SERVICE_GAIT_ENABLE, STATE_QOS
 
     procs.executable("sim", "-p", "use_sim_time:=true", "-p", f"real_time_factor:={rtf}",
-                     "-p", f"lockstep:={str(lockstep).lower()}", "-p", "state_rate_hz:=200")
+                     "-p", f"lockstep:={str(lockstep).lower()}", "-p", "state_rate_hz:=200",
+                     *sim_args)
     shift = round(ROBOT.shift_percent)
     assert shift == ROBOT.shift_percent, "the gait's shift_percent is an integer parameter"
     procs.executable("gait", "-p", "use_sim_time:=true", "-p", "autostart:=false",
@@ -91,10 +96,14 @@ def odom_track(rec: rosproc.Recorder) -> tuple[np.ndarray, np.ndarray]:
     return t, xy
 
 
-@pytest.mark.parametrize("direction,offline", [("forward", "forward"),
-                                               ("reverse", "reverse-signals")])
-def test_gait_and_sim_move_as_the_offline_run(procs, probe, direction, offline) -> None:
-    anchor = start_closed_loop(procs, probe, "-p", f"direction:={direction}")
+def closed_loop_against_offline(procs: rosproc.ProcessGroup, probe: rosproc.Probe,
+                                gait_args: tuple[str, ...], expected: Result,
+                                sim_args: tuple[str, ...] = (),
+                                min_travel_m: float = 0.05) -> tuple[np.ndarray, float]:
+    """Run the closed loop for DURATION_S from the gait's start; the centre of mass's distance
+    from the offline run `expected` at every odometry stamp, and the offline distance
+    travelled."""
+    anchor = start_closed_loop(procs, probe, *gait_args, sim_args=sim_args)
     rec = probe.odom
     end = anchor + DURATION_S
     rosproc.wait_for(lambda: len(rec) > 0 and odom_track(rec)[0][-1] >= end + 0.1,
@@ -102,7 +111,6 @@ def test_gait_and_sim_move_as_the_offline_run(procs, probe, direction, offline) 
     t, xy = odom_track(rec)
     at_rest = xy[t <= anchor]
     assert len(at_rest) and np.allclose(at_rest, at_rest[0]), "the robot moved before the gait"
-    expected = run_valves(PRESSURE_MPA, DURATION_S, offline)
     com_offline = expected.com - expected.com[0]
     # the offline run (sampled every 10 ms) at the closed loop's own odometry stamps: the
     # sparser of the two is not interpolated
@@ -111,17 +119,40 @@ def test_gait_and_sim_move_as_the_offline_run(procs, probe, direction, offline) 
     com_offline_then = np.column_stack([np.interp(t[during] - anchor, expected.t,
                                                   com_offline[:, i]) for i in (0, 1)])
     scale = float(np.linalg.norm(com_offline[-1]))
-    assert scale > 0.05, f"the offline run hardly moves ({scale:.3f} m): nothing to compare"
+    assert scale > min_travel_m, f"the offline run hardly moves ({scale:.3f} m): nothing to compare"
     assert len(com_loop) >= DURATION_S, f"{len(com_loop)} odometry messages in {DURATION_S} s"
     # the whole way, at every stamp received (a loaded reader loses some, even a second's
     # worth: the writer keeps the last 10)
     errors = np.linalg.norm(com_loop - com_offline_then, axis=1)
-    print(f"{direction}: worst {errors.max() / scale:.2e}, end {errors[-1] / scale:.2e} "
-          f"of {scale:.4f} m over {len(errors)} stamps")
-    assert errors.max() <= PATH_TOLERANCE * scale, (errors.max(), scale)
     # and in the direction the offline run says: head first forward, tail first reverse
     heading = expected.link_positions[0, -1] - expected.link_positions[0, 0]
     assert np.sign(com_loop[-1] @ heading) == np.sign(com_offline[-1] @ heading)
+    return errors, scale
+
+
+@pytest.mark.parametrize("direction,offline", [("forward", "forward"),
+                                               ("reverse", "reverse-signals")])
+def test_gait_and_sim_move_as_the_offline_run(procs, probe, direction, offline) -> None:
+    expected = run_valves(PRESSURE_MPA, DURATION_S, offline)
+    errors, scale = closed_loop_against_offline(procs, probe, ("-p", f"direction:={direction}"),
+                                                expected)
+    print(f"{direction}: worst {errors.max() / scale:.2e}, end {errors[-1] / scale:.2e} "
+          f"of {scale:.4f} m over {len(errors)} stamps")
+    assert errors.max() <= PATH_TOLERANCE * scale, (errors.max(), scale)
+
+
+def test_peristalsis_moves_the_axial_robot_through_the_gait(procs, probe) -> None:
+    """robot_params naming an axial parameter file, the gait in mode:=peristaltic, in lockstep:
+    the three-segment robot moves head first, as the offline run of the same model does."""
+    params = load_params(AXIAL_PARAMS)
+    assert params.model == "axial"
+    expected = run_valves(PRESSURE_MPA, DURATION_S, "forward", params, mode="peristaltic")
+    errors, scale = closed_loop_against_offline(
+        procs, probe, ("-p", "mode:=peristaltic"), expected,
+        sim_args=("-p", f"robot_params:={AXIAL_PARAMS}"), min_travel_m=0.02)
+    print(f"peristaltic: worst {errors.max() / scale:.2e} of {scale:.4f} m")
+    assert expected.speed_m_s > 0
+    assert errors.max() <= PATH_TOLERANCE * scale, (errors.max(), scale)
 
 
 def test_sigkill_of_the_gait_vents_within_the_watchdog_in_sim_time(procs, probe) -> None:

@@ -64,6 +64,7 @@ def test_the_paper_protocol_is_the_default_file() -> None:
     ({"real_time_factor": 0.0}, ["real_time_factor = 0.0", "0.1 to 1000"]),
     ({"robot_params": "no/such.yaml"}, ["robot_params = 'no/such.yaml'", "no such file"]),
     ({"tracker_topic": "not a topic"}, ["tracker_topic = 'not a topic'"]),
+    ({"mode": "slither"}, ["mode = 'slither'", "undulation, peristaltic"]),
 ])
 def test_refused_values_name_the_key_the_value_and_what_is_allowed(data, names) -> None:
     with pytest.raises(ConfigError) as err:
@@ -72,6 +73,20 @@ def test_refused_values_name_the_key_the_value_and_what_is_allowed(data, names) 
     assert "\n" not in text
     for name in names:
         assert name in text, text
+
+
+def test_the_protocol_runs_the_papers_section_3_2_gait(tmp_path: Path) -> None:
+    """mode: peristaltic is a protocol of its own: kept, compared on --resume, and the offline
+    model's speed is the peristaltic run's."""
+    from snake_control.campaign.results import model_speed
+    from snake_sim.simulate import run_valves
+
+    c = config_from_mapping({"mode": "peristaltic", "directions": ["forward"],
+                             "pressures_MPa": [0.55], "duration_s": 8.0})
+    assert c.mode == "peristaltic" and c.as_dict()["mode"] == "peristaltic"
+    assert c != config_from_mapping({"directions": ["forward"], "pressures_MPa": [0.55],
+                                     "duration_s": 8.0})
+    assert model_speed(c, "forward", 0.55) == run_valves(0.55, 8.0, mode="peristaltic").speed_m_s
 
 
 def test_a_lower_max_pressure_moves_the_limit() -> None:

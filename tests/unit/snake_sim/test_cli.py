@@ -61,3 +61,34 @@ def test_sweep_writes_csv_and_plot(tmp_path):
         ("reverse-friction", "20")]
     assert float(rows[1]["speed_m_s"]) == pytest.approx(run_tanh(20.0, 6.0).speed_m_s)
     assert_drawn_figure(tmp_path / "s.png")
+
+
+SECTION_3_2 = ("run", "--model", "axial", "--segments", "1", "--mode", "peristaltic",
+               "--drive", "valves", "--pressure", "0.55", "--duration", "60", "--json")
+
+
+def test_the_papers_section_3_2_test_one_actuator_in_peristalsis(tmp_path):
+    """One actuator, both chambers filled and vented together: head first with the scales
+    (mu_tf < mu_tb), less than a tenth of that with isotropic tangential friction, tail first
+    with the scales reversed."""
+    iso = tmp_path / "iso.yaml"
+    iso.write_text("mu_tf: 0.5\nmu_tb: 0.5\n", encoding="utf-8")
+    speeds = {}
+    for name, extra in (("scales", []), ("isotropic", ["--params", str(iso)]),
+                        ("reversed", ["--direction", "reverse-friction"])):
+        out = run(*SECTION_3_2, *extra)
+        assert out.returncode == 0, out.stderr
+        summary = json.loads(out.stdout)
+        assert (summary["model"], summary["segments"], summary["mode"]) == (
+            "axial", 1, "peristaltic")
+        speeds[name] = summary["speed_m_s"]
+    assert speeds["scales"] > 0
+    assert abs(speeds["isotropic"]) < 0.1 * speeds["scales"]
+    assert speeds["reversed"] < 0
+
+
+def test_segments_other_than_three_are_refused_for_the_prb_model():
+    out = run("run", "--segments", "1", "--duration", "6")
+    assert out.returncode == 2
+    assert out.stderr.count("\n") == 1
+    assert "segments = 1" in out.stderr and "model: axial" in out.stderr
