@@ -104,7 +104,7 @@ def closed_loop_against_offline(procs: rosproc.ProcessGroup, probe: rosproc.Prob
     from the offline run `expected` at every odometry stamp, and the offline distance
     travelled."""
     anchor = start_closed_loop(procs, probe, *gait_args, sim_args=sim_args)
-    rec = probe.odom
+    rec = probe.odom  # type: ignore[attr-defined]
     end = anchor + DURATION_S
     rosproc.wait_for(lambda: len(rec) > 0 and odom_track(rec)[0][-1] >= end + 0.1,
                      timeout=DURATION_S / RTF * 4 + 30, what=f"odometry up to t = {end:g} s")
