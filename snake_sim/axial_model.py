@@ -71,6 +71,31 @@ def stretch_column(j: int, n_links: int) -> int:
 
 
 @njit(cache=True)
+def link_columns(i: int, n_links: int, cols: np.ndarray) -> int:
+    """Write the columns where H_i can be nonzero into cols; return how many: x, y, the angles
+    of links 0..i and the stretches of the soft joints behind link i (contiguous in q)."""
+    count = 0
+    for col in range(3 + i):
+        cols[count] = col
+        count += 1
+    for col in range(2 + n_links, 2 + n_links + 2 * (i // 3) + min(i % 3, 2)):
+        cols[count] = col
+        count += 1
+    return count
+
+
+@njit(cache=True)
+def segment_columns(s: int, n_links: int, cols: np.ndarray) -> int:
+    """Write the columns a chord of segment s depends on (its three angles and two
+    stretches) into cols; return 5."""
+    for m in range(3):
+        cols[m] = 2 + 3 * s + m
+    cols[3] = 2 + n_links + 2 * s
+    cols[4] = cols[3] + 1
+    return 5
+
+
+@njit(cache=True)
 def half_lengths(q: np.ndarray, par: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """rear[i], front[i]: link i's centroid to its rear and front joint, each lengthened by
     half the stretch of the soft joint there."""
@@ -159,12 +184,14 @@ def mass_matrix(par: np.ndarray, H: np.ndarray) -> np.ndarray:
     _, n, nq = _sizes(par)
     m = par[M_B]
     M = np.zeros((nq, nq))
+    cols = np.empty(nq, dtype=np.int64)
     for i in range(n):
-        for r in range(nq):
+        count = link_columns(i, n, cols)
+        for a_ in range(count):
+            r = cols[a_]
             hr0, hr1 = H[i, 0, r], H[i, 1, r]
-            if hr0 == 0.0 and hr1 == 0.0:
-                continue
-            for col in range(r, nq):
+            for b_ in range(a_, count):
+                col = cols[b_]
                 M[r, col] += m * (hr0 * H[i, 0, col] + hr1 * H[i, 1, col])
         M[2 + i, 2 + i] += par[J_B]
     for r in range(nq):
@@ -179,7 +206,7 @@ def chords(q: np.ndarray, par: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, n
     model: from the segment's rear tip, moved c to the chamber's side, to its front tip. The
     joints between segments do not stretch, so the tips stay a and b from the end centroids;
     the soft joints in between lengthen the chord through H."""
-    segs, _, nq = _sizes(par)
+    segs, n, nq = _sizes(par)
     a, b, c = par[A], par[B], par[C]
     p = link_positions(q, par)
     D = np.empty((2 * segs, 2))
@@ -192,7 +219,10 @@ def chords(q: np.ndarray, par: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, n
         ch, sh = math.cos(q[2 + h]), math.sin(q[2 + h])
         D[k, 0] = p[h, 0] - p[r, 0] + b * ch + a * cr + sigma * (sr - sh)
         D[k, 1] = p[h, 1] - p[r, 1] + b * sh + a * sr + sigma * (ch - cr)
-        for col in range(nq):
+        for col in range(2 + r, 3 + h):  # H_h - H_r: this segment's angles and stretches only
+            S[k, 0, col] = H[h, 0, col] - H[r, 0, col]
+            S[k, 1, col] = H[h, 1, col] - H[r, 1, col]
+        for col in range(2 + n + 2 * (k // 2), 4 + n + 2 * (k // 2)):
             S[k, 0, col] = H[h, 0, col] - H[r, 0, col]
             S[k, 1, col] = H[h, 1, col] - H[r, 1, col]
         S[k, 0, 2 + h] += -b * sh - sigma * ch
@@ -221,11 +251,14 @@ def generalized_forces(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.
     mu_sum = 0.5 * (par[MU_TF] + par[MU_TB])
     mu_dif = 0.5 * (par[MU_TF] - par[MU_TB])
     vs = par[V_S]
+    cols = np.empty(nq, dtype=np.int64)
     for i in range(n):
+        count = link_columns(i, n, cols)
         fx, fy = -m * acc[i, 0], -m * acc[i, 1]
         if friction_on:
             vx, vy = 0.0, 0.0
-            for col in range(nq):
+            for a_ in range(count):
+                col = cols[a_]
                 vx += H[i, 0, col] * v[col]
                 vy += H[i, 1, col] * v[col]
             tx, ty = math.cos(q[2 + i]), math.sin(q[2 + i])
@@ -244,14 +277,15 @@ def generalized_forces(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.
                 gxx = gt * tx * tx + gn * ty * ty
                 gxy = (gt - gn) * tx * ty
                 gyy = gt * ty * ty + gn * tx * tx
-                for r in range(nq):
+                for a_ in range(count):
+                    r = cols[a_]
                     b0 = gxx * H[i, 0, r] + gxy * H[i, 1, r]
                     b1 = gxy * H[i, 0, r] + gyy * H[i, 1, r]
-                    if b0 == 0.0 and b1 == 0.0:
-                        continue
-                    for col in range(nq):
+                    for b_ in range(count):
+                        col = cols[b_]
                         Dmp[r, col] -= b0 * H[i, 0, col] + b1 * H[i, 1, col]
-        for col in range(nq):
+        for a_ in range(count):
+            col = cols[a_]
             Q[col] += H[i, 0, col] * fx + H[i, 1, col] * fy
     kw, zw = C_K + 2 * segs, C_K + 2 * segs + n - 1
     for j in range(n - 1):
@@ -269,22 +303,24 @@ def generalized_forces(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.
         if want_damping:
             Dmp[col, col] -= par[ZETA_AX]
     D, S = chords(q, par, H)
-    gvec = np.empty(nq)
+    gvec = np.empty(5)
     for k in range(2 * segs):
+        count = segment_columns(k // 2, n, cols)
         length = math.hypot(D[k, 0], D[k, 1])
         ux, uy = D[k, 0] / length, D[k, 1] / length
         rate = 0.0
-        for col in range(nq):
-            gvec[col] = S[k, 0, col] * ux + S[k, 1, col] * uy
-            rate += gvec[col] * v[col]
+        for a_ in range(count):
+            col = cols[a_]
+            gvec[a_] = S[k, 0, col] * ux + S[k, 1, col] * uy
+            rate += gvec[a_] * v[col]
         ck = par[C_K + k]
         f = drive[k] - ck * rate
-        for col in range(nq):
-            Q[col] += gvec[col] * f
+        for a_ in range(count):
+            Q[cols[a_]] += gvec[a_] * f
         if want_damping:
-            for r in range(nq):
-                for col in range(nq):
-                    Dmp[r, col] -= ck * gvec[r] * gvec[col]
+            for a_ in range(count):
+                for b_ in range(count):
+                    Dmp[cols[a_], cols[b_]] -= ck * gvec[a_] * gvec[b_]
     return Q, Dmp
 
 
