@@ -20,7 +20,8 @@ import math
 import numpy as np
 from numba import njit
 
-from snake_sim.axial_model import K_AX, SEGMENTS, mass_and_forces
+from snake_sim.axial_fast import mass_and_forces
+from snake_sim.axial_model import K_AX, SEGMENTS
 from snake_sim.integrator import (
     ALPHA,
     B_WEIGHTS,

@@ -133,19 +133,20 @@ def link_jacobians(q: np.ndarray, par: np.ndarray) -> np.ndarray:
     """
     _, n, nq = _sizes(par)
     rear, front = half_lengths(q, par)
+    cs, sn = np.cos(q[2:2 + n]), np.sin(q[2:2 + n])
     H = np.zeros((n, 2, nq))
     for i in range(n):
         H[i, 0, 0] = 1.0
         H[i, 1, 1] = 1.0
         for m in range(i + 1):
             lever = (front[m] if m < i else 0.0) + (rear[m] if m >= 1 else 0.0)
-            H[i, 0, 2 + m] = -lever * math.sin(q[2 + m])
-            H[i, 1, 2 + m] = lever * math.cos(q[2 + m])
+            H[i, 0, 2 + m] = -lever * sn[m]
+            H[i, 1, 2 + m] = lever * cs[m]
         for j in range(i):
             col = stretch_column(j, n)
             if col >= 0:
-                H[i, 0, col] = 0.5 * (math.cos(q[2 + j]) + math.cos(q[3 + j]))
-                H[i, 1, col] = 0.5 * (math.sin(q[2 + j]) + math.sin(q[3 + j]))
+                H[i, 0, col] = 0.5 * (cs[j] + cs[j + 1])
+                H[i, 1, col] = 0.5 * (sn[j] + sn[j + 1])
     return H
 
 
