@@ -26,7 +26,7 @@ from snake_sim.axial_model import (
     half_lengths,
     stretch_column,
 )
-from snake_sim.model import A, B, C, ETA_N, ETA_T, G, J_B, M_B, MU_N, MU_TB, MU_TF, V_S
+from snake_sim.model import ETA_N, ETA_T, J_B, M_B, MU_N, MU_TB, MU_TF, V_S, A, B, C, G
 
 
 @njit(cache=True)
