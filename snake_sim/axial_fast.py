@@ -20,9 +20,8 @@ from numba import njit
 
 from snake_sim.axial_model import (
     C_K,
-    K_AX,
     SEGMENTS,
-    ZETA_AX,
+    add_springs,
     half_lengths,
     stretch_column,
 )
@@ -144,23 +143,7 @@ def mass_and_forces(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.nda
                 Dmp[c1, c2] = Dmp[c2, c1] = -d
     for i in range(n):
         M[2 + i, 2 + i] += par[J_B]
-    # joint springs and dampers
-    kw, zw = C_K + 2 * segs, C_K + 2 * segs + n - 1
-    for j in range(n - 1):
-        zeta = par[zw + j]
-        fw = par[kw + j] * (q[3 + j] - q[2 + j]) + zeta * (v[3 + j] - v[2 + j])
-        Q[2 + j] += fw
-        Q[3 + j] -= fw
-        if want_damping:
-            Dmp[2 + j, 2 + j] -= zeta
-            Dmp[3 + j, 3 + j] -= zeta
-            Dmp[2 + j, 3 + j] += zeta
-            Dmp[3 + j, 2 + j] += zeta
-    # axial springs and dampers
-    for col in range(2 + n, nq):
-        Q[col] -= par[K_AX] * q[col] + par[ZETA_AX] * v[col]
-        if want_damping:
-            Dmp[col, col] -= par[ZETA_AX]
+    add_springs(q, v, par, want_damping, Q, Dmp)
     # chambers along their chords: d D_k / d q on the segment's 3 angles and 2 stretches
     cols = np.empty(5, dtype=np.int64)
     sx = np.empty(5)

@@ -234,6 +234,29 @@ def chords(q: np.ndarray, par: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, n
 
 
 @njit(cache=True)
+def add_springs(q: np.ndarray, v: np.ndarray, par: np.ndarray, want_damping: bool,
+                Q: np.ndarray, Dmp: np.ndarray) -> None:
+    """Add the joint springs and dampers, -J_w^T (k_w phi + zeta_w phi_dot), and the axial
+    ones, -k_axial e - zeta_axial e_dot, to Q (and their slope in q_dot to Dmp)."""
+    segs, n, nq = _sizes(par)
+    kw, zw = C_K + 2 * segs, C_K + 2 * segs + n - 1
+    for j in range(n - 1):
+        zeta = par[zw + j]
+        fw = par[kw + j] * (q[3 + j] - q[2 + j]) + zeta * (v[3 + j] - v[2 + j])
+        Q[2 + j] += fw
+        Q[3 + j] -= fw
+        if want_damping:
+            Dmp[2 + j, 2 + j] -= zeta
+            Dmp[3 + j, 3 + j] -= zeta
+            Dmp[2 + j, 3 + j] += zeta
+            Dmp[3 + j, 2 + j] += zeta
+    for col in range(2 + n, nq):
+        Q[col] -= par[K_AX] * q[col] + par[ZETA_AX] * v[col]
+        if want_damping:
+            Dmp[col, col] -= par[ZETA_AX]
+
+
+@njit(cache=True)
 def generalized_forces(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.ndarray,
                        H: np.ndarray, friction_on: bool,
                        want_damping: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -288,21 +311,7 @@ def generalized_forces(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.
         for a_ in range(count):
             col = cols[a_]
             Q[col] += H[i, 0, col] * fx + H[i, 1, col] * fy
-    kw, zw = C_K + 2 * segs, C_K + 2 * segs + n - 1
-    for j in range(n - 1):
-        zeta = par[zw + j]
-        fw = par[kw + j] * (q[3 + j] - q[2 + j]) + zeta * (v[3 + j] - v[2 + j])
-        Q[2 + j] += fw
-        Q[3 + j] -= fw
-        if want_damping:
-            Dmp[2 + j, 2 + j] -= zeta
-            Dmp[3 + j, 3 + j] -= zeta
-            Dmp[2 + j, 3 + j] += zeta
-            Dmp[3 + j, 2 + j] += zeta
-    for col in range(2 + n, nq):
-        Q[col] -= par[K_AX] * q[col] + par[ZETA_AX] * v[col]
-        if want_damping:
-            Dmp[col, col] -= par[ZETA_AX]
+    add_springs(q, v, par, want_damping, Q, Dmp)
     D, S = chords(q, par, H)
     gvec = np.empty(5)
     for k in range(2 * segs):
