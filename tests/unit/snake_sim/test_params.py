@@ -4,7 +4,14 @@ from pathlib import Path
 
 import pytest
 
-from snake_sim.params import ParameterError, RobotParams, load_params, params_from_mapping
+from snake_sim.params import (
+    DEFAULT_RANGES,
+    ParameterError,
+    RobotParams,
+    load_params,
+    params_from_mapping,
+    write_params,
+)
 
 CONFIG = Path(__file__).resolve().parents[3] / "config" / "robot.yaml"
 
@@ -43,3 +50,36 @@ def test_bad_file_names_the_file(tmp_path):
 def test_reverse_friction_swaps_the_tangential_coefficients():
     p = RobotParams().with_reversed_friction()
     assert (p.mu_tf, p.mu_tb) == (0.5, 0.3)
+
+
+def test_the_axial_file_is_the_robot_file_with_model_axial():
+    axial = load_params(Path(__file__).parents[3] / "config" / "robot_axial.yaml")
+    assert axial == RobotParams(model="axial")
+    assert RobotParams().model == "prb" and RobotParams().segments == 3
+
+
+@pytest.mark.parametrize(("values", "expected"), [
+    ({"model": "rigid"}, ["model = 'rigid'", "prb, axial"]),
+    ({"segments": 1}, ["segments = 1", "prb model", "model: axial"]),
+    ({"model": "axial", "segments": 12}, ["segments = 12", "[1, 9]"]),
+    ({"model": "axial", "segments": 1.5}, ["segments = 1.5", "an integer"]),
+    ({"model": "axial", "k_axial": 0.0}, ["k_axial = 0.0", "> 0 N/m"]),
+    ({"model": "axial", "segments": 2, "c_k": [0.1] * 6}, ["c_k", "4 numbers", "segments = 2"]),
+])
+def test_axial_values_are_refused_naming_key_value_and_range(values, expected):
+    with pytest.raises(ParameterError) as err:
+        params_from_mapping(values)
+    assert "\n" not in str(err.value)
+    for text in expected:
+        assert text in str(err.value)
+
+
+def test_a_chain_of_other_length_takes_the_robots_pattern(tmp_path):
+    one = params_from_mapping({"model": "axial", "segments": 1})
+    assert (one.c_k, one.k_w, one.zeta_w) == ((0.1, 0.1), (0.6, 0.8), (0.2, 0.2))
+    four = RobotParams().with_segments(4)
+    assert four.k_w == (0.6, 0.8, 0.0) * 3 + (0.6, 0.8)
+    assert four.zeta_w[8] == 1000.0 and len(four.c_k) == 8
+    assert one.with_segments(3) == RobotParams(model="axial")
+    write_params(four, DEFAULT_RANGES, tmp_path / "four.yaml")
+    assert load_params(tmp_path / "four.yaml") == four
