@@ -6,7 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from snake_msgs_py.waveform import actuator_phases, edge_times, valve_pattern
+from snake_msgs_py.waveform import (
+    actuator_phases,
+    edge_times,
+    segment_lag_fractions,
+    valve_pattern,
+)
 
 T, P = 2.0, 33.0
 
@@ -67,3 +72,14 @@ def test_edges_are_where_the_pattern_changes():
 def test_bad_direction_or_mode_is_refused(bad):
     with pytest.raises(ValueError, match="allowed"):
         valve_pattern(0.0, T, P, **bad)
+
+
+def test_a_chain_of_other_length_keeps_the_head_leading():
+    """The simulator's chains of 1..N segments: each segment lags the one ahead by the shift;
+    one segment in peristalsis fills both chambers for the first half period, vents for the
+    second (the paper's section 3.2 pulses)."""
+    assert list(segment_lag_fractions(25.0, segments=4)) == [0.75, 0.5, 0.25, 0.0]
+    assert list(segment_lag_fractions(25.0, "reverse", segments=4)) == [0.0, 0.25, 0.5, 0.75]
+    assert valve_pattern(0.5, 4.0, 33.0, mode="peristaltic", segments=1) == (1, 1)
+    assert valve_pattern(2.5, 4.0, 33.0, mode="peristaltic", segments=1) == (0, 0)
+    assert list(edge_times(0.0, 8.0, 4.0, 33.0, segments=1)) == [2.0, 4.0, 6.0, 8.0]
