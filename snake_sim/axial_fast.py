@@ -22,10 +22,11 @@ from snake_sim.axial_model import (
     C_K,
     SEGMENTS,
     add_springs,
+    friction_at,
     half_lengths,
     stretch_column,
 )
-from snake_sim.model import ETA_N, ETA_T, J_B, M_B, MU_N, MU_TB, MU_TF, V_S, A, B, C, G
+from snake_sim.model import J_B, M_B, A, B, C
 
 
 @njit(cache=True)
@@ -59,7 +60,7 @@ def mass_and_forces(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.nda
     segs = int(par[SEGMENTS])
     n = 3 * segs
     nq = q.shape[0]
-    m_b, g, a, b, c = par[M_B], par[G], par[A], par[B], par[C]
+    m_b, a, b, c = par[M_B], par[A], par[B], par[C]
     cs, sn = np.cos(q[2:2 + n]), np.sin(q[2:2 + n])
     rear, front = half_lengths(q, par)
     start, u, w = _columns(q, n, nq, cs, sn, rear, front)
@@ -90,28 +91,13 @@ def mass_and_forces(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.nda
     # forces at the centroids, and the friction's slope G_i (2 x 2 per link)
     f = np.empty((n, 2))
     Gl = np.zeros((n, 3))  # gxx, gxy, gyy
-    mu_sum = 0.5 * (par[MU_TF] + par[MU_TB])
-    mu_dif = 0.5 * (par[MU_TF] - par[MU_TB])
-    vs = par[V_S]
     for i in range(n):
         fx, fy = -m_b * la[i, 0], -m_b * la[i, 1]
         if friction_on:
-            tx, ty = cs[i], sn[i]
-            vt = tx * lv[i, 0] + ty * lv[i, 1]
-            vn = -ty * lv[i, 0] + tx * lv[i, 1]
-            st = math.tanh(vt / vs)
-            snn = math.tanh(vn / vs)
-            ft = -m_b * g * (mu_sum * st + mu_dif * st * st) - par[ETA_T] * vt
-            fn = -m_b * g * par[MU_N] * snn - par[ETA_N] * vn
-            fx += ft * tx - fn * ty
-            fy += ft * ty + fn * tx
-            if want_damping:
-                gt = m_b * g * (mu_sum + 2.0 * mu_dif * st) * (1.0 - st * st) / vs
-                gt = max(gt, 0.0) + par[ETA_T]
-                gn = m_b * g * par[MU_N] * (1.0 - snn * snn) / vs + par[ETA_N]
-                Gl[i, 0] = gt * tx * tx + gn * ty * ty
-                Gl[i, 1] = (gt - gn) * tx * ty
-                Gl[i, 2] = gt * ty * ty + gn * tx * tx
+            ffx, ffy, Gl[i, 0], Gl[i, 1], Gl[i, 2] = friction_at(cs[i], sn[i], lv[i, 0],
+                                                                 lv[i, 1], par)
+            fx += ffx
+            fy += ffy
         f[i, 0], f[i, 1] = fx, fy
     # suffix sums over the links after k: forces, link counts, friction slopes
     f_after = np.zeros((n, 2))

@@ -234,6 +234,28 @@ def chords(q: np.ndarray, par: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, n
 
 
 @njit(cache=True)
+def friction_at(tx: float, ty: float, vx: float, vy: float,
+                par: np.ndarray) -> tuple[float, float, float, float, float]:
+    """Ground friction on a link of tangent (tx, ty) whose centroid moves at (vx, vy): the
+    force (fx, fy) of docs/model.md and its slope in the velocity, G = gt t t^T + gn n n^T, as
+    (gxx, gxy, gyy)."""
+    m, g, vs = par[M_B], par[G], par[V_S]
+    mu_sum = 0.5 * (par[MU_TF] + par[MU_TB])
+    mu_dif = 0.5 * (par[MU_TF] - par[MU_TB])
+    vt = tx * vx + ty * vy
+    vn = -ty * vx + tx * vy
+    st = math.tanh(vt / vs)
+    sn = math.tanh(vn / vs)
+    ft = -m * g * (mu_sum * st + mu_dif * st * st) - par[ETA_T] * vt
+    fn = -m * g * par[MU_N] * sn - par[ETA_N] * vn
+    gt = m * g * (mu_sum + 2.0 * mu_dif * st) * (1.0 - st * st) / vs
+    gt = max(gt, 0.0) + par[ETA_T]
+    gn = m * g * par[MU_N] * (1.0 - sn * sn) / vs + par[ETA_N]
+    return (ft * tx - fn * ty, ft * ty + fn * tx, gt * tx * tx + gn * ty * ty,
+            (gt - gn) * tx * ty, gt * ty * ty + gn * tx * tx)
+
+
+@njit(cache=True)
 def add_springs(q: np.ndarray, v: np.ndarray, par: np.ndarray, want_damping: bool,
                 Q: np.ndarray, Dmp: np.ndarray) -> None:
     """Add the joint springs and dampers, -J_w^T (k_w phi + zeta_w phi_dot), and the axial
@@ -268,13 +290,10 @@ def generalized_forces(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.
     implicitly besides Dmp.
     """
     segs, n, nq = _sizes(par)
-    m, g = par[M_B], par[G]
+    m = par[M_B]
     Q = np.zeros(nq)
     Dmp = np.zeros((nq, nq))
     acc = velocity_product_accelerations(q, v, par)
-    mu_sum = 0.5 * (par[MU_TF] + par[MU_TB])
-    mu_dif = 0.5 * (par[MU_TF] - par[MU_TB])
-    vs = par[V_S]
     cols = np.empty(nq, dtype=np.int64)
     for i in range(n):
         count = link_columns(i, n, cols)
@@ -285,22 +304,11 @@ def generalized_forces(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.
                 col = cols[a_]
                 vx += H[i, 0, col] * v[col]
                 vy += H[i, 1, col] * v[col]
-            tx, ty = math.cos(q[2 + i]), math.sin(q[2 + i])
-            vt = tx * vx + ty * vy
-            vn = -ty * vx + tx * vy
-            st = math.tanh(vt / vs)
-            sn = math.tanh(vn / vs)
-            ft = -m * g * (mu_sum * st + mu_dif * st * st) - par[ETA_T] * vt
-            fn = -m * g * par[MU_N] * sn - par[ETA_N] * vn
-            fx += ft * tx - fn * ty
-            fy += ft * ty + fn * tx
+            ffx, ffy, gxx, gxy, gyy = friction_at(math.cos(q[2 + i]), math.sin(q[2 + i]), vx, vy,
+                                                  par)
+            fx += ffx
+            fy += ffy
             if want_damping:
-                gt = m * g * (mu_sum + 2.0 * mu_dif * st) * (1.0 - st * st) / vs
-                gt = max(gt, 0.0) + par[ETA_T]
-                gn = m * g * par[MU_N] * (1.0 - sn * sn) / vs + par[ETA_N]
-                gxx = gt * tx * tx + gn * ty * ty
-                gxy = (gt - gn) * tx * ty
-                gyy = gt * ty * ty + gn * tx * tx
                 for a_ in range(count):
                     r = cols[a_]
                     b0 = gxx * H[i, 0, r] + gxy * H[i, 1, r]
