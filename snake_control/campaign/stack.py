@@ -61,7 +61,7 @@ def node_args(config: CampaignConfig, hardware: bool) -> tuple[list[str], list[s
             "-p", f"shift_percent:={c.shift_percent}",
             "-p", f"max_pressure:={c.max_pressure!r}",
             "-p", f"pressure:={c.pressures_MPa[0]!r}",
-            "-p", f"direction:={c.directions[0]}"]
+            "-p", f"direction:={c.directions[0]}", "-p", f"mode:={c.mode}"]
     return actuator, gait
 
 
