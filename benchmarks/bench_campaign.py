@@ -36,7 +36,7 @@ TARGET_ERROR = 0.01
 
 def main(argv: list[str] | None = None) -> int:
     from snake_control.campaign.config import load_config
-    from snake_control.campaign.results import OFFLINE_DIRECTION
+    from snake_msgs_py.summary import SIMULATOR_DIRECTION
     from snake_sim.params import RobotParams
     from snake_sim.simulate import run_valves
 
@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         key = (r["direction"], r["pressure_MPa"])
         if key not in offline:
-            offline[key] = run_valves(float(key[1]), duration, OFFLINE_DIRECTION[key[0]],
+            offline[key] = run_valves(float(key[1]), duration, SIMULATOR_DIRECTION[key[0]],
                                       params).speed_m_s
         if not r["speed_m_s"]:
             print(f"{r['direction']} {key[1]} MPa trial {r['trial']}: no speed ({r['status']})")

@@ -6,11 +6,15 @@ size, and the wall time of a fit; prints figures (the simulator-studies issue's 
    single-threaded workers: runs per second each, the cluster's overhead, and whether the two
    gave the same numbers. Compilation and start-up are outside the timed part, and the two
    executors run alternating blocks of the runs, so that both see the same load from others.
-2. `fit` of k_A and mu_tb to 12 conditions x 60 s (forward and reverse signals at 0.40-0.65 MPa,
-   speeds simulated with k_A = 50 N/MPa, mu_tb = 0.45), from Table 1, on the local processes.
+2. `fit` of mu_n, mu_tf, k_w_scale and k_A (issue 17's calibration) to 12 conditions x 60 s
+   (forward and reverse at 0.40-0.65 MPa), from Table 1, on the local processes. The speeds are
+   made by the model at parameters in the region where the robot's reverse goes tail first
+   (mu_n 0.95, mu_tf 0.46, k_w x 1.8, k_A 46 N/MPa), three trials each with Gaussian noise of
+   0.5 mm/s (seeded); prints the wall time, the runs, the values against the truth, the
+   correlated pairs and each condition's residual in stds.
 
 Run from the repository root: python -m benchmarks.bench_studies [--runs 1000] [--jobs 2]
-[--skip-dask] [--skip-fit]
+[--skip-dask] [--skip-throughput] [--skip-fit]; the fit alone: --skip-throughput.
 """
 
 from __future__ import annotations
@@ -25,7 +29,6 @@ from pathlib import Path
 import numpy as np
 
 from snake_sim.executor import DaskExecutor, Executor, LocalExecutor
-from snake_sim.fit import Condition, fit
 from snake_sim.params import DEFAULT_RANGES, RobotParams
 from snake_sim.runs import RunSpec, run_speed, warm_up
 
@@ -70,25 +73,44 @@ def bench_throughput(n: int, duration: float, jobs: int, dask: bool, blocks: int
               f"{speeds['dask'] == speeds['local']}")
 
 
+#: The model behind the fit's measurements (undisclosed to the fit, which starts at Table 1).
+FIT_TRUTH = {"mu_n": 0.95, "mu_tf": 0.46, "k_w_scale": 1.8, "k_A": 46.0}
+FIT_NOISE_M_S = 5e-4
+
+
 def bench_fit(jobs: int) -> None:
-    true = RobotParams(k_A=50.0, mu_tb=0.45)
-    cells = [(d, s, p) for d, s in (("forward", "forward"), ("reverse", "reverse-signals"))
-             for p in PRESSURES]
+    from snake_msgs_py.summary import SIMULATOR_DIRECTION
+    from snake_sim.fit_data import Condition
+    from snake_sim.fit_report import correlation_line
+    from snake_sim.fit_solver import fit
+    from snake_sim.params import with_study_values
+
+    true = with_study_values(RobotParams(), FIT_TRUTH)
+    cells = [(d, s, p) for d, s in SIMULATOR_DIRECTION.items() for p in PRESSURES]
+    rng = np.random.default_rng(17)
     with LocalExecutor(jobs) as local:
         t0 = time.perf_counter()
         measured = local.map(run_speed, [RunSpec("valves", p, s, 60.0, true) for _, s, p in cells])
         print(f"measurements: {len(cells)} runs x 60 s in {time.perf_counter() - t0:.1f} s")
-        conditions = [Condition(d, p, 3, v, 1e-3, 60.0)
-                      for (d, _, p), v in zip(cells, measured, strict=True)]
+        conditions = []
+        for (d, _, p), v in zip(cells, measured, strict=True):
+            trials = v + rng.normal(0.0, FIT_NOISE_M_S, 3)
+            conditions.append(Condition(d, p, 3, float(trials.mean()),
+                                        float(trials.std(ddof=1)), 60.0))
+        names = list(FIT_TRUTH)
+        load = os.getloadavg()[0]
         t0 = time.perf_counter()
-        result = fit(conditions, ["k_A", "mu_tb"], RobotParams(), dict(DEFAULT_RANGES), local,
+        result = fit(conditions, names, RobotParams(), dict(DEFAULT_RANGES), local,
                      progress=False)
         wall = time.perf_counter() - t0
-    print(f"fit k_A, mu_tb to {len(conditions)} conditions x 60 s on {jobs} processes: "
-          f"{wall:.1f} s wall, {result.runs} runs ({result.message})")
-    print(f"  k_A = {result.values['k_A']:.4f} ± {result.ci95['k_A']:.2g} (true 50), "
-          f"mu_tb = {result.values['mu_tb']:.5f} ± {result.ci95['mu_tb']:.2g} (true 0.45), "
-          f"RMS {result.rms_residual_m_s * 1e3:.4f} mm/s")
+    print(f"fit {', '.join(names)} to {len(conditions)} conditions x 60 s on {jobs} processes: "
+          f"{wall:.1f} s wall (LOADED: load average {load:.1f} -> {os.getloadavg()[0]:.1f} on "
+          f"{os.cpu_count()} cores), {result.runs} runs ({result.message})")
+    for n in names:
+        print(f"  {n} = {result.values[n]:.4g} ± {result.ci95[n]:.2g} (true {FIT_TRUTH[n]:g})")
+    worst = max(abs(r) / s for r, s in zip(result.residuals, result.sigma, strict=True))
+    print(f"  RMS {result.rms_residual_m_s * 1e3:.4f} mm/s; largest residual {worst:.2f} "
+          f"trial-stds; {correlation_line(result)}")
 
 
 def main() -> None:
@@ -97,6 +119,7 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=20.0)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--skip-dask", action="store_true")
+    parser.add_argument("--skip-throughput", action="store_true")
     parser.add_argument("--skip-fit", action="store_true")
     parser.add_argument("--blocks", type=int, default=10,
                         help="alternate the executors in this many blocks of runs (default 10)")
@@ -104,7 +127,8 @@ def main() -> None:
     print(f"{os.cpu_count()} cores; load average {' '.join(f'{x:.1f}' for x in os.getloadavg())}"
           " at the start (other work shares this machine)", flush=True)
     warm_up()
-    bench_throughput(args.runs, args.duration, args.jobs, not args.skip_dask, args.blocks)
+    if not args.skip_throughput:
+        bench_throughput(args.runs, args.duration, args.jobs, not args.skip_dask, args.blocks)
     if not args.skip_fit:
         bench_fit(args.jobs)
     print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} at the end")

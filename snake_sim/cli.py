@@ -97,9 +97,17 @@ def build_parser() -> argparse.ArgumentParser:
                     help="comma-separated parameters to fit, e.g. k_A,mu_tb")
     ft.add_argument("--out", type=Path, help="write the fitted, complete parameter file")
     ft.add_argument("--json", action="store_true", help="print a JSON result")
-    ft.add_argument("--plot", type=Path, help="write a PNG: measured, model before and after")
+    ft.add_argument("--plot", type=Path, help="write a PNG: measured, model before and after "
+                                              "(held-out conditions apart)")
     ft.add_argument("--max-evaluations", type=int, default=30,
-                    help="most evaluations of all conditions (default 30)")
+                    help="most evaluations of all conditions, per local fit (default 30)")
+    ft.add_argument("--starts", type=int, default=None, metavar="N",
+                    help="N further local fits from a Sobol design over the ranges; the "
+                         "report lists the distinct optima")
+    ft.add_argument("--seed", type=int, default=1, help="seed of the Sobol design (1)")
+    ft.add_argument("--holdout", default=None, metavar="PRESSURES",
+                    help="comma-separated pressures (MPa) to leave out of the fit and predict, "
+                         "e.g. 0.45,0.55,0.65")
     _add_executor_args(ft)
 
     se = sub.add_parser("sensitivity", parents=[common],
@@ -199,29 +207,66 @@ def _names(text: str) -> list[str]:
 
 
 def _fit(args: argparse.Namespace, params: RobotParams) -> int:
-    from snake_sim.fit import check_request, fit, fit_header, format_result, read_measurements
+    from snake_sim.fit_data import read_measurements
+    from snake_sim.fit_holdout import parse_pressures, predict, split
+    from snake_sim.fit_report import (
+        fit_header,
+        format_optima,
+        format_predictions,
+        format_result,
+    )
+    from snake_sim.fit_solver import check_request, fit
+    from snake_sim.fit_starts import (
+        best_of,
+        check_starts,
+        distinct_optima,
+        fit_starts,
+        sobol_starts,
+    )
     from snake_sim.params import write_params
 
     conditions = read_measurements(args.measured)
     ranges = load_ranges(args.params)
     names = _names(args.fit)
-    check_request(conditions, names, ranges, params)  # refuse before connecting or running
+    fitted, held = (split(conditions, parse_pressures(args.holdout), len(names))
+                    if args.holdout is not None else (conditions, []))
+    check_request(fitted, names, ranges, params)  # refuse before connecting or running
+    if args.starts is not None:
+        check_starts(args.starts)
     if args.max_evaluations < 1:
         raise ValueError(f"--max-evaluations = {args.max_evaluations}: allowed is a whole "
                          "number >= 1")
+    started = time.perf_counter()
     with make_executor(args.scheduler, args.jobs) as executor:
-        result = fit(conditions, names, params, ranges, executor, args.dt,
+        result = fit(fitted, names, params, ranges, executor, args.dt,
                      progress=not args.quiet, max_evaluations=args.max_evaluations)
+        optima = []
+        if args.starts:
+            others = fit_starts(fitted, names, params, ranges, executor,
+                                sobol_starts(names, ranges, args.starts, args.seed), args.dt,
+                                args.max_evaluations, progress=not args.quiet)
+            optima = distinct_optima(result, others)
+            result = best_of(result, others, time.perf_counter() - started)
+        predictions = predict(result, held, conditions, executor, args.dt) if held else []
     if args.out:
         write_params(result.params, load_ranges(args.params), args.out,
                      fit_header(result, args.measured, str(args.params or "Table 1")))
     if args.plot:
         from snake_sim.study_plots import plot_fit
-        plot_fit(result, args.plot)
+        plot_fit(result, args.plot, predictions)
     if args.json:
-        print(json.dumps(result.to_json(), indent=2))
+        print(json.dumps({**result.to_json(),
+                          "optima": [{"params": o.best.values, "chi2": o.best.chi2,
+                                      "rms_residual_m_s": o.best.rms_residual_m_s,
+                                      "found_by": o.found_by, "from_file": o.from_file}
+                                     for o in optima],
+                          "holdout": [p.to_json() for p in predictions]}, indent=2))
     else:
         print(format_result(result, _units()))
+        if args.starts:
+            print(format_optima(optima, args.starts))
+        if predictions:
+            print(format_predictions(predictions))
         for path in (args.out, args.plot):
             if path:
                 print(f"wrote {path}")
@@ -292,7 +337,7 @@ COMMANDS = {"run": _run, "sweep": _sweep, "fit": _fit, "sensitivity": _sensitivi
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from snake_sim.fit import FitError
+    from snake_sim.fit_data import FitError
     from snake_sim.sensitivity import SensitivityError
 
     parser = build_parser()

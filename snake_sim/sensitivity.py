@@ -7,9 +7,15 @@ Each sample is run at every condition (a drive level and a direction), all runs 
 the executor. Besides each condition's speed, derived outputs say what the paper's claims need:
 `rise D a-b` (speed at level b minus at level a, per direction D: each step up and, with three
 or more levels, lowest to highest) and `gap forward-D` (forward minus D at one level). For each
-output the result counts the samples in which it is positive (a rising speed, a forward robot
-ahead, a robot going head first), and how many samples have every rise and every gap positive:
-every direction rising with the level and forward ahead everywhere, the physical robot's trend.
+output the result counts the samples in which it is positive.
+
+The paper's trend (forward faster than reverse, both speeds rising with the drive) is counted
+per reverse direction in two readings, since speeds here are signed (positive head first):
+`tail-first` (the reverse travels tail first: speed < 0, |speed| rising, forward ahead of
+|speed|) and `head-first` (speed > 0 and rising, forward ahead of it); forward > 0 and rising
+in both. The reading in which a reverse direction travels the way its wave pushes it, against
+its scales, is the paper's: tail first for the robot's swapped signals (Fig. 12, as it ran),
+head first for the simulation's swapped friction (Fig. 4).
 """
 
 from __future__ import annotations
@@ -44,6 +50,12 @@ DEFAULT_VARY = {
 }
 
 
+#: A reverse direction's two readings, and the sign of its speed in each.
+READINGS: dict[str, int] = {"tail-first": -1, "head-first": 1}
+#: The reading in which each reverse direction travels with its wave, against its scales.
+WITH_THE_WAVE: dict[str, str] = {"reverse-signals": "tail-first", "reverse-friction": "head-first"}
+
+
 class SensitivityError(ValueError):
     """A study that cannot be run as asked: one line says why."""
 
@@ -65,18 +77,66 @@ class SensitivityResult:
     def positive(self, output: str) -> int:
         return int(np.sum(self.values[:, self.outputs.index(output)] > 0))
 
-    def robot_trend(self, lead_at_most: float = math.inf) -> int:
-        """Samples with every rise and every gap positive (0 without rises or gaps), and each
-        gap at most `lead_at_most` times the other direction's speed there."""
-        cols = [k for k, o in enumerate(self.outputs) if o.startswith(("rise ", "gap "))]
-        if not cols:
-            return 0
-        ok = np.all(self.values[:, cols] > 0, axis=1)
-        for k, out in enumerate(self.outputs):
-            if out.startswith("gap forward-"):
-                other = self.values[:, self.outputs.index(out[len("gap forward-"):])]
-                ok &= self.values[:, k] <= lead_at_most * np.abs(other)
-        return int(np.sum(ok))
+    @property
+    def reverse_directions(self) -> list[str]:
+        """The conditions' directions other than forward, in their order."""
+        return [d for d in dict.fromkeys(d for d, _ in self.conditions) if d != "forward"]
+
+    def trend(self, reverse: str, reading: str, lead_at_most: float = math.inf) -> int:
+        """How many samples have the paper's trend, `reverse` read as `reading`."""
+        return int(np.sum(self.trend_mask(reverse, reading, lead_at_most)))
+
+    def trend_mask(self, reverse: str, reading: str,
+                   lead_at_most: float = math.inf) -> np.ndarray:
+        """Which samples have the paper's trend, `reverse` read as `reading` (READINGS).
+
+        Forward > 0 at every level and rising at each step up; s * reverse > 0 (s the reading's
+        sign) and rising at each step; forward - s * reverse > 0 at every level both have, and
+        at most `lead_at_most` times s * reverse. 0 without forward or `reverse` conditions.
+        """
+        sign = READINGS[reading]
+        speeds = self.values[:, :len(self.conditions)]  # the outputs begin with the speeds
+
+        def along(direction: str, s: int) -> tuple[list[float], np.ndarray]:
+            levels = sorted(lv for d, lv in self.conditions if d == direction)
+            cols = [self.conditions.index((direction, lv)) for lv in levels]
+            return levels, s * speeds[:, cols]
+
+        f_levels, forward = along("forward", 1)
+        r_levels, back = along(reverse, sign)
+        if not f_levels or not r_levels:
+            return np.zeros(len(self.samples), dtype=bool)
+        ok = np.all(forward > 0, axis=1) & np.all(back > 0, axis=1)
+        ok &= np.all(np.diff(forward, axis=1) > 0, axis=1) & np.all(np.diff(back, axis=1) > 0,
+                                                                    axis=1)
+        for k, lv in enumerate(r_levels):
+            if lv in f_levels:
+                gap = forward[:, f_levels.index(lv)] - back[:, k]
+                ok &= (gap > 0) & (gap <= lead_at_most * back[:, k])
+        return np.asarray(ok)
+
+    def both_with_the_wave(self) -> np.ndarray:
+        """Samples with the trend of every reverse direction read with its wave (WITH_THE_WAVE):
+        with both reverse-friction and reverse-signals run, the paper's Fig. 4 and Fig. 12 at
+        once. All False with fewer than two such directions."""
+        known = [d for d in self.reverse_directions if d in WITH_THE_WAVE]
+        if len(known) < 2:
+            return np.zeros(len(self.samples), dtype=bool)
+        return np.asarray(np.logical_and.reduce([self.trend_mask(d, WITH_THE_WAVE[d])
+                                                for d in known]))
+
+    def region(self, mask: np.ndarray) -> dict[str, tuple[float, float]]:
+        """Each variable's lowest and highest value among the samples in `mask`."""
+        if not mask.any():
+            return {}
+        chosen = self.samples[mask]
+        return {n: (float(chosen[:, j].min()), float(chosen[:, j].max()))
+                for j, n in enumerate(self.names)}
+
+    def trends(self, lead_at_most: float = math.inf) -> dict[str, dict[str, int]]:
+        """trend() for every reverse direction and both readings."""
+        return {d: {r: self.trend(d, r, lead_at_most) for r in READINGS}
+                for d in self.reverse_directions}
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -88,8 +148,11 @@ class SensitivityResult:
             "samples": len(self.samples), "runs": self.runs, "wall_s": self.wall_s,
             "indices": self.indices,
             "positive": {o: self.positive(o) for o in self.outputs},
-            "robot_trend": self.robot_trend(),
-            "robot_trend_lead_at_most_half": self.robot_trend(0.5),
+            "trend": self.trends(),
+            "trend_lead_at_most_half": self.trends(0.5),
+            "with_the_wave": {d: WITH_THE_WAVE[d] for d in self.reverse_directions
+                              if d in WITH_THE_WAVE},
+            "trend_both_with_the_wave": int(np.sum(self.both_with_the_wave())),
         }
 
 
@@ -215,11 +278,38 @@ def format_table(result: SensitivityResult) -> str:
             else:
                 lines.append(f"  {name:<14} {s['S1']:9.3f} {s['S1_conf']:7.3f} {s['ST']:9.3f} "
                              f"{s['ST_conf']:7.3f}")
-    lines.append(f"every rise and every gap positive (each direction rising with the level, "
-                 f"forward ahead at each): {result.robot_trend()} of {len(result.samples)} "
-                 f"samples; with forward ahead by at most half the other direction's speed: "
-                 f"{result.robot_trend(0.5)}")
+    lines += trend_lines(result)
     return "\n".join(lines)
+
+
+def trend_lines(result: SensitivityResult) -> list[str]:
+    """The trend counts, one line per reverse direction and reading, and where the samples are."""
+    n = len(result.samples)
+    lines = []
+    for d in result.reverse_directions:
+        for reading, sign in READINGS.items():
+            shown = f"|{d}|" if sign < 0 else d
+            paper = "  <- with its wave, as the paper's" if WITH_THE_WAVE.get(d) == reading \
+                else ""
+            lines.append(f"trend with {d} read {reading} (forward > 0 and rising; {d} "
+                         f"{'< 0' if sign < 0 else '> 0'}, {shown} rising; forward ahead of "
+                         f"{shown}): {result.trend(d, reading)} of {n} samples; forward ahead "
+                         f"by at most half of {shown}: {result.trend(d, reading, 0.5)}{paper}")
+            lines += _region_line(result, result.trend_mask(d, reading))
+    both = result.both_with_the_wave()
+    if len([d for d in result.reverse_directions if d in WITH_THE_WAVE]) > 1:
+        lines.append(f"trend of every reverse direction read with its wave at once: "
+                     f"{int(np.sum(both))} of {n} samples")
+        lines += _region_line(result, both)
+    return lines
+
+
+def _region_line(result: SensitivityResult, mask: np.ndarray) -> list[str]:
+    region = result.region(mask)
+    if not region:
+        return []
+    return ["  those samples span: " + ", ".join(f"{name} {lo:.3g}-{hi:.3g}"
+                                                  for name, (lo, hi) in region.items())]
 
 
 def write_samples_csv(result: SensitivityResult, path: str | Path) -> None:

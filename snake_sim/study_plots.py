@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
@@ -11,28 +12,47 @@ matplotlib.use("Agg")  # files only; no display is needed or assumed
 import matplotlib.pyplot as plt
 import numpy as np
 
-from snake_sim.fit import FitResult
+from snake_sim.fit_holdout import Prediction
+from snake_sim.fit_solver import FitResult
 from snake_sim.sensitivity import SensitivityResult
 
 
-def plot_fit(result: FitResult, path: str | Path) -> None:
-    """Measured speeds (± std) against pressure per direction, with the model before and after."""
+def plot_fit(result: FitResult, path: str | Path,
+             predictions: Sequence[Prediction] = ()) -> None:
+    """Measured speeds (± std) against pressure per direction, with the model before and after.
+
+    Held-out conditions (`--holdout`) are drawn apart: open squares for their measurements and
+    crosses for the fitted model's predictions; the fitted line runs through both.
+    """
     fig, ax = plt.subplots(figsize=(6.8, 4.4))
-    directions = list(dict.fromkeys(c.direction for c in result.conditions))
+    directions = list(dict.fromkeys([*(c.direction for c in result.conditions),
+                                     *(p.condition.direction for p in predictions)]))
     for k, d in enumerate(directions):
         colour = f"C{k}"
         rows = sorted((c.pressure_MPa, c.mean_speed_m_s, s if c.n > 1 else math.nan, b, a)
                       for c, s, b, a in zip(result.conditions, result.sigma,
                                             result.model_before, result.model_after,
                                             strict=True) if c.direction == d)
-        P, mean, std, before, after = (np.array(col) for col in zip(*rows, strict=True))
-        ax.errorbar(P, mean * 100, yerr=np.nan_to_num(std) * 100, fmt="o", color=colour,
-                    capsize=3, label=f"{d}: measured")
-        ax.plot(P, before * 100, "--", color=colour, alpha=0.6, label=f"{d}: model before")
-        ax.plot(P, after * 100, "-", color=colour, label=f"{d}: model fitted")
+        if rows:
+            P, mean, std, before, _ = (np.array(col) for col in zip(*rows, strict=True))
+            ax.errorbar(P, mean * 100, yerr=np.nan_to_num(std) * 100, fmt="o", color=colour,
+                        capsize=3, label=f"{d}: measured, fitted")
+            ax.plot(P, before * 100, "--", color=colour, alpha=0.6, label=f"{d}: model before")
+        held = sorted((p.condition.pressure_MPa, p.condition.mean_speed_m_s,
+                       p.sigma_m_s if p.condition.n > 1 else math.nan, p.model_m_s)
+                      for p in predictions if p.condition.direction == d)
+        if held:
+            hP, hmean, hstd, hmodel = (np.array(col) for col in zip(*held, strict=True))
+            ax.errorbar(hP, hmean * 100, yerr=np.nan_to_num(hstd) * 100, fmt="s",
+                        mfc="none", color=colour, capsize=3, label=f"{d}: measured, held out")
+            ax.plot(hP, hmodel * 100, "x", color=colour, ms=8, mew=2,
+                    label=f"{d}: model's prediction")
+        line = sorted([(r[0], r[4]) for r in rows] + [(h[0], h[3]) for h in held])
+        ax.plot([x for x, _ in line], [y * 100 for _, y in line], "-", color=colour,
+                label=f"{d}: model fitted")
     ax.axhline(0.0, color="grey", lw=0.8)
     ax.set_xlabel("regulator pressure (MPa)")
-    ax.set_ylabel("undulation speed, head first (cm/s)")
+    ax.set_ylabel("undulation speed (cm/s; + head first, − tail first)")
     fitted = ", ".join(f"{n} = {result.values[n]:.3g}" for n in result.names)
     ax.set_title(f"fit: {fitted}; RMS {result.rms_residual_m_s * 1e3:.2f} mm/s", fontsize=9)
     ax.legend(fontsize=7)

@@ -16,10 +16,10 @@ from typing import Any
 import yaml
 
 from snake_control.gait.scheduler import PERIOD_RANGE_S
+from snake_msgs_py.summary import DIRECTIONS
 from snake_sim.metrics import WARMUP_PERIODS
 from snake_sim.simulate import SAMPLE_DT
 
-DIRECTIONS = ("forward", "reverse")
 #: The regulators' limit (MPa): max_pressure may not be set above it (the gait's rule).
 REGULATOR_LIMIT_MPA = 0.9
 #: The simulation node's allowed real_time_factor.

@@ -1,5 +1,7 @@
 """What a campaign writes: trials.csv (one row per trial) and summary.csv (one per condition).
 
+summary.csv's columns and direction names are snake_msgs_py.summary's, shared with its readers.
+
 No ROS import. trials.csv is rewritten whole (to a temporary file, then renamed) after every
 trial, in the protocol's order, so the trials done are on disk the moment they end and a crash
 never leaves half a file. A trial cut short by Ctrl-C is kept with `status` = incomplete;
@@ -18,17 +20,14 @@ from pathlib import Path
 import numpy as np
 
 from snake_control.campaign.config import CampaignConfig
+from snake_msgs_py.summary import SIMULATOR_DIRECTION, SUMMARY_COLUMNS
 
 TRIAL_COLUMNS = ("direction", "pressure_MPa", "trial", "duration_s", "speed_m_s", "distance_m",
                  "source", "bag", "status")
-SUMMARY_COLUMNS = ("direction", "pressure_MPa", "n", "mean_speed_m_s", "std_speed_m_s",
-                   "model_speed_m_s")
 #: Where the speed came from: the simulation's odometry, a pose tracker, the operator's distance.
 SOURCES = ("odom", "tracker", "operator")
 COMPLETE = "complete"
 INCOMPLETE = "incomplete"
-#: The offline model's direction for each gait direction: reverse swaps the signals.
-OFFLINE_DIRECTION = {"forward": "forward", "reverse": "reverse-signals"}
 
 
 @dataclass(frozen=True, order=True)
@@ -180,7 +179,7 @@ def model_speed(config: CampaignConfig, direction: str, pressure_mpa: float) -> 
 
     params = load_params(config.robot_params or None).replace(
         period=config.period, shift_percent=float(config.shift_percent))
-    result = run_valves(pressure_mpa, config.duration_s, OFFLINE_DIRECTION[direction], params)
+    result = run_valves(pressure_mpa, config.duration_s, SIMULATOR_DIRECTION[direction], params)
     return result.speed_m_s
 
 

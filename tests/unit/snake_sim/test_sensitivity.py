@@ -17,6 +17,7 @@ from snake_sim.sensitivity import (
     build_problem,
     output_names,
     run_study,
+    trend_lines,
 )
 from tests.support.snake_sim_cli import run
 
@@ -97,17 +98,49 @@ def test_bad_command_lines_give_one_line(tmp_path):
         assert len(lines) == 1 and word in lines[0], (args, out.stderr)
 
 
-def test_the_robot_trend_needs_every_rise_and_a_modest_lead():
+def test_the_trend_is_counted_in_both_readings_of_the_reverse():
+    """Tail first: reverse < 0 with |reverse| rising below forward; head first: reverse > 0."""
     conditions = [("forward", 0.4), ("forward", 0.65), ("reverse-signals", 0.4),
                   ("reverse-signals", 0.65)]
     outs = output_names(conditions, "MPa")
-    speeds = np.array([[0.010, 0.014, 0.009, 0.012],    # both rise, forward slightly ahead
-                       [0.010, 0.014, 0.003, 0.004],    # both rise, forward far ahead
-                       [0.010, 0.014, 0.012, 0.011],    # reverse falls, behind forward
-                       [0.010, 0.009, 0.005, 0.006]])   # forward falls
+    speeds = np.array([[0.010, 0.014, -0.009, -0.012],   # tail first, forward slightly ahead
+                       [0.010, 0.014, 0.009, 0.012],     # head first, forward slightly ahead
+                       [0.010, 0.014, -0.003, -0.004],   # tail first, forward far ahead
+                       [0.010, 0.014, -0.012, -0.011],   # tail first, |reverse| falls
+                       [0.010, 0.009, -0.005, -0.006],   # forward falls
+                       [-0.002, 0.004, -0.001, -0.002],  # forward tail first at 0.4 MPa
+                       [0.010, 0.014, 0.011, 0.012]])    # head first, reverse ahead at 0.4
     values = np.column_stack([speeds[:, how[1]] if how[0] == "speed"
                               else speeds[:, how[1]] - speeds[:, how[2]] for _, how in outs])
     result = SensitivityResult("morris", "valves", ["k_A", "mu_n"], {}, conditions,
-                               [n for n, _ in outs], np.zeros((4, 2)), values, {}, 16, 0.0)
-    assert result.robot_trend() == 2
-    assert result.robot_trend(0.5) == 1
+                               [n for n, _ in outs], np.arange(14.0).reshape(7, 2), values, {},
+                               28, 0.0)
+    assert result.trends() == {"reverse-signals": {"tail-first": 2, "head-first": 1}}
+    assert result.trends(0.5) == {"reverse-signals": {"tail-first": 1, "head-first": 1}}
+    assert result.to_json()["with_the_wave"] == {"reverse-signals": "tail-first"}
+    lines = trend_lines(result)
+    assert len(lines) == 4  # each reading, and the span of its samples
+    assert "read tail-first" in lines[0] and "2 of 7 samples" in lines[0]
+    assert lines[1] == "  those samples span: k_A 0-4, mu_n 1-5"  # rows 1 and 3
+    assert "with its wave" in lines[0] and "with its wave" not in lines[2]
+    assert "read head-first" in lines[2] and lines[3] == "  those samples span: k_A 2-2, mu_n 3-3"
+    assert result.to_json()["trend_both_with_the_wave"] == 0  # one reverse direction only
+
+
+def test_both_claims_at_once_need_each_reverse_with_its_wave():
+    """Fig. 4 (reverse-friction head first) and Fig. 12 (reverse-signals tail first) together."""
+    conditions = [("forward", 20.0), ("forward", 40.0), ("reverse-friction", 20.0),
+                  ("reverse-friction", 40.0), ("reverse-signals", 20.0),
+                  ("reverse-signals", 40.0)]
+    outs = output_names(conditions, "N")
+    speeds = np.array([[0.010, 0.014, 0.004, 0.006, -0.008, -0.012],  # both claims
+                       [0.010, 0.014, -0.004, -0.006, -0.008, -0.012],  # Fig. 12 only
+                       [0.010, 0.014, 0.004, 0.006, 0.008, 0.012]])  # Fig. 4 only
+    values = np.column_stack([speeds[:, how[1]] if how[0] == "speed"
+                              else speeds[:, how[1]] - speeds[:, how[2]] for _, how in outs])
+    result = SensitivityResult("morris", "tanh", ["mu_n", "k_w_scale"], {}, conditions,
+                               [n for n, _ in outs], np.array([[1.0, 2.0], [0.5, 1.0],
+                                                               [0.8, 3.0]]), values, {}, 18, 0.0)
+    assert list(result.both_with_the_wave()) == [True, False, False]
+    assert result.trends()["reverse-friction"] == {"tail-first": 1, "head-first": 2}
+    assert trend_lines(result)[-1] == "  those samples span: mu_n 1-1, k_w_scale 2-2"

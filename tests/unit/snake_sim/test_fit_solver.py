@@ -1,0 +1,103 @@
+"""The local fit: parameters behind simulated speeds come back, with intervals that cover them
+and correlations that name the pair the speeds cannot tell apart; bad requests are refused."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from snake_msgs_py.summary import REQUIRED_COLUMNS, SIMULATOR_DIRECTION
+from snake_sim.executor import LocalExecutor
+from snake_sim.fit_solver import correlation, fit
+from snake_sim.params import DEFAULT_RANGES, RobotParams, load_params, load_ranges
+from snake_sim.runs import RunSpec, run_speed
+from tests.support.snake_sim_cli import run
+from tests.support.summary_csv import write_summary
+from tests.support.synthetic_speeds import TAIL_FIRST, TRUE, noisy_conditions
+
+
+def test_fit_recovers_the_parameters_that_made_the_speeds(tmp_path):
+    """Speeds simulated with k_A = 48 and mu_tb = 0.44 are fitted from Table 1 (40, 0.5)."""
+    true = RobotParams(k_A=48.0, mu_tb=0.44)
+    rows: list[list[object]] = []
+    for measured, simulated in SIMULATOR_DIRECTION.items():
+        for pressure in (0.40, 0.65):
+            speed = run_speed(RunSpec("valves", pressure, simulated, 20.0, true))
+            rows.append([measured, pressure, 3, repr(speed), 5e-4, 20, "ignored"])
+    summary = write_summary(tmp_path / "summary.csv", rows,
+                            [*REQUIRED_COLUMNS, "duration_s", "model_speed_m_s"])
+    out = run("fit", str(summary), "--fit", "k_A,mu_tb", "--out", "fitted.yaml", "--plot",
+              "fit.png", "--json", "--jobs", "2", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert result["params"]["k_A"] == pytest.approx(48.0, rel=5e-3)
+    assert result["params"]["mu_tb"] == pytest.approx(0.44, rel=5e-3)
+    assert result["rms_residual_before_m_s"] > 1e-3
+    assert result["rms_residual_m_s"] < 2e-5
+    assert [c["residual_m_s"] for c in result["conditions"]] == pytest.approx([0] * 4, abs=5e-5)
+    matrix = np.array(result["correlation"]["matrix"])
+    assert result["correlation"]["names"] == ["k_A", "mu_tb"]
+    assert np.diag(matrix) == pytest.approx([1.0, 1.0])
+    assert matrix == pytest.approx(matrix.T)
+    assert result["optima"] == [] and result["holdout"] == []
+    # the fit reports each iterate on stderr; the progress line itself depends on wall time
+    # (at most once a second) and is tested in test_executor
+    assert "RMS" in out.stderr
+    # the written file is complete: it loads as parameters (as --params and robot_params do)
+    fitted = load_params(tmp_path / "fitted.yaml")
+    assert fitted == RobotParams(k_A=result["params"]["k_A"], mu_tb=result["params"]["mu_tb"])
+    assert load_ranges(tmp_path / "fitted.yaml") == load_ranges(None)
+    assert (tmp_path / "fit.png").stat().st_size > 10_000  # a drawn figure, not an empty one
+    again = run("run", "--drive", "valves", "--pressure", "0.65", "--duration", "20",
+                "--params", "fitted.yaml", "--json", cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert json.loads(again.stdout)["speed_m_s"] == pytest.approx(
+        float(str(rows[1][3])), abs=5e-5)
+
+
+def test_the_interval_covers_the_truth_and_k_A_and_k_w_are_named_correlated():
+    """Noisy speeds from k_A 55, k_w x 1.7, fitted from 40 and x 1: the speeds see the bending
+    k_A * P achieves against the joint springs, so the two move together."""
+    conditions = noisy_conditions((0.40, 0.50, 0.65))
+    with LocalExecutor(2) as executor:
+        result = fit(conditions, ["k_A", "k_w_scale"], TAIL_FIRST, dict(DEFAULT_RANGES),
+                     executor, progress=False)
+    for name, value in TRUE.items():
+        assert abs(result.values[name] - value) <= result.ci95[name], (
+            name, result.values, result.ci95, result.correlation)
+        assert result.ci95[name] < 0.5 * value  # an interval that says something
+    r = result.correlation[0, 1]
+    assert r > 0.9, result.correlation
+    [(a, b, named)] = result.correlated_pairs()
+    assert (a, b) == ("k_A", "k_w_scale") and named == pytest.approx(r)
+
+
+def test_correlation_of_a_covariance_and_of_a_variable_without_variance():
+    cov = np.array([[4.0, 1.8, 0.0], [1.8, 1.0, 0.0], [0.0, 0.0, 9.0]])
+    assert correlation(cov) == pytest.approx(np.array([[1, 0.9, 0], [0.9, 1, 0], [0, 0, 1]]))
+    singular = correlation(np.full((2, 2), math.inf))
+    assert np.isnan(singular).all()
+
+
+def good_rows() -> list[list[object]]:
+    return [["forward", 0.40, 3, 0.01, 0.001], ["reverse", 0.40, 3, 0.008, 0.002]]
+
+
+@pytest.mark.parametrize(("args", "names"), [
+    (["--fit", "k_A,wheels"], ["--fit", "'wheels'", "k_A"]),
+    (["--fit", "k_w"], ["--fit", "'k_w'", "k_w_scale"]),
+    (["--fit", "k_A,mu_tb,mu_n"], ["2 condition(s)", "3 fitted parameter(s)"]),
+    (["--fit", "period"], ["'period'", "no physical range"]),
+    (["--fit", "k_A,k_A"], ["k_A named more than once"]),
+])
+def test_bad_fit_requests_are_refused_in_one_line(tmp_path, args, names):
+    summary = write_summary(tmp_path / "summary.csv", good_rows())
+    out = run("fit", str(summary), *args)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1, out.stderr
+    for name in names:
+        assert name in lines[0]
