@@ -16,3 +16,11 @@ def snake_sim_exe() -> str:
 def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
     return subprocess.run([snake_sim_exe(), *args], capture_output=True, text=True, cwd=cwd,
                           timeout=300)
+
+
+def refusal(out: subprocess.CompletedProcess[str]) -> str:
+    """The one line a refused command printed; fails unless it exited 2 with exactly one line."""
+    assert out.returncode == 2, (out.returncode, out.stderr)
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1, out.stderr
+    return lines[0]

@@ -8,7 +8,7 @@ import pytest
 
 from snake_msgs_py.summary import REQUIRED_COLUMNS
 from snake_sim.fit_data import Condition, FitError, read_measurements, sigmas
-from tests.support.snake_sim_cli import run
+from tests.support.snake_sim_cli import refusal, run
 from tests.support.summary_csv import write_summary
 
 COLUMNS = list(REQUIRED_COLUMNS)
@@ -28,11 +28,9 @@ COLUMNS = list(REQUIRED_COLUMNS)
 def test_bad_measurement_files_are_refused_in_one_line(tmp_path, columns, rows, names):
     summary = write_summary(tmp_path / "summary.csv", rows, columns)
     out = run("fit", str(summary), "--fit", "k_A")
-    assert out.returncode == 2
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1, out.stderr
+    line = refusal(out)
     for name in names:
-        assert name in lines[0]
+        assert name in line
 
 
 def test_a_missing_measurement_file_is_named(tmp_path):

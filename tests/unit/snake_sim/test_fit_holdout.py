@@ -9,7 +9,7 @@ import pytest
 from snake_msgs_py.summary import REQUIRED_COLUMNS
 from snake_sim.fit_data import Condition, FitError
 from snake_sim.fit_holdout import parse_pressures, split
-from tests.support.snake_sim_cli import run
+from tests.support.snake_sim_cli import refusal, run
 from tests.support.summary_csv import write_summary
 from tests.support.synthetic_speeds import TAIL_FIRST, noisy_conditions, summary_rows
 
@@ -77,8 +77,6 @@ def test_impossible_hold_outs_are_refused_in_one_line(tmp_path, holdout, fit, wo
     rows = [[d, p, 3, 0.01, 0.001] for d in ("forward", "reverse") for p in (0.40, 0.55)]
     summary = write_summary(tmp_path / "summary.csv", rows)
     out = run("fit", str(summary), "--fit", fit, "--holdout", holdout)
-    assert out.returncode == 2
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1, out.stderr
+    line = refusal(out)
     for word in words:
-        assert word in lines[0]
+        assert word in line

@@ -14,7 +14,7 @@ from snake_sim.executor import LocalExecutor
 from snake_sim.fit_solver import correlation, fit
 from snake_sim.params import DEFAULT_RANGES, RobotParams, load_params, load_ranges
 from snake_sim.runs import RunSpec, run_speed
-from tests.support.snake_sim_cli import run
+from tests.support.snake_sim_cli import refusal, run
 from tests.support.summary_csv import write_summary
 from tests.support.synthetic_speeds import TAIL_FIRST, TRUE, noisy_conditions
 
@@ -96,8 +96,6 @@ def good_rows() -> list[list[object]]:
 def test_bad_fit_requests_are_refused_in_one_line(tmp_path, args, names):
     summary = write_summary(tmp_path / "summary.csv", good_rows())
     out = run("fit", str(summary), *args)
-    assert out.returncode == 2
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1, out.stderr
+    line = refusal(out)
     for name in names:
-        assert name in lines[0]
+        assert name in line

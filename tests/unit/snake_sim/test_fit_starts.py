@@ -11,7 +11,7 @@ from snake_sim.fit_solver import Scaled
 from snake_sim.fit_starts import sobol_starts
 from snake_sim.params import DEFAULT_RANGES, RobotParams
 from snake_sim.runs import RunSpec, run_speed
-from tests.support.snake_sim_cli import run
+from tests.support.snake_sim_cli import refusal, run
 from tests.support.summary_csv import write_summary
 
 
@@ -51,9 +51,7 @@ def test_fits_from_every_start_find_the_one_optimum(tmp_path):
 def test_no_starts_or_fewer_are_refused_in_one_line(tmp_path, starts):
     summary = write_summary(tmp_path / "summary.csv", [["forward", 0.4, 3, 0.01, 0.001]])
     out = run("fit", str(summary), "--fit", "k_A", "--starts", starts)
-    assert out.returncode == 2
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1, out.stderr
-    assert f"--starts = {starts}: allowed is a whole number >= 1" in lines[0]
+    line = refusal(out)
+    assert f"--starts = {starts}: allowed is a whole number >= 1" in line
     with pytest.raises(FitError, match="--starts"):
         sobol_starts(["k_A"], DEFAULT_RANGES, int(starts))
