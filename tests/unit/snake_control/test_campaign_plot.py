@@ -6,6 +6,7 @@ import pytest
 
 from snake_control.campaign.plot import series, write_plot
 from snake_control.campaign.results import SummaryRow
+from tests.support.figures import assert_drawn_figure
 
 
 def test_reverse_is_drawn_tail_first_positive_and_forward_head_first_positive(tmp_path):
@@ -26,4 +27,4 @@ def test_reverse_is_drawn_tail_first_positive_and_forward_head_first_positive(tm
     [wrong_way] = series([SummaryRow("reverse", 0.4, 3, 0.002, 0.001, None)])
     assert wrong_way.speeds_cm_s == [pytest.approx(-0.2)]
     write_plot(tmp_path / "campaign.png", rows, "test")
-    assert (tmp_path / "campaign.png").stat().st_size > 10_000
+    assert_drawn_figure(tmp_path / "campaign.png")

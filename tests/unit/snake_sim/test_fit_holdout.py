@@ -9,6 +9,7 @@ import pytest
 from snake_msgs_py.summary import REQUIRED_COLUMNS
 from snake_sim.fit_data import Condition, FitError
 from snake_sim.fit_holdout import parse_pressures, split
+from tests.support.figures import assert_drawn_figure
 from tests.support.snake_sim_cli import refusal, run
 from tests.support.summary_csv import write_summary
 from tests.support.synthetic_speeds import TAIL_FIRST, noisy_conditions, summary_rows
@@ -37,7 +38,7 @@ def test_held_out_conditions_are_predicted_within_three_stds(tmp_path):
         assert abs(h["error_stds"]) < 3.0, h
         assert h["error_stds"] == pytest.approx(
             (h["model_m_s"] - h["measured_m_s"]) / h["sigma_m_s"])
-    assert (tmp_path / "fit.png").stat().st_size > 10_000
+    assert_drawn_figure(tmp_path / "fit.png")
 
 
 def test_the_printed_report_lists_each_held_out_condition(tmp_path):

@@ -14,6 +14,7 @@ from snake_sim.executor import LocalExecutor
 from snake_sim.fit_solver import correlation, fit
 from snake_sim.params import DEFAULT_RANGES, RobotParams, load_params, load_ranges
 from snake_sim.runs import RunSpec, run_speed
+from tests.support.figures import assert_drawn_figure
 from tests.support.snake_sim_cli import refusal, run
 from tests.support.summary_csv import write_summary
 from tests.support.synthetic_speeds import TAIL_FIRST, TRUE, noisy_conditions
@@ -50,7 +51,7 @@ def test_fit_recovers_the_parameters_that_made_the_speeds(tmp_path):
     fitted = load_params(tmp_path / "fitted.yaml")
     assert fitted == RobotParams(k_A=result["params"]["k_A"], mu_tb=result["params"]["mu_tb"])
     assert load_ranges(tmp_path / "fitted.yaml") == load_ranges(None)
-    assert (tmp_path / "fit.png").stat().st_size > 10_000  # a drawn figure, not an empty one
+    assert_drawn_figure(tmp_path / "fit.png")
     again = run("run", "--drive", "valves", "--pressure", "0.65", "--duration", "20",
                 "--params", "fitted.yaml", "--json", cwd=tmp_path)
     assert again.returncode == 0, again.stderr
