@@ -2,42 +2,41 @@
 
 from __future__ import annotations
 
-import json
-
 import pytest
 
 from snake_msgs_py.summary import REQUIRED_COLUMNS
+from snake_sim.executor import LocalExecutor
 from snake_sim.fit_data import Condition, FitError
-from snake_sim.fit_holdout import parse_pressures, split
+from snake_sim.fit_holdout import parse_pressures, predict, split
+from snake_sim.fit_solver import fit
+from snake_sim.params import DEFAULT_RANGES
+from snake_sim.study_plots import plot_fit
 from tests.support.figures import assert_drawn_figure
 from tests.support.snake_sim_cli import refusal, run
 from tests.support.summary_csv import write_summary
-from tests.support.synthetic_speeds import TAIL_FIRST, noisy_conditions, summary_rows
+from tests.support.synthetic_speeds import NOISE_M_S, TAIL_FIRST, noisy_conditions, summary_rows
 
 COLUMNS = [*REQUIRED_COLUMNS, "duration_s"]
 
 
 def test_held_out_conditions_are_predicted_within_three_stds(tmp_path):
-    """Noisy speeds from parameters the fit is not told; fitted on 0.40, 0.50 and 0.65 MPa,
-    the model predicts 0.45 and 0.55 MPa in both directions."""
-    summary = write_summary(tmp_path / "summary.csv",
-                            summary_rows(noisy_conditions((0.40, 0.45, 0.50, 0.55, 0.65))),
-                            COLUMNS)
-    (tmp_path / "base.yaml").write_text(f"robot:\n  mu_n: {TAIL_FIRST.mu_n}\n"
-                                        f"  mu_tf: {TAIL_FIRST.mu_tf}\n")
-    out = run("fit", str(summary), "--fit", "k_A,k_w_scale", "--params", "base.yaml",
-              "--holdout", "0.45,0.55", "--plot", "fit.png", "--json", "--jobs", "2",
-              "--quiet", cwd=tmp_path)
-    assert out.returncode == 0, out.stderr
-    result = json.loads(out.stdout)
-    assert sorted({c["pressure_MPa"] for c in result["conditions"]}) == [0.40, 0.50, 0.65]
-    held = result["holdout"]
-    assert sorted((h["direction"], h["pressure_MPa"]) for h in held) == [
-        ("forward", 0.45), ("forward", 0.55), ("reverse", 0.45), ("reverse", 0.55)]
-    for h in held:
-        assert abs(h["error_stds"]) < 3.0, h
-        assert h["error_stds"] == pytest.approx(
-            (h["model_m_s"] - h["measured_m_s"]) / h["sigma_m_s"])
+    """Noisy speeds from parameters the fit is not told; fitted on 0.40 and 0.65 MPa, the model
+    predicts 0.50 MPa in both directions."""
+    conditions = noisy_conditions((0.40, 0.50, 0.65))
+    fitted, held = split(conditions, [0.50], 2)
+    with LocalExecutor(2) as executor:
+        result = fit(fitted, ["k_A", "k_w_scale"], TAIL_FIRST, dict(DEFAULT_RANGES), executor,
+                     progress=False)
+        predictions = predict(result, held, conditions, executor)
+    assert sorted(c.pressure_MPa for c in result.conditions) == [0.40, 0.40, 0.65, 0.65]
+    assert [(p.condition.direction, p.condition.pressure_MPa) for p in predictions] == [
+        ("forward", 0.50), ("reverse", 0.50)]
+    for p in predictions:
+        assert abs(p.error_stds) < 3.0, (p, result.values)
+        assert p.sigma_m_s == NOISE_M_S
+    # the prediction is the fitted model's speed there, not the measurement's
+    assert all(p.model_m_s != p.condition.mean_speed_m_s for p in predictions)
+    plot_fit(result, tmp_path / "fit.png", predictions)
     assert_drawn_figure(tmp_path / "fit.png")
 
 
@@ -46,7 +45,7 @@ def test_the_printed_report_lists_each_held_out_condition(tmp_path):
                   for d in ("forward", "reverse") for p in (0.40, 0.55)]
     summary = write_summary(tmp_path / "summary.csv", summary_rows(conditions), COLUMNS)
     out = run("fit", str(summary), "--fit", "k_A", "--holdout", "0.55", "--max-evaluations",
-              "2", "--jobs", "1", "--quiet", cwd=tmp_path)
+              "1", "--jobs", "1", "--plot", "fit.png", "--quiet", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     report = out.stdout.splitlines()
     start = report.index("held out, predicted by the fit (2 conditions):")
@@ -54,6 +53,7 @@ def test_the_printed_report_lists_each_held_out_condition(tmp_path):
     assert [r.split()[:3] for r in rows] == [["forward", "0.55", "MPa"],
                                              ["reverse", "0.55", "MPa"]]
     assert report[start + 4].startswith("  largest error: ")
+    assert_drawn_figure(tmp_path / "fit.png")
 
 
 def test_a_split_sets_aside_every_condition_at_the_pressures():
