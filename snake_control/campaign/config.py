@@ -16,7 +16,8 @@ from typing import Any
 import yaml
 
 from snake_control.gait.scheduler import PERIOD_RANGE_S
-from snake_msgs_py.summary import DIRECTIONS
+from snake_msgs_py.directions import GAIT_DIRECTIONS
+from snake_msgs_py.waveform import MODES
 from snake_sim.metrics import WARMUP_PERIODS
 from snake_sim.simulate import SAMPLE_DT
 
@@ -39,7 +40,7 @@ class CampaignConfig:
     """What a campaign runs: every direction x pressure, `trials` times, `duration_s` each."""
 
     pressures_MPa: tuple[float, ...] = (0.40, 0.45, 0.50, 0.55, 0.60, 0.65)
-    directions: tuple[str, ...] = DIRECTIONS
+    directions: tuple[str, ...] = GAIT_DIRECTIONS
     trials: int = 3
     duration_s: float = 60.0
     period: float = 2.0
@@ -48,6 +49,7 @@ class CampaignConfig:
     real_time_factor: float = 100.0
     robot_params: str = ""
     tracker_topic: str = ""
+    mode: str = "undulation"
     source: str = field(default="", compare=False)
 
     @property
@@ -60,7 +62,7 @@ class CampaignConfig:
                 "trials": self.trials, "duration_s": self.duration_s, "period": self.period,
                 "shift_percent": self.shift_percent, "max_pressure": self.max_pressure,
                 "real_time_factor": self.real_time_factor, "robot_params": self.robot_params,
-                "tracker_topic": self.tracker_topic}
+                "tracker_topic": self.tracker_topic, "mode": self.mode}
 
 
 KEYS = tuple(CampaignConfig().as_dict())
@@ -129,9 +131,9 @@ def config_from_mapping(data: Any, source: str = "campaign config") -> CampaignC
         pressures.append(x)
     directions = []
     for direction in _list("directions", d["directions"]):
-        if direction not in DIRECTIONS:
+        if direction not in GAIT_DIRECTIONS:
             raise ConfigError(f"directions = {direction!r}: allowed is "
-                              + " or ".join(DIRECTIONS))
+                              + " or ".join(GAIT_DIRECTIONS))
         if direction in directions:
             raise ConfigError(f"directions = {direction!r} is listed twice: allowed is each once")
         directions.append(str(direction))
@@ -160,8 +162,11 @@ def config_from_mapping(data: Any, source: str = "campaign config") -> CampaignC
     if not isinstance(tracker, str) or (tracker and not _TOPIC.match(tracker)):
         raise ConfigError(f"tracker_topic = {tracker!r}: allowed is a ROS topic name (letters, "
                           "digits, _ and /) or empty for none")
+    if d["mode"] not in MODES:
+        raise ConfigError(f"mode = {d['mode']!r}: allowed is one of {', '.join(MODES)} (the "
+                          "gait's; peristaltic: both chambers of a segment together)")
     return CampaignConfig(tuple(pressures), tuple(directions), trials, duration, period, shift,
-                          max_p, rtf, robot_params, tracker, source)
+                          max_p, rtf, robot_params, tracker, str(d["mode"]), source)
 
 
 def load_config(path: str | Path) -> CampaignConfig:

@@ -6,9 +6,9 @@ import csv
 
 from snake_control.campaign.config import CampaignConfig
 from snake_control.campaign.results import SummaryRow, write_summary
+from snake_msgs_py.directions import SIM_DIRECTIONS as SIMULATOR_DIRECTIONS
 from snake_msgs_py.summary import DIRECTIONS, SIMULATOR_DIRECTION, SUMMARY_COLUMNS, TRAVEL_SIGN
 from snake_sim.fit_data import Condition, read_measurements
-from snake_sim.simulate import DIRECTIONS as SIMULATOR_DIRECTIONS
 
 
 def test_a_campaign_summary_reads_back_as_the_fits_conditions(tmp_path):
