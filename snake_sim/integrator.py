@@ -11,7 +11,7 @@ two-stage, order-2 Rosenbrock-W method of Verwer et al. (SIAM J. Sci. Comput. 19
 the same 1 ms step it is within 0.25 % of a tight-tolerance solve where the two-stage method
 was 1.9 % off; an error-controlled step did not pay for itself (the measurements are
 in docs/simulator-accuracy.md). Each step costs four evaluations of the model (by
-`model.mass_and_forces_into`), one of Dmp and four 11 x 11 Cholesky factorizations (W and
+`fast_model.mass_and_forces_into`), one of Dmp and four 11 x 11 Cholesky factorizations (W and
 the mass matrices of stages 2 to 4).
 
 The drive enters as six actuator forces A_s w_k(t), evaluated by `drive_forces_into` from a small
@@ -30,15 +30,8 @@ import math
 import numpy as np
 from numba import njit
 
-from snake_sim.model import (
-    NQ,
-    A,
-    B,
-    fast_tanh,
-    lever_arms,
-    mass_and_forces_into,
-    mass_coefficients,
-)
+from snake_sim.fast_model import fast_tanh, mass_and_forces_into, mass_coefficients
+from snake_sim.model import NQ, A, B, lever_arms
 from snake_sim.params import N_ACTUATORS, N_SEGMENTS
 
 # ROS34PW2: W k_i = h f(t + c_i h, y + sum_j ALPHA_ij k_j) + h T sum_j GAMMA_ij k_j,

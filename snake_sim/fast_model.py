@@ -1,0 +1,188 @@
+"""The model's fast path: M, Q and Dmp of `model` by the chain's recursions, for the integrator.
+
+`model` follows model.md term by term with the link Jacobians H_i written out; the integrator
+evaluates the model four times a step (a 60 s run is 60,000 steps), so it uses the same
+equations by the chain's recursions instead: link velocities and forces accumulated along the
+chain, O(links) per term rather than O(links^2), into arrays the caller owns (no allocation).
+tests/unit/snake_sim/test_fast_model.py holds both equal to 1e-12. The joint springs are the
+one piece of code the two share (`model.add_joint_springs`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from snake_sim.model import (
+    C_K,
+    ETA_N,
+    ETA_T,
+    J_B,
+    M_B,
+    MU_N,
+    MU_TB,
+    MU_TF,
+    NQ,
+    V_S,
+    A,
+    B,
+    C,
+    G,
+    add_joint_springs,
+)
+from snake_sim.params import N_ACTUATORS, N_LINKS
+
+
+@njit(cache=True)
+def fast_tanh(x: float) -> float:
+    """tanh(x) to within 1e-16 by expm1, three times as fast as math.tanh here (it is called 72
+    times a step)."""
+    e = math.expm1(-2.0 * abs(x))
+    return math.copysign(-e / (2.0 + e), x)
+
+
+@njit(cache=True)
+def mass_coefficients(coef: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """K_m = sum_i coef[i, m] and C2[m, n] = sum_i coef[i, m] coef[i, n]: M from the angles."""
+    K = np.zeros(N_LINKS)
+    C2 = np.zeros((N_LINKS, N_LINKS))
+    for i in range(N_LINKS):
+        for m in range(N_LINKS):
+            K[m] += coef[i, m]
+            for n in range(N_LINKS):
+                C2[m, n] += coef[i, m] * coef[i, n]
+    return K, C2
+
+
+@njit(cache=True, error_model="numpy")
+def mass_and_forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.ndarray,
+                         coef: np.ndarray, K: np.ndarray, C2: np.ndarray, friction_on: bool,
+                         want_damping: bool, M: np.ndarray, Q: np.ndarray, Dmp: np.ndarray,
+                         work: np.ndarray) -> None:
+    """Write M, Q and (if want_damping) Dmp of `mass_matrix` and `generalized_forces` into the
+    given arrays, by the chain's recursions; `work` is scratch of shape (6, NQ).
+
+    Link velocities p_dot_i = p_dot_{i-1} + b w_{i-1} n_{i-1} + a w_i n_i, the velocity-product
+    accelerations likewise; a force f_i at centroid i enters Q_theta_m as n_m . (b S_{m+1} + a
+    S_m) with the suffix sums S_m = sum_{i >= m} f_i (the a term for m >= 1 only). K and C2
+    come from `mass_coefficients`. Output arrays instead of return values: the integrator calls
+    this four times a step, and allocations would cost as much as the arithmetic.
+    """
+    m, g, a, b, c = par[M_B], par[G], par[A], par[B], par[C]
+    cs, sn, fx, fy, hx, hy = work[0], work[1], work[2], work[3], work[4], work[5]
+    for i in range(N_LINKS):
+        cs[i], sn[i] = math.cos(q[2 + i]), math.sin(q[2 + i])
+    # mass matrix
+    M[:, :] = 0.0
+    M[0, 0] = M[1, 1] = m * N_LINKS
+    for i in range(N_LINKS):
+        M[0, 2 + i] = M[2 + i, 0] = -m * K[i] * sn[i]
+        M[1, 2 + i] = M[2 + i, 1] = m * K[i] * cs[i]
+        M[2 + i, 2 + i] = m * C2[i, i] + par[J_B]
+        for j in range(i):
+            M[2 + i, 2 + j] = M[2 + j, 2 + i] = m * C2[i, j] * (cs[i] * cs[j] + sn[i] * sn[j])
+    if want_damping:
+        Dmp[:, :] = 0.0
+        hx[:] = 0.0  # columns of H_i
+        hy[:] = 0.0
+        hx[0], hy[1] = 1.0, 1.0
+    # per-link forces at the centroids: velocity-product (centripetal) terms and friction
+    vx, vy = v[0], v[1]
+    ax, ay = 0.0, 0.0
+    mu_sum = 0.5 * (par[MU_TF] + par[MU_TB])
+    mu_dif = 0.5 * (par[MU_TF] - par[MU_TB])
+    vs = par[V_S]
+    for i in range(N_LINKS):
+        wi = v[2 + i]
+        if i > 0:
+            wp = v[1 + i]
+            vx += -b * wp * sn[i - 1] - a * wi * sn[i]
+            vy += b * wp * cs[i - 1] + a * wi * cs[i]
+            ax -= b * wp * wp * cs[i - 1] + a * wi * wi * cs[i]
+            ay -= b * wp * wp * sn[i - 1] + a * wi * wi * sn[i]
+        fx[i] = -m * ax
+        fy[i] = -m * ay
+        if friction_on:
+            tx, ty = cs[i], sn[i]
+            vt = tx * vx + ty * vy
+            vn = -ty * vx + tx * vy
+            st = fast_tanh(vt / vs)
+            snn = fast_tanh(vn / vs)
+            ft = -m * g * (mu_sum * st + mu_dif * st * st) - par[ETA_T] * vt
+            fn = -m * g * par[MU_N] * snn - par[ETA_N] * vn
+            fx[i] += ft * tx - fn * ty
+            fy[i] += ft * ty + fn * tx
+            if want_damping:
+                # -H_i^T G_i H_i, G_i = gt t t^T + gn n n^T the slope of the friction force
+                for mm in range(i + 1):
+                    hx[2 + mm] = -coef[i, mm] * sn[mm]
+                    hy[2 + mm] = coef[i, mm] * cs[mm]
+                gt = m * g * (mu_sum + 2.0 * mu_dif * st) * (1.0 - st * st) / vs
+                gt = max(gt, 0.0) + par[ETA_T]
+                gn = m * g * par[MU_N] * (1.0 - snn * snn) / vs + par[ETA_N]
+                gxx = gt * tx * tx + gn * ty * ty
+                gxy = (gt - gn) * tx * ty
+                gyy = gt * ty * ty + gn * tx * tx
+                top = 3 + i
+                for r in range(top):
+                    b0 = gxx * hx[r] + gxy * hy[r]
+                    b1 = gxy * hx[r] + gyy * hy[r]
+                    for col in range(top):
+                        Dmp[r, col] -= b0 * hx[col] + b1 * hy[col]
+    sx, sy = 0.0, 0.0  # S_{m+1}
+    for mm in range(N_LINKS - 1, -1, -1):
+        gx, gy = b * sx, b * sy
+        sx += fx[mm]
+        sy += fy[mm]
+        if mm >= 1:
+            gx += a * sx
+            gy += a * sy
+        Q[2 + mm] = -sn[mm] * gx + cs[mm] * gy
+    Q[0], Q[1] = sx, sy
+    add_joint_springs(q, v, par, want_damping, Q, Dmp)
+    # actuators along their chords: d D_k / d theta_m for m = r .. h of segment s
+    ab = a + b
+    for k in range(N_ACTUATORS):
+        r = 3 * (k // 2)
+        h = r + 2
+        sigma = c if k % 2 == 0 else -c
+        dx = b * cs[r] + a * cs[r + 1] + b * cs[r + 1] + a * cs[h] + b * cs[h] + a * cs[r] \
+            + sigma * (sn[r] - sn[h])
+        dy = b * sn[r] + a * sn[r + 1] + b * sn[r + 1] + a * sn[h] + b * sn[h] + a * sn[r] \
+            + sigma * (cs[h] - cs[r])
+        length = math.hypot(dx, dy)
+        ux, uy = dx / length, dy / length
+        g0 = ux * (-ab * sn[r] + sigma * cs[r]) + uy * (ab * cs[r] + sigma * sn[r])
+        g1 = ab * (-ux * sn[r + 1] + uy * cs[r + 1])
+        g2 = ux * (-ab * sn[h] - sigma * cs[h]) + uy * (ab * cs[h] - sigma * sn[h])
+        ck = par[C_K + k]
+        f = drive[k] - ck * (g0 * v[2 + r] + g1 * v[3 + r] + g2 * v[2 + h])
+        Q[2 + r] += g0 * f
+        Q[3 + r] += g1 * f
+        Q[2 + h] += g2 * f
+        if want_damping:
+            Dmp[2 + r, 2 + r] -= ck * g0 * g0
+            Dmp[2 + r, 3 + r] -= ck * g0 * g1
+            Dmp[2 + r, 2 + h] -= ck * g0 * g2
+            Dmp[3 + r, 3 + r] -= ck * g1 * g1
+            Dmp[3 + r, 2 + h] -= ck * g1 * g2
+            Dmp[2 + h, 2 + h] -= ck * g2 * g2
+            Dmp[3 + r, 2 + r] = Dmp[2 + r, 3 + r]
+            Dmp[2 + h, 2 + r] = Dmp[2 + r, 2 + h]
+            Dmp[2 + h, 3 + r] = Dmp[3 + r, 2 + h]
+
+
+@njit(cache=True)
+def mass_and_forces(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.ndarray,
+                    coef: np.ndarray, friction_on: bool,
+                    want_damping: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`mass_and_forces_into` returning (M, Q, Dmp): for tests and callers outside the loop."""
+    K, C2 = mass_coefficients(coef)
+    M = np.empty((NQ, NQ))
+    Q = np.empty(NQ)
+    Dmp = np.zeros((NQ, NQ))
+    mass_and_forces_into(q, v, drive, par, coef, K, C2, friction_on, want_damping, M, Q, Dmp,
+                         np.empty((6, NQ)))
+    return M, Q, Dmp
