@@ -20,6 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from benchmarks.load import load_reported
 from tests.support import firmware_harness as fh
 from tests.support import rosproc
 
@@ -140,4 +141,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    with load_reported():
+        status = main()
+    sys.exit(status)

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import yaml
 
+from benchmarks.load import load_reported
 from tests.support import rosproc
 
 REPO = Path(__file__).resolve().parents[1]
@@ -119,4 +120,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    with load_reported():
+        status = main()
+    raise SystemExit(status)

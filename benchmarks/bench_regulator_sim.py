@@ -25,6 +25,7 @@ import threading
 from collections.abc import Callable
 from pathlib import Path
 
+from benchmarks.load import load_reported
 from snake_control.hardware import profile as hardware_profile
 from snake_control.hardware import protocol as P  # noqa: N812 - short name for a codec used everywhere
 from tests.support import firmware_harness as fh
@@ -154,4 +155,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    with load_reported():
+        status = main()
+    raise SystemExit(status)

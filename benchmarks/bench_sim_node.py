@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.load import load_reported
 from benchmarks.procstat import cpu_seconds
 from tests.support import rosproc
 
@@ -165,4 +166,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    with load_reported():
+        status = main()
+    raise SystemExit(status)

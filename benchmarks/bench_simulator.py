@@ -7,14 +7,18 @@
 2. Wall seconds per simulated second of 60 s runs at the default settings, on one core.
 3. Speed as a ratio, measured side by side in this run on one core: MuJoCo (PyPI `mujoco`, the
    `bench` extra) on a 9-capsule planar chain with hinge springs and dampers and ground contact,
-   implicitfast at 1 ms, against this simulator, for the same simulated time. Target: >= 3x.
-4. Wall time of the default sweep, 2 directions x 8 amplitudes x 20 s.
+   implicitfast at 1 ms, against this simulator, for the same simulated time: CPU seconds per
+   simulated second, median of interleaved repeats. Target: >= 3x, both drives.
+4. Where a step's time goes: each piece of one ROS34PW2 step timed alone in a compiled loop,
+   and the valve run's Python between its compiled calls.
+5. Wall time of the default sweep, 2 directions x 8 amplitudes x 20 s.
 
-Absolute timings on a shared machine drift by half from hour to hour; the ratio in 3 does not
-depend on that as much: both sides run interleaved on the same core, timed in CPU seconds (MuJoCo's
-rollout runs in this process's thread) as well as wall seconds.
+The load average (1 min) and the core count are printed at the start and the end; a figure
+taken at a load above half the cores carries the mark LOADED (benchmarks/load.py): under
+contention both sides' CPU time inflates, MuJoCo's more, so a loaded ratio flatters this
+simulator.
 
-Run: python benchmarks/bench_simulator.py [--quick]   (--quick skips the 20 s references)
+Run: python -m benchmarks.bench_simulator [--quick]   (--quick skips the 20 s references)
 """
 
 from __future__ import annotations
@@ -27,10 +31,16 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from numba import njit
 
+from benchmarks.load import load_reported, mark
+from snake_sim import fast_model, model
+from snake_sim import integrator as integ
+from snake_sim.gait import actuator_phases
+from snake_sim.params import RobotParams
 from snake_sim.reference import DEFAULT_RTOL, reference_tanh, reference_valves
 from snake_sim.simulate import DIRECTIONS, Result, run_tanh, run_valves
-from snake_sim.snake import DEFAULT_DT
+from snake_sim.snake import DEFAULT_DT, TanhSnake, ValveSnake
 from snake_sim.sweep import sweep
 
 AMPLITUDE_N, PRESSURE_MPA = 20.0, 0.55
@@ -119,12 +129,12 @@ def accuracy_table() -> None:
     print(f"   worst speed error {worst * 100:.3f} % (target 0.5 %), CoM target 1 mm")
 
 
-def wall_per_sim_s() -> None:
+def cpu_per_sim_s() -> None:
     for name, call in (("tanh 20 N forward", lambda: run_tanh(AMPLITUDE_N, TIMING_S)),
                        ("valves 0.55 MPa forward", lambda: run_valves(PRESSURE_MPA, TIMING_S))):
         wall, cpu = (min(x) for x in zip(*(_timed(call) for _ in range(3)), strict=True))
-        print(f"2. {TIMING_S:g} s {name}, one core, best of 3: {wall:.3f} s wall = "
-              f"{wall / TIMING_S:.4f} wall-s per simulated s ({cpu / TIMING_S:.4f} CPU-s)")
+        print(f"2. {TIMING_S:g} s {name}, one core, best of 3: {cpu / TIMING_S:.5f} CPU-s "
+              f"per simulated s ({wall / TIMING_S:.5f} wall-s){mark()}")
 
 
 def mujoco_ratio(repeats: int = 9) -> None:
@@ -133,27 +143,146 @@ def mujoco_ratio(repeats: int = 9) -> None:
     except ImportError:
         print("3. MuJoCo ratio: skipped, mujoco is not installed (pip install '.[bench]')")
         return
+    import mujoco
+
     times: dict[str, list[tuple[float, float]]] = {"MuJoCo": [], "tanh": [], "valves": []}
+    loads = []
     for _ in range(repeats):  # interleaved, so all three see the same machine load
         times["MuJoCo"].append(mj())
         times["tanh"].append(_timed(lambda: run_tanh(AMPLITUDE_N, RATIO_S)))
         times["valves"].append(_timed(lambda: run_valves(PRESSURE_MPA, RATIO_S)))
+        loads.append(os.getloadavg()[0])
 
-    def best(name: str, kind: int) -> float:
-        return min(x[kind] for x in times[name])
+    def per_s(name: str, kind: int) -> float:
+        """Median over the repeats, per simulated second (kind 0 wall, 1 CPU)."""
+        return statistics.median(x[kind] for x in times[name]) / RATIO_S
 
-    def median(name: str, kind: int) -> float:
-        return statistics.median(x[kind] for x in times[name])
-
-    print(f"3. {RATIO_S:g} s simulated, one core, {repeats} interleaved repeats; MuJoCo "
-          f"implicitfast 1 ms: best {best('MuJoCo', 0):.3f} s wall, {best('MuJoCo', 1):.3f} s "
-          "CPU")
+    print(f"3. {RATIO_S:g} s simulated, one core, {repeats} interleaved repeats, medians, load "
+          f"average {min(loads):.2f}-{max(loads):.2f} on {os.cpu_count()} cores{mark()}")
+    print(f"   MuJoCo {mujoco.__version__} implicitfast 1 ms: {per_s('MuJoCo', 1):.5f} CPU-s per "
+          f"simulated s ({per_s('MuJoCo', 0):.5f} wall-s)")
     for name in ("tanh", "valves"):
-        print(f"   this simulator, {name}: best {best(name, 0):.3f} s wall, "
-              f"{best(name, 1):.3f} s CPU; MuJoCo / this = "
-              f"{best('MuJoCo', 1) / best(name, 1):.2f}x (best CPU), "
-              f"{median('MuJoCo', 1) / median(name, 1):.2f}x (median CPU), "
-              f"{best('MuJoCo', 0) / best(name, 0):.2f}x (best wall), target >= 3x")
+        ratio = per_s("MuJoCo", 1) / per_s(name, 1)
+        print(f"   this simulator, {name:6s}: {per_s(name, 1):.5f} CPU-s per simulated s "
+              f"({per_s(name, 0):.5f} wall-s); MuJoCo / this = {ratio:.2f}x CPU, "
+              f"{per_s('MuJoCo', 0) / per_s(name, 0):.2f}x wall; target >= 3x: "
+              f"{'met' if ratio >= 3.0 else 'MISSED'}{mark()}")
+
+
+@njit
+def _time_evaluations(n: int, q: np.ndarray, v: np.ndarray, F: np.ndarray, par: np.ndarray,
+                      coef: np.ndarray, damping: bool) -> float:
+    K, C2 = fast_model.mass_coefficients(coef)
+    M, Q, D = np.empty((model.NQ, model.NQ)), np.empty(model.NQ), np.zeros((model.NQ, model.NQ))
+    work = np.empty((fast_model.WORK_ROWS, model.NQ))
+    total = 0.0
+    for k in range(n):
+        q[2 + k % 9] += 1e-15  # a new point each call, nothing for the compiler to hoist
+        fast_model.mass_and_forces_into(q, v, F, par, coef, K, C2, True, damping, M, Q, D, work)
+        total += Q[3]
+    return total
+
+
+@njit
+def _time_cholesky(n: int, W: np.ndarray) -> float:
+    L = np.empty_like(W)
+    total = 0.0
+    for _ in range(n):
+        L[:, :] = W
+        integ.cholesky_in_place(L)
+        total += L[5, 5]
+    return total
+
+
+@njit
+def _time_solves(n: int, W: np.ndarray) -> float:
+    L = W.copy()
+    integ.cholesky_in_place(L)
+    x = np.ones(W.shape[0])
+    for _ in range(n):
+        integ.cholesky_solve_in_place(L, x)
+    return float(x[0])
+
+
+@njit
+def _time_drive(n: int, mode: int, dp: np.ndarray) -> float:
+    F = np.empty(6)
+    total = 0.0
+    for k in range(n):
+        integ.drive_forces_into(k * 1e-4, mode, dp, F)
+        total += F[0]
+    return total
+
+
+@njit
+def _time_steps(n: int, q: np.ndarray, v: np.ndarray, mode: int, dp: np.ndarray,
+                par: np.ndarray, coef: np.ndarray) -> float:
+    K, C2 = fast_model.mass_coefficients(coef)
+    buf = integ.step_buffer()
+    for k in range(n):
+        integ.rosenbrock_w_step(q, v, k * 1e-3, 1e-3, mode, dp, par, coef, K, C2, True, buf)
+    return float(q[0])
+
+
+def step_profile(calls: int = 100_000) -> None:
+    """Microseconds of CPU per call of each piece of a step, at a state of a running gait."""
+    p = RobotParams()
+    par, coef = model.pack_params(p), model.lever_arms(p.a, p.b)
+    snake = TanhSnake(AMPLITUDE_N, actuator_phases(p.shift_percent), p)
+    snake.advance(2.0)
+    q, v = snake.q, snake.v
+    F = integ.drive_forces(snake.time, integ.TANH, snake._dp)
+    M, _, Dmp = fast_model.mass_and_forces(q, v, F, par, coef, True, True)
+    W = M - integ.GAMMA_DIAG * DEFAULT_DT * Dmp
+    valves = ValveSnake(p)
+    valves.command((1, 0, 0, 1, 1, 0), (5.5e5,) * 3)
+    dp_valves = valves._drive_params()
+
+    def us(call: Callable[[int], object], n: int = calls) -> float:
+        call(10)  # compile
+        best = math.inf
+        for _ in range(3):
+            cpu = time.process_time()
+            call(n)
+            best = min(best, time.process_time() - cpu)
+        return best / n * 1e6
+
+    step_tanh = us(lambda n: _time_steps(n, q.copy(), v.copy(), integ.TANH, snake._dp, par, coef),
+                   calls // 10)
+    step_valves = us(lambda n: _time_steps(n, q.copy(), v.copy(), integ.VALVES, dp_valves, par,
+                                           coef), calls // 10)
+    pieces = (
+        ("model with Dmp (stage 1)", 1, us(lambda n: _time_evaluations(n, q.copy(), v, F, par,
+                                                                      coef, True))),
+        ("model without Dmp (stages 2-4)", 3, us(lambda n: _time_evaluations(n, q.copy(), v, F,
+                                                                            par, coef, False))),
+        ("11 x 11 Cholesky, with its copy (W; M_2..M_4)", 4, us(lambda n: _time_cholesky(n, W))),
+        ("11 x 11 triangular solve pair", 7, us(lambda n: _time_solves(n, W))),
+        ("tanh drive, six forces", 4, us(lambda n: _time_drive(n, integ.TANH, snake._dp))),
+        ("valve drive, six forces", 4, us(lambda n: _time_drive(n, integ.VALVES, dp_valves))),
+    )
+    print(f"4. one step's pieces, each alone in a compiled loop, best of 3 (us of CPU){mark()}")
+    print(f"   whole step: tanh {step_tanh:.2f} us, valves {step_valves:.2f} us")
+    for name, per_step, cost in pieces:
+        print(f"   {name:48s} {cost:6.3f} us x {per_step} a step = {cost * per_step:6.2f} us")
+    # the valve run's Python between its compiled calls: the run minus its integrate calls
+    inside = [0.0]
+    compiled = integ.integrate
+
+    def counted(*args: object) -> int:
+        cpu = time.process_time()
+        rows = compiled(*args)  # type: ignore[arg-type]
+        inside[0] += time.process_time() - cpu
+        return int(rows)
+
+    integ.integrate = counted  # type: ignore[assignment]
+    try:
+        total = _timed(lambda: run_valves(PRESSURE_MPA, RATIO_S))[1]
+    finally:
+        integ.integrate = compiled
+    print(f"   valve run, {RATIO_S:g} s: {total / RATIO_S * 1e3:.3f} ms CPU per simulated s, of "
+          f"which {(total - inside[0]) / RATIO_S * 1e3:.3f} ms in Python between the compiled "
+          f"calls{mark()}")
 
 
 def _timed(call: Callable[[], object]) -> tuple[float, float]:
@@ -170,23 +299,24 @@ def main() -> None:
 
     run_tanh(AMPLITUDE_N, 6.0)  # compile (or load numba's cache) outside the timings
     run_valves(PRESSURE_MPA, 6.0)
-    print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     if not args.quick:
         accuracy_table()
     cores = os.sched_getaffinity(0)
     os.sched_setaffinity(0, {min(cores)})
     try:
-        wall_per_sim_s()
+        cpu_per_sim_s()
         mujoco_ratio()
+        step_profile()
     finally:
         os.sched_setaffinity(0, cores)
 
     start = time.perf_counter()
     points = sweep(jobs=len(cores))
     wall = time.perf_counter() - start
-    print(f"4. default sweep, {len(points)} runs x 20 s on {len(cores)} cores: {wall:.1f} s wall")
-    print(f"load average at end: {os.getloadavg()[0]:.2f}")
+    print(f"5. default sweep, {len(points)} runs x 20 s on {len(cores)} cores: {wall:.1f} s "
+          f"wall{mark()}")
 
 
 if __name__ == "__main__":
-    main()
+    with load_reported():
+        main()

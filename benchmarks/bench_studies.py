@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.load import load_reported
 from snake_sim.executor import DaskExecutor, Executor, LocalExecutor
 from snake_sim.fit import Condition, fit
 from snake_sim.params import DEFAULT_RANGES, RobotParams
@@ -111,4 +112,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with load_reported():
+        main()

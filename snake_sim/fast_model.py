@@ -56,13 +56,55 @@ def mass_coefficients(coef: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return K, C2
 
 
+#: Rows of the scratch array `mass_and_forces_into` takes.
+WORK_ROWS = 7
+
+
+@njit(cache=True)
+def add_friction_slope(coef: np.ndarray, cs: np.ndarray, sn: np.ndarray, gxx: np.ndarray,
+                       gxy: np.ndarray, gyy: np.ndarray, Dmp: np.ndarray) -> None:
+    """Add the friction's slope -sum_i H_i^T G_i H_i to Dmp, by suffix sums of the G_i.
+
+    Column 2 + m of H_i is coef[i, m] n_m: d_m = coef[m, m] for i = m and c_m = coef[m + 1, m]
+    for every i > m. So with S_n = sum_{i > n} G_i and u_n = (d_n G_n + c_n S_n) n_n the
+    entries are -sum G_i (base block), -u_n (base row, column 2 + n), -c_m n_m . u_n (m < n)
+    and -(d_n^2 n_n.G_n n_n + c_n^2 n_n.S_n n_n) on the diagonal: O(links^2) products in all,
+    where the rank-2 updates term by term (`model.generalized_forces`) take O(links^3).
+    """
+    sxx, sxy, syy = 0.0, 0.0, 0.0  # S_n
+    for n in range(N_LINKS - 1, -1, -1):
+        d = coef[n, n]
+        cn = coef[n + 1, n] if n + 1 < N_LINKS else 0.0
+        nx, ny = -sn[n], cs[n]
+        axx, axy, ayy = d * gxx[n] + cn * sxx, d * gxy[n] + cn * sxy, d * gyy[n] + cn * syy
+        ux, uy = axx * nx + axy * ny, axy * nx + ayy * ny
+        Dmp[0, 2 + n] -= ux
+        Dmp[1, 2 + n] -= uy
+        Dmp[2 + n, 0] -= ux
+        Dmp[2 + n, 1] -= uy
+        for mm in range(n):
+            cm = coef[mm + 1, mm]
+            e = cm * (-sn[mm] * ux + cs[mm] * uy)
+            Dmp[2 + mm, 2 + n] -= e
+            Dmp[2 + n, 2 + mm] -= e
+        Dmp[2 + n, 2 + n] -= (d * d * (gxx[n] * nx * nx + 2.0 * gxy[n] * nx * ny + gyy[n] * ny * ny)
+                              + cn * cn * (sxx * nx * nx + 2.0 * sxy * nx * ny + syy * ny * ny))
+        sxx += gxx[n]
+        sxy += gxy[n]
+        syy += gyy[n]
+    Dmp[0, 0] -= sxx
+    Dmp[0, 1] -= sxy
+    Dmp[1, 0] -= sxy
+    Dmp[1, 1] -= syy
+
+
 @njit(cache=True, error_model="numpy")
 def mass_and_forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.ndarray,
                          coef: np.ndarray, K: np.ndarray, C2: np.ndarray, friction_on: bool,
                          want_damping: bool, M: np.ndarray, Q: np.ndarray, Dmp: np.ndarray,
                          work: np.ndarray) -> None:
     """Write M, Q and (if want_damping) Dmp of `mass_matrix` and `generalized_forces` into the
-    given arrays, by the chain's recursions; `work` is scratch of shape (6, NQ).
+    given arrays, by the chain's recursions; `work` is scratch of shape (WORK_ROWS, NQ).
 
     Link velocities p_dot_i = p_dot_{i-1} + b w_{i-1} n_{i-1} + a w_i n_i, the velocity-product
     accelerations likewise; a force f_i at centroid i enters Q_theta_m as n_m . (b S_{m+1} + a
@@ -71,7 +113,8 @@ def mass_and_forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: n
     this four times a step, and allocations would cost as much as the arithmetic.
     """
     m, g, a, b, c = par[M_B], par[G], par[A], par[B], par[C]
-    cs, sn, fx, fy, hx, hy = work[0], work[1], work[2], work[3], work[4], work[5]
+    cs, sn, fx, fy = work[0], work[1], work[2], work[3]
+    gxx, gxy, gyy = work[4], work[5], work[6]
     for i in range(N_LINKS):
         cs[i], sn[i] = math.cos(q[2 + i]), math.sin(q[2 + i])
     # mass matrix
@@ -85,9 +128,6 @@ def mass_and_forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: n
             M[2 + i, 2 + j] = M[2 + j, 2 + i] = m * C2[i, j] * (cs[i] * cs[j] + sn[i] * sn[j])
     if want_damping:
         Dmp[:, :] = 0.0
-        hx[:] = 0.0  # columns of H_i
-        hy[:] = 0.0
-        hx[0], hy[1] = 1.0, 1.0
     # per-link forces at the centroids: velocity-product (centripetal) terms and friction
     vx, vy = v[0], v[1]
     ax, ay = 0.0, 0.0
@@ -115,22 +155,15 @@ def mass_and_forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: n
             fx[i] += ft * tx - fn * ty
             fy[i] += ft * ty + fn * tx
             if want_damping:
-                # -H_i^T G_i H_i, G_i = gt t t^T + gn n n^T the slope of the friction force
-                for mm in range(i + 1):
-                    hx[2 + mm] = -coef[i, mm] * sn[mm]
-                    hy[2 + mm] = coef[i, mm] * cs[mm]
+                # G_i = gt t t^T + gn n n^T, the slope of the friction force at centroid i
                 gt = m * g * (mu_sum + 2.0 * mu_dif * st) * (1.0 - st * st) / vs
                 gt = max(gt, 0.0) + par[ETA_T]
                 gn = m * g * par[MU_N] * (1.0 - snn * snn) / vs + par[ETA_N]
-                gxx = gt * tx * tx + gn * ty * ty
-                gxy = (gt - gn) * tx * ty
-                gyy = gt * ty * ty + gn * tx * tx
-                top = 3 + i
-                for r in range(top):
-                    b0 = gxx * hx[r] + gxy * hy[r]
-                    b1 = gxy * hx[r] + gyy * hy[r]
-                    for col in range(top):
-                        Dmp[r, col] -= b0 * hx[col] + b1 * hy[col]
+                gxx[i] = gt * tx * tx + gn * ty * ty
+                gxy[i] = (gt - gn) * tx * ty
+                gyy[i] = gt * ty * ty + gn * tx * tx
+    if friction_on and want_damping:
+        add_friction_slope(coef, cs, sn, gxx, gxy, gyy, Dmp)
     sx, sy = 0.0, 0.0  # S_{m+1}
     for mm in range(N_LINKS - 1, -1, -1):
         gx, gy = b * sx, b * sy
@@ -184,5 +217,5 @@ def mass_and_forces(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.nda
     Q = np.empty(NQ)
     Dmp = np.zeros((NQ, NQ))
     mass_and_forces_into(q, v, drive, par, coef, K, C2, friction_on, want_damping, M, Q, Dmp,
-                         np.empty((6, NQ)))
+                         np.empty((WORK_ROWS, NQ)))
     return M, Q, Dmp

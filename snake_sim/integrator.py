@@ -16,7 +16,9 @@ the mass matrices of stages 2 to 4).
 
 The drive enters as six actuator forces A_s w_k(t), evaluated by `drive_forces_into` from a small
 array `dp` whose meaning depends on `mode`:
-- TANH: dp = [A, epsilon, T, psi_0 .. psi_5]  (the paper's eq. 13)
+- TANH: dp = [A, epsilon, T, cos psi_0 .. cos psi_5, sin psi_0 .. sin psi_5] (the paper's
+  eq. 13, from `tanh_drive_params`: sin(2 pi t / T + psi_k) by the angle sum, one sine
+  and one cosine a call instead of six sines)
 - VALVES: dp = [t0, tau, tau_r, k_A (N/Pa), v_0..v_5, w_0..w_5, P*_0..P*_2, P_0..P_2]
   chamber drive w_k and regulator pressure P_s follow their targets v_k, P*_s (held constant
   from t0) with first-order lags, solved exactly. The targets change only between calls (the
@@ -26,11 +28,12 @@ array `dp` whose meaning depends on `mode`:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numba import njit
 
-from snake_sim.fast_model import fast_tanh, mass_and_forces_into, mass_coefficients
+from snake_sim.fast_model import WORK_ROWS, fast_tanh, mass_and_forces_into, mass_coefficients
 from snake_sim.model import NQ, A, B, lever_arms
 from snake_sim.params import N_ACTUATORS, N_SEGMENTS
 
@@ -53,6 +56,12 @@ C_NODES = np.array([0.0, 0.87173304301691801, 0.73157995778885238, 1.0])
 TANH = 0
 VALVES = 1
 NONE = 2
+
+#: Let LLVM reorder sums and fuse multiply-adds in the linear algebra: the 11-term dot
+#: products of the solves are otherwise one chain of dependent additions each, which the CPU
+#: cannot overlap; reordered they vectorize. Results change in the last bits only (no NaN or
+#: infinity assumptions: those flags stay off).
+REORDER = {"reassoc", "contract"}
 
 # Layout of dp in VALVES mode.
 V_T0, V_TAU, V_TAU_R, V_KA = 0, 1, 2, 3
@@ -80,12 +89,23 @@ def chamber_state(t: float, dp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return w, P
 
 
+def tanh_drive_params(amplitude: float, epsilon: float, period: float,
+                      phases: Sequence[float] | np.ndarray) -> np.ndarray:
+    """dp of the TANH mode: F_k = A tanh(epsilon sin(2 pi t / T + psi_k))."""
+    psi = np.asarray(phases, dtype=float)
+    if psi.shape != (N_ACTUATORS,):
+        raise ValueError(f"phases has shape {psi.shape}; exactly {N_ACTUATORS} values allowed")
+    return np.concatenate([[amplitude, epsilon, period], np.cos(psi), np.sin(psi)])
+
+
 @njit(cache=True)
 def drive_forces_into(t: float, mode: int, dp: np.ndarray, F: np.ndarray) -> None:
     """Write the six actuator forces F_k = A_s w_k(t) (N, positive pushes the tips apart)."""
     if mode == TANH:
+        wt = 2.0 * math.pi * t / dp[2]
+        c, s = math.cos(wt), math.sin(wt)
         for k in range(N_ACTUATORS):
-            F[k] = dp[0] * fast_tanh(dp[1] * math.sin(2.0 * math.pi * t / dp[2] + dp[3 + k]))
+            F[k] = dp[0] * fast_tanh(dp[1] * (s * dp[3 + k] + c * dp[3 + N_ACTUATORS + k]))
     elif mode == VALVES:  # chamber_state, without its arrays (four calls a step)
         dt = t - dp[V_T0]
         ec = math.exp(-dt / dp[V_TAU])
@@ -107,7 +127,7 @@ def drive_forces(t: float, mode: int, dp: np.ndarray) -> np.ndarray:
     return F
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=REORDER)
 def cholesky_in_place(A: np.ndarray) -> None:
     """Overwrite the lower triangle of a symmetric positive definite A with L, L L^T = A, but
     with 1 / L_jj on the diagonal.
@@ -129,7 +149,7 @@ def cholesky_in_place(A: np.ndarray) -> None:
             A[i, j] = s * inv
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=REORDER)
 def cholesky_solve_in_place(L: np.ndarray, x: np.ndarray) -> None:
     """Overwrite x (the right-hand side) with the solution of (L L^T) x = rhs, L from
     `cholesky_in_place`."""
@@ -146,10 +166,20 @@ def cholesky_solve_in_place(L: np.ndarray, x: np.ndarray) -> None:
         x[i] = s * L[i, i]
 
 
-@njit(cache=True, error_model="numpy")
+#: Rows of the scratch array a step works in (`step_buffer`).
+BUFFER_ROWS = 4 * NQ + 2 * STAGES + 5 + WORK_ROWS
+
+
+@njit(cache=True)
+def step_buffer() -> np.ndarray:
+    """Scratch for `rosenbrock_w_step`, allocated once per `integrate` call, not per step."""
+    return np.empty((BUFFER_ROWS, NQ))
+
+
+@njit(cache=True, error_model="numpy", fastmath=REORDER)
 def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: int,
                       dp: np.ndarray, par: np.ndarray, coef: np.ndarray, K: np.ndarray,
-                      C2: np.ndarray, friction_on: bool) -> None:
+                      C2: np.ndarray, friction_on: bool, buf: np.ndarray) -> None:
     """Advance (q, v) in place from t to t + h by one ROS34PW2 step.
 
     With y = (q, q_dot) and the Jacobian approximated by T = [[0, I], [0, M0^-1 Dmp]] (M0, Dmp
@@ -158,9 +188,7 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
     with sv_i = sum_j GAMMA_ij kv_j and (q_i, v_i, M_i, Q_i) at the stage's point.
     """
     gh = GAMMA_DIAG * h
-    # one allocation for every array of the step: M0, Dmp, M_i, W; k_i; Q, stage point, sums,
-    # drive
-    buf = np.empty((4 * NQ + 2 * STAGES + 5 + 6, NQ))
+    # every array of the step in `buf`: M0, Dmp, M_i, W; k_i; Q, stage point, sums, drive
     M0, Dmp, Ms, LW = buf[:NQ], buf[NQ:2 * NQ], buf[2 * NQ:3 * NQ], buf[3 * NQ:4 * NQ]
     row = 4 * NQ
     kq, kv = buf[row:row + STAGES], buf[row + STAGES:row + 2 * STAGES]
@@ -218,9 +246,10 @@ def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, m
     """
     coef = lever_arms(par[A], par[B])
     K, C2 = mass_coefficients(coef)
+    buf = step_buffer()
     rows = 0
     for n in range(n_steps):
-        rosenbrock_w_step(q, v, t0 + n * h, h, mode, dp, par, coef, K, C2, friction_on)
+        rosenbrock_w_step(q, v, t0 + n * h, h, mode, dp, par, coef, K, C2, friction_on, buf)
         if sample_every > 0 and (n + 1) % sample_every == 0 and rows < out_q.shape[0]:
             out_q[rows, :] = q
             out_v[rows, :] = v

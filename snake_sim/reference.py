@@ -63,8 +63,8 @@ def reference_tanh(amplitude: float, duration: float, direction: str = "forward"
     p = _params_for(params or RobotParams(), direction)
     par = model.pack_params(p)
     coef = model.lever_arms(p.a, p.b)
-    dp = np.array([amplitude, p.epsilon, p.period,
-                   *actuator_phases(p.shift_percent, _signal_order(direction))], dtype=float)
+    dp = integ.tanh_drive_params(amplitude, p.epsilon, p.period,
+                                 actuator_phases(p.shift_percent, _signal_order(direction)))
     n = _samples(duration)
     t = np.arange(n + 1) * SAMPLE_DT
     y0 = np.concatenate([model.straight_state(), np.zeros(model.NQ)])

@@ -120,7 +120,7 @@ class TanhSnake(Snake):
         if len(phases) != N_ACTUATORS:
             raise ValueError(f"phases has {len(phases)} values; exactly {N_ACTUATORS} allowed")
         p = self.params
-        self._dp = np.array([amplitude, p.epsilon, p.period, *phases], dtype=float)
+        self._dp = integ.tanh_drive_params(amplitude, p.epsilon, p.period, phases)
 
     def advance(self, duration: float, sample_every: int = 0) -> tuple[np.ndarray, np.ndarray]:
         return self._integrate(duration, integ.TANH, self._dp, sample_every)
