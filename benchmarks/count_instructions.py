@@ -1,0 +1,44 @@
+"""Instructions of one run of the simulator, under callgrind: a load-independent cost figure.
+
+On a shared machine CPU times move with the other work; the instructions a run executes do
+not, so small changes to the integrator are judged by them. Callgrind's instrumentation is
+switched on only around the run (after imports and a warm-up that loads numba's cache):
+
+    valgrind --tool=callgrind --trace-children=yes --instr-atstart=no \\
+        .venv/bin/python -m benchmarks.count_instructions tanh 1
+
+prints "I refs" on exit: divide by the simulated seconds (here 1). Run the same command once
+without valgrind first, so that numba compiles outside it (under valgrind that takes very long).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+
+from snake_sim.simulate import run_tanh, run_valves
+
+LEVELS = {"tanh": 20.0, "valves": 0.55}
+
+
+def instrumentation(state: str) -> None:
+    """Switch callgrind's instrumentation of this process on or off (nothing outside valgrind)."""
+    subprocess.run(["callgrind_control", "--instr=" + state, str(os.getpid())],
+                   capture_output=True, check=False)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    parser.add_argument("drive", choices=sorted(LEVELS))
+    parser.add_argument("seconds", type=float, help="simulated seconds (a multiple of 0.01)")
+    args = parser.parse_args()
+    run = run_tanh if args.drive == "tanh" else run_valves
+    run(LEVELS[args.drive], 0.1)  # load numba's cache, warm up
+    instrumentation("on")
+    run(LEVELS[args.drive], args.seconds)
+    instrumentation("off")
+
+
+if __name__ == "__main__":
+    main()
