@@ -34,12 +34,13 @@ import numpy as np
 from numba import njit
 
 from benchmarks.load import load_reported, mark
+from snake_msgs_py.directions import SIM_DIRECTIONS
+from snake_msgs_py.waveform import actuator_phases
 from snake_sim import fast_model, model
 from snake_sim import integrator as integ
-from snake_sim.gait import actuator_phases
 from snake_sim.params import RobotParams
 from snake_sim.reference import DEFAULT_RTOL, reference_tanh, reference_valves
-from snake_sim.simulate import DIRECTIONS, Result, run_tanh, run_valves
+from snake_sim.simulate import Result, run_tanh, run_valves
 from snake_sim.snake import DEFAULT_DT, TanhSnake, ValveSnake
 from snake_sim.sweep import sweep
 
@@ -114,7 +115,7 @@ def accuracy_table() -> None:
     for drive, runner, ref_runner, level in (("tanh", run_tanh, reference_tanh, AMPLITUDE_N),
                                              ("valves", run_valves, reference_valves,
                                               PRESSURE_MPA)):
-        for direction in DIRECTIONS:
+        for direction in SIM_DIRECTIONS:
             run: Result = runner(level, ACCURACY_S, direction)
             ref: Result = ref_runner(level, ACCURACY_S, direction)
             err = abs(run.speed_m_s - ref.speed_m_s)
