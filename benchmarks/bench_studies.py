@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.load import load_reported
 from snake_sim.executor import DaskExecutor, Executor, LocalExecutor
 from snake_sim.params import DEFAULT_RANGES, RobotParams
 from snake_sim.runs import RunSpec, run_speed, warm_up
@@ -135,4 +136,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with load_reported():
+        main()

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from snake_sim import axial_model as am
-from snake_sim import model
+from snake_sim import fast_model, model
 from snake_sim.params import RobotParams
 
 SEGMENTS = (1, 3, 4)
@@ -67,8 +67,8 @@ def test_at_zero_stretch_it_is_the_prb_model():
     drive = np.random.default_rng(3).normal(0.0, 5.0, 6)
     M, Q, Dmp = am.mass_and_forces(q, v, drive, par, True, True)
     coef = model.lever_arms(0.018, 0.018)
-    Mp, Qp, Dp = model.mass_and_forces(q[:11], v[:11], drive, model.pack_params(RobotParams()),
-                                       coef, True, True)
+    Mp, Qp, Dp = fast_model.mass_and_forces(q[:11], v[:11], drive,
+                                            model.pack_params(RobotParams()), coef, True, True)
     np.testing.assert_allclose(M[:11, :11], Mp, atol=1e-15)
     np.testing.assert_allclose(Q[:11], Qp, atol=1e-12)
     np.testing.assert_allclose(Dmp[:11, :11], Dp, atol=1e-12)
