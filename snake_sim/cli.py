@@ -21,8 +21,11 @@ from typing import NoReturn
 import numpy as np
 
 from snake_msgs_py.directions import SIM_DIRECTIONS
+from snake_msgs_py.waveform import MODES
 from snake_sim.executor import ExecutorError, Progress, make_executor
 from snake_sim.params import (
+    MAX_SEGMENTS,
+    MODELS,
     SCALE_SUFFIX,
     SPEC,
     ParameterError,
@@ -64,6 +67,14 @@ def build_parser() -> argparse.ArgumentParser:
                         help="robot parameter YAML (default: Table 1, as config/robot.yaml)")
     common.add_argument("--dt", type=_positive("--dt", "s"), default=DEFAULT_DT,
                         help=f"integrator step in s, dividing 0.01 (default {DEFAULT_DT})")
+    common.add_argument("--model", choices=MODELS, default=None,
+                        help="prb (the paper's) or axial (chambers stretch); default: the "
+                             "parameter file's, prb")
+    common.add_argument("--segments", type=int, default=None,
+                        help=f"segments of the simulated chain, 1 to {MAX_SEGMENTS} (axial "
+                             "model only; default: the parameter file's, 3)")
+    common.add_argument("--period", type=_positive("--period", "s"), default=None,
+                        help="gait period T in s (default: the parameter file's, 2)")
 
     run = sub.add_parser("run", parents=[common], help="one run; CSV, plot, JSON summary")
     run.add_argument("--amplitude", type=_positive("--amplitude", "N", True), default=20.0,
@@ -72,6 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="simulated seconds, a multiple of 0.01 (default 60)")
     run.add_argument("--direction", choices=SIM_DIRECTIONS, default="forward")
     run.add_argument("--drive", choices=("tanh", "valves"), default="tanh")
+    run.add_argument("--mode", choices=MODES, default="undulation",
+                     help="valve drive: the gait's mode (peristaltic: both chambers of a "
+                          "segment together)")
     run.add_argument("--pressure", type=_positive("--pressure", "MPa"), default=0.55,
                      help="valve drive: regulator setpoint in MPa (default 0.55)")
     run.add_argument("--csv", type=Path, help="write t,com_x,com_y,theta_1..theta_9 at 100 Hz")
@@ -98,9 +112,17 @@ def build_parser() -> argparse.ArgumentParser:
                     help="comma-separated parameters to fit, e.g. k_A,mu_tb")
     ft.add_argument("--out", type=Path, help="write the fitted, complete parameter file")
     ft.add_argument("--json", action="store_true", help="print a JSON result")
-    ft.add_argument("--plot", type=Path, help="write a PNG: measured, model before and after")
+    ft.add_argument("--plot", type=Path, help="write a PNG: measured, model before and after "
+                                              "(held-out conditions apart)")
     ft.add_argument("--max-evaluations", type=int, default=30,
-                    help="most evaluations of all conditions (default 30)")
+                    help="most evaluations of all conditions, per local fit (default 30)")
+    ft.add_argument("--starts", type=int, default=None, metavar="N",
+                    help="N further local fits from a Sobol design over the ranges; the "
+                         "report lists the distinct optima")
+    ft.add_argument("--seed", type=int, default=1, help="seed of the Sobol design (1)")
+    ft.add_argument("--holdout", default=None, metavar="PRESSURES",
+                    help="comma-separated pressures (MPa) to leave out of the fit and predict, "
+                         "e.g. 0.45,0.55,0.65")
     _add_executor_args(ft)
 
     se = sub.add_parser("sensitivity", parents=[common],
@@ -143,15 +165,19 @@ def write_run_csv(result: Result, path: Path) -> None:
     com = result.com
     with open(path, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
-        w.writerow(["t", "com_x", "com_y", *[f"theta_{i}" for i in range(1, 10)]])
-        for row in np.column_stack([result.t, com, result.q[:, 2:]]):
+        w.writerow(["t", "com_x", "com_y",
+                    *[f"theta_{i}" for i in range(1, result.n_links + 1)]])
+        for row in np.column_stack([result.t, com, result.angles]):
             w.writerow([f"{row[0]:.2f}", *[f"{x:.9g}" for x in row[1:]]])
 
 
 def _run(args: argparse.Namespace, params: RobotParams) -> int:
     start = time.perf_counter()
     if args.drive == "valves":
-        result = run_valves(args.pressure, args.duration, args.direction, params, args.dt)
+        result = run_valves(args.pressure, args.duration, args.direction, params, args.dt,
+                            args.mode)
+    elif args.mode != "undulation":
+        raise ValueError(f"--mode = {args.mode}: the tanh drive undulates; use --drive valves")
     else:
         result = run_tanh(args.amplitude, args.duration, args.direction, params, args.dt)
     wall = time.perf_counter() - start
@@ -200,29 +226,66 @@ def _names(text: str) -> list[str]:
 
 
 def _fit(args: argparse.Namespace, params: RobotParams) -> int:
-    from snake_sim.fit import check_request, fit, fit_header, format_result, read_measurements
+    from snake_sim.fit_data import read_measurements
+    from snake_sim.fit_holdout import parse_pressures, predict, split
+    from snake_sim.fit_report import (
+        fit_header,
+        format_optima,
+        format_predictions,
+        format_result,
+    )
+    from snake_sim.fit_solver import check_request, fit
+    from snake_sim.fit_starts import (
+        best_of,
+        check_starts,
+        distinct_optima,
+        fit_starts,
+        sobol_starts,
+    )
     from snake_sim.params import write_params
 
     conditions = read_measurements(args.measured)
     ranges = load_ranges(args.params)
     names = _names(args.fit)
-    check_request(conditions, names, ranges, params)  # refuse before connecting or running
+    fitted, held = (split(conditions, parse_pressures(args.holdout), len(names))
+                    if args.holdout is not None else (conditions, []))
+    check_request(fitted, names, ranges, params)  # refuse before connecting or running
+    if args.starts is not None:
+        check_starts(args.starts)
     if args.max_evaluations < 1:
         raise ValueError(f"--max-evaluations = {args.max_evaluations}: allowed is a whole "
                          "number >= 1")
+    started = time.perf_counter()
     with make_executor(args.scheduler, args.jobs) as executor:
-        result = fit(conditions, names, params, ranges, executor, args.dt,
+        result = fit(fitted, names, params, ranges, executor, args.dt,
                      progress=not args.quiet, max_evaluations=args.max_evaluations)
+        optima = []
+        if args.starts:
+            others = fit_starts(fitted, names, params, ranges, executor,
+                                sobol_starts(names, ranges, args.starts, args.seed), args.dt,
+                                args.max_evaluations, progress=not args.quiet)
+            optima = distinct_optima(result, others)
+            result = best_of(result, others, time.perf_counter() - started)
+        predictions = predict(result, held, conditions, executor, args.dt) if held else []
     if args.out:
         write_params(result.params, load_ranges(args.params), args.out,
                      fit_header(result, args.measured, str(args.params or "Table 1")))
     if args.plot:
         from snake_sim.study_plots import plot_fit
-        plot_fit(result, args.plot)
+        plot_fit(result, args.plot, predictions)
     if args.json:
-        print(json.dumps(result.to_json(), indent=2))
+        print(json.dumps({**result.to_json(),
+                          "optima": [{"params": o.best.values, "chi2": o.best.chi2,
+                                      "rms_residual_m_s": o.best.rms_residual_m_s,
+                                      "found_by": o.found_by, "from_file": o.from_file}
+                                     for o in optima],
+                          "holdout": [p.to_json() for p in predictions]}, indent=2))
     else:
         print(format_result(result, _units()))
+        if args.starts:
+            print(format_optima(optima, args.starts))
+        if predictions:
+            print(format_predictions(predictions))
         for path in (args.out, args.plot):
             if path:
                 print(f"wrote {path}")
@@ -289,11 +352,23 @@ def _sensitivity(args: argparse.Namespace, params: RobotParams) -> int:
     return 0
 
 
+def with_model_args(params: RobotParams, args: argparse.Namespace) -> RobotParams:
+    """The parameter file's values with --model, --segments and --period applied."""
+    model = args.model or params.model
+    if args.segments is not None:
+        params = params.with_segments(args.segments, model)
+    elif model != params.model:
+        params = params.replace(model=model)
+    if args.period is not None:
+        params = params.replace(period=args.period)
+    return params
+
+
 COMMANDS = {"run": _run, "sweep": _sweep, "fit": _fit, "sensitivity": _sensitivity}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from snake_sim.fit import FitError
+    from snake_sim.fit_data import FitError
     from snake_sim.sensitivity import SensitivityError
 
     parser = build_parser()
@@ -302,7 +377,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if jobs is not None and jobs < 1:
         parser.exit(2, f"snake-sim: error: --jobs = {jobs}: allowed is a whole number >= 1\n")
     try:
-        params = load_params(args.params)
+        params = with_model_args(load_params(args.params), args)
         return COMMANDS[args.command](args, params)
     except (ParameterError, FitError, SensitivityError, ExecutorError, ValueError) as err:
         parser.exit(2, f"snake-sim: error: {err}\n")

@@ -18,25 +18,24 @@ Safety, as the firmware does it, by the stack's one freshness rule
 (snake_msgs_py.command.LatestCommand, the bridge's too, on simulated time here): a command
 is applied only while both the valve states and the setpoints are fresh; if either is older than
 `command_timeout_s` (simulated time) every chamber vents and every regulator goes to zero until
-both arrive again. A malformed message (wrong length, NaN, out of range) is refused, logged once
-per kind, counted in /diagnostics and never applied.
+both arrive again, with a WARN and `watchdog: tripped` in /diagnostics. Commands that end with
+the safe state (a gait that stopped, or exited, sends it last) are a stop, not a fault: one
+INFO line, and the watchdog stays `ok`. A malformed message (wrong length, NaN, out of range)
+is refused, logged once per kind, counted in /diagnostics and never applied.
 
 Service `~/reset` (std_srvs/Trigger): the model's start state again (straight along +x, tail
 centroid at the origin, at rest, every chamber vented, every regulator at zero), without a
-restart and with the clock running on (no jump back). Refused (success false) while a command
+restart and with the clock running on (no jump back); the simulated time of the reset goes out
+on the latched `sim/reset_at` before the answer. Refused (success false) while a command
 that is not the safe state is fresh, that is while a gait drives the robot: stop it first.
 
-Lockstep (`lockstep:=true`, sim time only, off by default): the gait's commands reach the
-simulation one wall latency late, and at a high real-time factor that is a large and uneven
-delay in simulated time. In lockstep the clock stops at the gait's next edge (announced on
-`gait/next_event`, plus 1 µs) until the gait has announced the edge after it and the command
-that announcement says was sent is the newest received (content, not arrival order: three
-topics, and older repeats may still be queued), so every edge is applied at its own time
-whatever the factor or the machine's load. The clock goes from before the edge straight to the
-hold: a /clock at the edge's own time would let the gait answer while the clock still runs.
-If nothing comes within `lockstep_timeout_s` wall seconds (the gait is gone), the clock runs on
-and the watchdog vents as usual. After a reset the clock waits the same way for the gait to
-start.
+Lockstep (`lockstep:=true`, sim time only, off by default): the clock stops at each edge the
+gait announces on `gait/next_event` until the gait's command for that edge has arrived, so
+every edge is applied at its own time whatever the factor or the machine's load. The rules are
+snake_control.sim.lockstep.LockstepClock's (plain Python, tested without ROS); this node feeds it
+what it receives and steps as far as it allows. If nothing comes within `lockstep_timeout_s`
+wall seconds (the gait is gone), the clock runs on and the watchdog vents as usual. After a
+reset the clock waits the same way for the gait to start.
 
 The node does not follow /clock itself (it is the clock): with use_sim_time it drops rclpy's
 /clock subscription and stamps everything, /diagnostics included, from the simulation's time.
@@ -69,7 +68,8 @@ from snake_control.nodes.actuator_status import LINK_UP, ActuatorStatus
 from snake_control.nodes.markers import MarkerBuilder
 from snake_control.nodes.parameters import ParameterTable, ParamSpec, declare
 from snake_control.nodes.runtime import StackNode, StartupError, logger, run_node
-from snake_msgs_py.command import COMMAND_TIMEOUT_S, Command, LatestCommand
+from snake_control.sim.lockstep import LockstepClock
+from snake_msgs_py.command import COMMAND_TIMEOUT_S, LatestCommand
 from snake_msgs_py.contract import (
     PA_PER_MPA,
     TOPIC_GAIT_NEXT_EVENT,
@@ -78,12 +78,14 @@ from snake_msgs_py.contract import (
     TOPIC_MARKERS,
     TOPIC_ODOM,
     TOPIC_PRESSURE_SETPOINTS,
+    TOPIC_SIM_RESET_AT,
     TOPIC_VALVE_STATES,
     CommandError,
 )
 from snake_msgs_py.messages import (
     CLOCK_QOS,
     COMMAND_QOS,
+    LATCHED_QOS,
     NEXT_EVENT_QOS,
     STATE_QOS,
     MalformedCommand,
@@ -94,17 +96,15 @@ from snake_msgs_py.messages import (
     pressures_from_msg,
     valves_from_msg,
 )
+from snake_msgs_py.robot import N_SEGMENTS
+from snake_sim.axial_snake import valve_snake
 from snake_sim.params import ParameterError, load_params
-from snake_sim.snake import ValveSnake
 
 NODE_NAME = "sim"
 #: The robot parameter file used when `robot_params` is empty (the paper's Table 1).
 ROBOT_PARAMS = "robot.yaml"
 #: Behind the wall clock by more than this, the sim stops trying to catch up (it runs slower).
 MAX_LAG_S = 0.1
-#: In lockstep the clock stops this long after the gait's announced edge, so that the gait's
-#: timer (set to the nanosecond on its own clock) has certainly fired there.
-LOCKSTEP_AFTER_S = 1e-6
 #: While the clock is held, /clock (best effort) is published again this often (wall s).
 HELD_CLOCK_S = 0.01
 
@@ -189,7 +189,11 @@ class SimNode(StackNode):
         except ParameterError as exc:
             raise StartupError(f"{self.get_name()}: robot_params: {exc}; pass another with "
                                f"{hint}") from None
-        self.sim = ValveSnake(params, max_pressure_pa=self.max_pa)
+        if params.segments != N_SEGMENTS:
+            raise StartupError(f"{self.get_name()}: robot_params: segments = "
+                               f"{params.segments}: the simulation node drives the robot's "
+                               f"{N_SEGMENTS} segments; pass another with {hint}")
+        self.sim = valve_snake(params, max_pressure_pa=self.max_pa)
         # Wall-clock pacing: at most clock_rate_hz ticks a second, each one or more whole steps;
         # state and markers at their rates in wall seconds, whatever the real-time factor.
         self._tick_period = 1.0 / float(gp("clock_rate_hz").value)
@@ -222,24 +226,21 @@ class SimNode(StackNode):
         self.create_subscription(Float64MultiArray, TOPIC_PRESSURE_SETPOINTS,
                                  self._on_pressures, COMMAND_QOS)
         self.create_service(Trigger, "~/reset", self._on_reset)
-        # lockstep: the clock may not pass _hold, the gait's announced next edge; there it
-        # waits until the gait announces a later one (_pending), which it does right after
-        # publishing that edge's command (after a reset: until the gait starts)
-        self._hold = math.inf
-        self._pending = math.inf
-        self._at_hold = False
-        self._wait_for_start = False
-        self._hold_wall = 0.0
-        self._announced = Command.safe()  # what the gait says it sent for the held edge
-        self._stale_since: float | None = None  # wall time the clock began waiting for a repeat
-        self._stale_given_up = False
-        if self.lockstep:
-            self.create_subscription(Float64MultiArray, TOPIC_GAIT_NEXT_EVENT,
-                                     self._on_next_event, NEXT_EVENT_QOS)
-
+        self._reset_at_pub = self.create_publisher(TimeMsg, TOPIC_SIM_RESET_AT, LATCHED_QOS)
         # the newest accepted valve states and setpoints, received on the simulated clock
         self._command = LatestCommand(lambda: self.sim.time, self.timeout_s)
+        # lockstep: the clock may not pass the gait's announced next edge until the edge's
+        # command has arrived (after a reset: until the gait starts)
+        self._lockstep: LockstepClock | None = None
+        if self.lockstep:
+            self._lockstep = LockstepClock(self.lockstep_timeout_s, self._command,
+                                           warn=logger(self).warn)
+            self.create_subscription(Float64MultiArray, TOPIC_GAIT_NEXT_EVENT,
+                                     self._on_next_event, NEXT_EVENT_QOS)
         self._ever_commanded = False
+        # the newest command applied was the safe state: its expiry is a stop, not a fault
+        self._applied_safe = False
+        self._stop_noted = False
         self._prev_heading = self.sim.heading()
         self._prev_pub_t = self.sim.time
         self._wall0 = time.monotonic()
@@ -268,7 +269,8 @@ class SimNode(StackNode):
         except MalformedCommand as exc:
             self.status.command_refused(exc.kind, str(exc))
             return
-        self._stale_given_up = False
+        if self._lockstep is not None:
+            self._lockstep.valves_received()
         self.status.command_accepted()
         self._apply()
 
@@ -288,6 +290,8 @@ class SimNode(StackNode):
         cmd = self._command.newest()
         self.sim.command(cmd.valves, cmd.pressures_pa)
         self._ever_commanded = True
+        self._applied_safe = cmd.is_safe
+        self._stop_noted = False
         if self.status.watchdog_tripped:
             self.status.set_watchdog(False)
             logger(self).info("commands are back: watchdog released")
@@ -295,6 +299,14 @@ class SimNode(StackNode):
     def _watchdog(self) -> None:
         if self._ever_commanded and not self.status.watchdog_tripped \
                 and not self._command.fresh():
+            if self._applied_safe:  # the gait stopped (its safe state came last): no fault
+                if not self._stop_noted:
+                    self._stop_noted = True
+                    logger(self).info(f"commands ended with the safe state (every chamber "
+                                      f"vented, every setpoint zero) at t = "
+                                      f"{self._command.older_received_at():.4f} s "
+                                      "(simulated): the gait has stopped")
+                return
             self.sim.vent()
             self.status.set_watchdog(True)
             older = self._command.older_received_at()
@@ -312,16 +324,15 @@ class SimNode(StackNode):
                                 f"(received within {self.timeout_s:g} s); stop the gait first")
             return response
         old = self.sim
-        self.sim = ValveSnake(old.params, old.dt, max_pressure_pa=self.max_pa)
+        self.sim = valve_snake(old.params, old.dt, max_pressure_pa=self.max_pa)
         self.sim.time = old.time  # the clock runs on: no jump back for the nodes following it
         self._prev_heading, self._prev_pub_t = self.sim.heading(), self.sim.time
         self._markers.path.clear()
         self.status.publish_diagnostics()  # a recording of the next run starts with one
-        if self.lockstep:  # the clock waits here for the gait to start
-            self._arrive(time.monotonic())
-            self._pending, self._wait_for_start = math.inf, True
-        else:
-            self._publish_state()
+        self._publish_state()
+        if self._lockstep is not None:  # the clock waits here for the gait to start
+            self._lockstep.reset(self.sim.time, time.monotonic())
+        self._reset_at_pub.publish(self._stamp())  # the answer as data
         response.success = True
         response.message = (f"reset at t = {self.sim.time:.9f} s: straight at the origin, at "
                             "rest, chambers vented")
@@ -336,60 +347,13 @@ class SimNode(StackNode):
         except CommandError as exc:
             logger(self).warn(f"gait/next_event refused: {exc}", once=True)
             return
-        self._announced = event.sent
-        self._pending = event.next_edge_s + LOCKSTEP_AFTER_S
-        if not self._at_hold:
-            self._hold = self._pending
-
-    def _arrive(self, wall: float) -> None:
-        """At the hold: publish the state of this exact time, wait for the gait's answer."""
-        self._hold = self.sim.time
-        self._at_hold = True
-        self._hold_wall = wall
-        self._publish_state()
-
-    def _fresh_limit(self) -> float:
-        """In lockstep, how far the clock may run ahead of the gait's last commands: half the
-        watchdog's timeout, so a gait slowed down by a loaded machine slows the clock down
-        instead of tripping the watchdog (a gait that is gone still trips it)."""
-        if not self.lockstep or not self._ever_commanded or self._stale_given_up:
-            return math.inf
-        return self._command.older_received_at() + 0.5 * self.timeout_s
-
-    def _answered(self) -> bool:
-        """At the hold: the gait has announced a later edge and the command it says it sent
-        for this one is the newest received (after a reset: the gait has started). Content,
-        not order: the announcement, the valve states and the setpoints are three topics, and
-        older repeats of the last command may still be queued behind them."""
-        return (self._pending > self.sim.time + 1e-9
-                and self._command.newest() == self._announced
-                and not (self._wait_for_start and math.isinf(self._pending)))
+        if self._lockstep is not None:
+            self._lockstep.announced_edge(event.next_edge_s, event.sent)
 
     def _held(self, wall: float) -> bool:
-        """Whether the clock must wait (lockstep); releases it once the gait has answered."""
-        if not self._at_hold:
-            if self.sim.time + self.step_s <= self._fresh_limit() + 1e-9:  # room for a step
-                self._stale_since = None
-                return False
-            if self._stale_since is None:
-                self._stale_since = wall
-            if wall - self._stale_since <= self.lockstep_timeout_s:
-                return True
-            logger(self).warn(f"lockstep: no command from the gait since t = "
-                              f"{self.sim.time - 0.5 * self.timeout_s:.3f} s for "
-                              f"{self.lockstep_timeout_s:g} s; the clock runs on")
-            self._stale_given_up, self._stale_since = True, None
-            return False
-        if self._answered():
-            self._hold, self._at_hold, self._wait_for_start = self._pending, False, False
-            return False
-        if wall - self._hold_wall > self.lockstep_timeout_s:
-            logger(self).warn(f"lockstep: no command from the gait for t = {self.sim.time:.6f} s "
-                              f"within {self.lockstep_timeout_s:g} s; the clock runs on")
-            self._hold = self._pending = math.inf
-            self._at_hold = self._wait_for_start = False
-            return False
-        return True
+        """Whether the clock must wait for the gait (lockstep)."""
+        return self._lockstep is not None and self._lockstep.held(self.sim.time, self.step_s,
+                                                                  wall)
 
     # --- stepping -----------------------------------------------------------------------------
 
@@ -408,21 +372,15 @@ class SimNode(StackNode):
         target = self._sim0 + (wall - self._wall0) * self.rtf
         steps = max(1, math.floor((target - self.sim.time) / self.step_s + 1e-9))
         steps = min(steps, self._max_steps)
-        # whole steps up to the freshness limit (the clock stays on the edges' grid, as the
-        # offline run's steps do), and exactly up to the gait's next edge
-        limit = self._fresh_limit()
-        if math.isfinite(limit):
-            steps = min(steps, math.floor((limit - self.sim.time) / self.step_s + 1e-9))
-        span = min(steps * self.step_s, self._hold - self.sim.time)
-        if self._hold - (self.sim.time + span) <= 2 * LOCKSTEP_AFTER_S:
-            # straight to the hold: a /clock at the edge itself but short of the hold would
-            # let the gait answer before the clock stops, and the clock would run on past
-            # the edge before the edge's command arrived
-            span = self._hold - self.sim.time
+        lockstep = self._lockstep
+        span = (steps * self.step_s if lockstep is None
+                else lockstep.span(self.sim.time, steps, self.step_s))
         if span > 0.0:
             self.sim.advance(span)
-        if self.lockstep and self.sim.time >= self._hold - 1e-9:
-            self._arrive(wall)
+        if lockstep is not None and lockstep.reached_hold(self.sim.time):
+            # at the hold: the state of this exact time, then wait for the gait's answer
+            lockstep.arrive(self.sim.time, wall)
+            self._publish_state()
         if self._clock_pub is not None:
             self._clock_pub.publish(Clock(clock=self._stamp()))
         if wall >= self._next_state_wall:
