@@ -15,7 +15,10 @@ from snake_msgs_py.command import Command
 from snake_msgs_py.waveform import valve_pattern
 
 periods = st.floats(0.2, 5.0)
-shifts = st.floats(0.0, 100.0)
+#: Shifts to a hundredth of a percent (the gait node's parameter is a whole percent): the
+#: scheduler resolves times to 1 us, and two segments' edges closer than that (a shift of
+#: 6e-5 % of 1 s, which hypothesis once drew) are one edge to it.
+shifts = st.floats(0.0, 100.0).map(lambda x: round(x, 2))
 directions = st.sampled_from(["forward", "reverse"])
 modes = st.sampled_from(["undulation", "peristaltic"])
 gait_settings = st.builds(GaitSettings, period_s=periods, shift_percent=shifts,
