@@ -57,12 +57,6 @@ TANH = 0
 VALVES = 1
 NONE = 2
 
-#: Let LLVM reorder sums and fuse multiply-adds in the linear algebra: the 11-term dot
-#: products of the solves are otherwise one chain of dependent additions each, which the CPU
-#: cannot overlap; reordered they vectorize. Results change in the last bits only (no NaN or
-#: infinity assumptions: those flags stay off).
-REORDER = {"reassoc", "contract"}
-
 # Layout of dp in VALVES mode.
 V_T0, V_TAU, V_TAU_R, V_KA = 0, 1, 2, 3
 V_TARGET = 4
@@ -127,7 +121,7 @@ def drive_forces(t: float, mode: int, dp: np.ndarray) -> np.ndarray:
     return F
 
 
-@njit(cache=True, error_model="numpy", fastmath=REORDER)
+@njit(cache=True, error_model="numpy")
 def cholesky_in_place(A: np.ndarray) -> None:
     """Overwrite the lower triangle of a symmetric positive definite A with L, L L^T = A, but
     with 1 / L_jj on the diagonal.
@@ -149,7 +143,7 @@ def cholesky_in_place(A: np.ndarray) -> None:
             A[i, j] = s * inv
 
 
-@njit(cache=True, error_model="numpy", fastmath=REORDER)
+@njit(cache=True, error_model="numpy")
 def cholesky_solve_in_place(L: np.ndarray, x: np.ndarray) -> None:
     """Overwrite x (the right-hand side) with the solution of (L L^T) x = rhs, L from
     `cholesky_in_place`."""
@@ -176,7 +170,7 @@ def step_buffer() -> np.ndarray:
     return np.empty((BUFFER_ROWS, NQ))
 
 
-@njit(cache=True, error_model="numpy", fastmath=REORDER)
+@njit(cache=True, error_model="numpy")
 def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: int,
                       dp: np.ndarray, par: np.ndarray, coef: np.ndarray, K: np.ndarray,
                       C2: np.ndarray, friction_on: bool, buf: np.ndarray) -> None:
