@@ -40,6 +40,7 @@ NODE_MODULES = frozenset({
     "snake_control.nodes.bridge",
     "snake_control.nodes.gait",
     "snake_control.nodes.sim",
+    "snake_control.nodes.tracker",
 })
 
 #: Top-level modules that are ROS whether or not a ROS wheel is installed to say so.
