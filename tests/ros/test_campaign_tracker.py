@@ -75,7 +75,9 @@ def test_hardware_campaign_measures_each_trial_from_the_camera(tmp_path: Path, p
     from tests.support import firmware_harness as fh
 
     fh.skip_without_toolchain("the --hardware campaign with the tracker")
-    clip = sv.loop_clip(tmp_path / "video")
+    # 16 s of motion, then 20 s with the head hidden: a trial entered early in either part ends
+    # in it even when the robot trial waits seconds for the bridge's link report to start
+    clip = sv.loop_clip(tmp_path / "video", clip_s=36.0)
     _, pty = _start_virtual_uno(procs)
     poses = probe.record("tracker/pose", PoseStamped)
     procs.executable("tracker", "-p", f"setup:={clip.setup}", "-p", f"device:={clip.video}",
@@ -117,6 +119,7 @@ def test_hardware_campaign_measures_each_trial_from_the_camera(tmp_path: Path, p
         enter_at(2, clip.moving_s + 0.5, clip.moving_s + 2.0)  # trial 2: the robot lost
         rosproc.wait_for(lambda: stdout.count(DISTANCE_PROMPT) >= 1
                          or campaign.poll() is not None, 120.0, "the distance prompt")
+        assert campaign.poll() is None, stdout.text  # the lost trial asks for a distance
         campaign.stdin.write(b"7.5\n")
         campaign.stdin.close()
         code = campaign.wait(timeout=300)
