@@ -99,15 +99,21 @@ def track_video(video: Path, setup: TrackingSetup,
     tracker = RobotTracker(setup, calibration)
     tracks: list[FrameTrack] = []
     last_say = time.monotonic()
+
+    def progress(index: int, t: float) -> None:
+        total = f"/{source.frame_count}" if source.frame_count else ""
+        done = sum(1 for f in tracks if f.com is not None)
+        _say(f"snake-track: frame {index + 1}{total} (t = {t:.1f} s), {done} tracked")
+
     try:
+        frame = None
         for frame in source.frames():
             tracks.append(tracker.track(frame.image, frame.t))
             if not quiet and time.monotonic() - last_say >= PROGRESS_EVERY_S:
                 last_say = time.monotonic()
-                total = f"/{source.frame_count}" if source.frame_count else ""
-                done = sum(1 for f in tracks if f.com is not None)
-                _say(f"snake-track: frame {frame.index + 1}{total} (t = {frame.t:.1f} s), "
-                     f"{done} tracked")
+                progress(frame.index, frame.t)
+        if not quiet and frame is not None:  # the last line says how the whole video went
+            progress(frame.index, frame.t)
     finally:
         source.close()
     if tracker.bed is None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -60,7 +61,8 @@ def test_track_writes_the_csv_the_plot_the_figure_and_the_json(
         assert body[i][3] != ""  # the tail was seen
     for name in ("track.png", "fig.png"):
         assert_drawn_figure(tracked_dir / name)
-    assert "snake-track: frame" in err or n < 100  # progress lines on stderr
+    # progress on stderr, every 2 s of wall time and always once at the end
+    assert re.search(rf"^snake-track: frame {n}(/{n})? \(t = ", err, re.M), err
 
 
 def test_the_start_is_found_from_the_first_motion(valve_run_video: Any, tmp_path: Path,
