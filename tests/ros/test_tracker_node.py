@@ -11,14 +11,13 @@ import pytest
 pytest.importorskip("rclpy", reason="the tracker node is an rclpy node")
 pytest.importorskip("cv2", reason="the tracker needs OpenCV ('.[vision]')")
 
-from snake_control.campaign.speed import Pose2D, trial_speed, yaw_from_quaternion
+from snake_control.campaign.speed import yaw_from_quaternion
 from tests.support import rosproc
 from tests.support import synthetic_video as sv
 
 SPEED_M_S = 0.03
 FPS = 15.0
 DURATION_S = 8.0
-PERIOD_S = 2.0
 
 
 def _video(directory: Path) -> tuple[Path, Path]:
@@ -66,9 +65,12 @@ def test_the_node_publishes_the_robots_pose_on_the_bed_and_its_diagnostics(
     assert np.std(x - SPEED_M_S * t) < 0.002
     np.testing.assert_allclose(y, 0.3, atol=0.003)
     np.testing.assert_allclose(yaw, 0.0, atol=0.02)
-    got = trial_speed([Pose2D(*p) for p in zip(t, x, y, yaw, strict=True)], float(t[0]),
-                      float(t[-1] - t[0]), PERIOD_S)
-    assert got.speed_m_s == pytest.approx(SPEED_M_S, rel=0.01)
+    # the speed the poses carry, by a straight-line fit over every pose received. (The trial
+    # metric takes the samples nearest its period boundaries: over this clip's one or two
+    # periods, a frame dropped by the live player at a boundary moves it by up to 3 %. Its
+    # accuracy is tested offline, on whole videos, in tests/unit/snake_control.)
+    slope = float(np.polyfit(t, x, 1)[0])
+    assert slope == pytest.approx(SPEED_M_S, rel=0.01)
     # diagnostics while it ran: the six markers seen, a frame rate, the frames counted
     running = [m.status[0] for m in diags.messages() if "ended" not in m.status[0].message]
     tracking = [s for s in running if s.message == "tracking"]
