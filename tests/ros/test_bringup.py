@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -77,7 +78,9 @@ def test_timed_run_prints_the_speed_and_writes_the_plot(procs, tmp_path) -> None
     assert "watchdog vented" not in err[err.rindex("gait stopped"):], err
 
 
-def test_ctrl_c_stops_everything(procs, probe) -> None:
+def _bringup_opening_valves(procs, probe) -> tuple[Any, Any, Any, list[int]]:
+    """Bringup started with the probe recording its commands, once the gait opens valves: the
+    process, the valve and setpoint recordings and the children's pids."""
     from std_msgs.msg import Float64MultiArray, UInt8MultiArray
 
     from snake_msgs_py.messages import COMMAND_QOS
@@ -88,7 +91,11 @@ def test_ctrl_c_stops_everything(procs, probe) -> None:
     rosproc.wait_for(lambda: "gait started" in proc.stdout(), 60, "the gait to start")
     rosproc.wait_for(lambda: any(any(bytes(m.data)) for m in valves.messages()), 30,
                      "the gait opening valves")
-    pids = child_pids(proc.stdout())
+    return proc, valves, pressures, child_pids(proc.stdout())
+
+
+def test_ctrl_c_stops_everything(procs, probe) -> None:
+    proc, valves, pressures, pids = _bringup_opening_valves(procs, probe)
     assert proc.stop() == 0, proc.output()
     # the run so far is reported (the gait ran, so there is odometry since its start): the
     # distance, and the speed or why it cannot be measured over so short a run
@@ -135,17 +142,7 @@ def test_a_namespace_moves_the_whole_stack(procs, probe) -> None:
 def test_sigkill_of_bringup_ends_its_children(procs, probe) -> None:
     """Bringup killed outright (no handler runs): the kernel's parent-death signal stops each
     child, and the gait's SIGTERM stop still sends the safe state."""
-    from std_msgs.msg import Float64MultiArray, UInt8MultiArray
-
-    from snake_msgs_py.messages import COMMAND_QOS
-
-    valves = probe.record(TOPIC_VALVE_STATES, UInt8MultiArray, COMMAND_QOS)
-    pressures = probe.record(TOPIC_PRESSURE_SETPOINTS, Float64MultiArray, COMMAND_QOS)
-    proc = procs.argv(rosproc.executable_argv("bringup"), label="bringup")
-    rosproc.wait_for(lambda: "gait started" in proc.stdout(), 60, "the gait to start")
-    rosproc.wait_for(lambda: any(any(bytes(m.data)) for m in valves.messages()), 30,
-                     "the gait opening valves")
-    pids = child_pids(proc.stdout())
+    proc, valves, pressures, pids = _bringup_opening_valves(procs, probe)
     assert len(pids) == 2 and not any(gone(p) for p in pids), proc.output()
     os.kill(proc.pid, signal.SIGKILL)
     assert proc.wait(30) == -signal.SIGKILL
