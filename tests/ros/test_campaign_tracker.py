@@ -51,6 +51,12 @@ class Output:
         return self.text.count(what)
 
 
+def _ended(proc: subprocess.Popen[bytes], stdout: Output) -> str:
+    """What a campaign that ended early printed: its stdout and its stderr (where it says why)."""
+    stderr = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+    return f"{stdout.text}\n--- campaign stderr ---\n{stderr}"
+
+
 def _start_virtual_uno(procs: rosproc.ProcessGroup) -> tuple[rosproc.NodeProcess, str]:
     uno = procs.argv([sys.executable, "-m", "snake_control.hardware.virtual_uno"],
                      label="virtual-uno")
@@ -109,7 +115,7 @@ def test_hardware_campaign_measures_each_trial_from_the_camera(tmp_path: Path, p
         def enter_at(prompts: int, low: float, high: float) -> None:
             rosproc.wait_for(lambda: stdout.count(READY_PROMPT) >= prompts
                              or campaign.poll() is not None, 300.0, f"ready prompt {prompts}")
-            assert campaign.poll() is None, stdout.text + procs.outputs()
+            assert campaign.poll() is None, _ended(campaign, stdout) + procs.outputs()
             rosproc.wait_for(lambda: at_phase(low, high), 2 * clip.clip_s,
                              f"the clip between {low} and {high} s")
             campaign.stdin.write(b"\n")  # type: ignore[union-attr]
@@ -119,7 +125,7 @@ def test_hardware_campaign_measures_each_trial_from_the_camera(tmp_path: Path, p
         enter_at(2, clip.moving_s + 0.5, clip.moving_s + 2.0)  # trial 2: the robot lost
         rosproc.wait_for(lambda: stdout.count(DISTANCE_PROMPT) >= 1
                          or campaign.poll() is not None, 120.0, "the distance prompt")
-        assert campaign.poll() is None, stdout.text  # the lost trial asks for a distance
+        assert campaign.poll() is None, _ended(campaign, stdout)  # the lost trial asks for a distance
         campaign.stdin.write(b"7.5\n")
         campaign.stdin.close()
         code = campaign.wait(timeout=300)
