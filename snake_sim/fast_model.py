@@ -56,6 +56,33 @@ def mass_coefficients(coef: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return K, C2
 
 
+@njit(cache=True)
+def schur_coefficients(par: np.ndarray, K: np.ndarray, C2: np.ndarray) -> np.ndarray:
+    """S2 = m (C2 - K K^T / N): the angles' Schur complement is S2_ij cos(theta_i - theta_j).
+
+    M = [[m N I, B], [B^T, D]] with B's column i = m K_i n_i and D_ij = m C2_ij cos(theta_i -
+    theta_j) + J_b delta_ij, so D - B^T B / (m N) has the same form with C2 - K K^T / N: the
+    integrator solves with this 9 x 9 matrix instead of the 11 x 11 M (`schur_matrix_into`).
+    """
+    m = par[M_B]
+    S2 = np.empty((N_LINKS, N_LINKS))
+    for i in range(N_LINKS):
+        for j in range(N_LINKS):
+            S2[i, j] = m * (C2[i, j] - K[i] * K[j] / N_LINKS)
+    return S2
+
+
+@njit(cache=True, error_model="numpy")
+def schur_matrix_into(cs: np.ndarray, sn: np.ndarray, par: np.ndarray, S2: np.ndarray,
+                      S: np.ndarray) -> None:
+    """The lower triangle of the Schur complement D - B^T B / (m N) of M's base block (9 x 9),
+    from the links' cos and sin and S2 of `schur_coefficients`."""
+    for i in range(N_LINKS):
+        S[i, i] = S2[i, i] + par[J_B]
+        for j in range(i):
+            S[i, j] = S2[i, j] * (cs[i] * cs[j] + sn[i] * sn[j])
+
+
 #: Rows of the scratch array `mass_and_forces_into` takes.
 WORK_ROWS = 7
 
@@ -106,18 +133,20 @@ def mass_and_forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: n
     """Write M, Q and (if want_damping) Dmp of `mass_matrix` and `generalized_forces` into the
     given arrays, by the chain's recursions; `work` is scratch of shape (WORK_ROWS, NQ).
 
-    Link velocities p_dot_i = p_dot_{i-1} + b w_{i-1} n_{i-1} + a w_i n_i, the velocity-product
-    accelerations likewise; a force f_i at centroid i enters Q_theta_m as n_m . (b S_{m+1} + a
-    S_m) with the suffix sums S_m = sum_{i >= m} f_i (the a term for m >= 1 only). K and C2
-    come from `mass_coefficients`. Output arrays instead of return values: the integrator calls
-    this four times a step, and allocations would cost as much as the arithmetic.
+    K and C2 come from `mass_coefficients`. Output arrays instead of return values: the
+    integrator calls this four times a step, and allocations would cost as much as the
+    arithmetic.
     """
-    m, g, a, b, c = par[M_B], par[G], par[A], par[B], par[C]
-    cs, sn, fx, fy = work[0], work[1], work[2], work[3]
-    gxx, gxy, gyy = work[4], work[5], work[6]
-    for i in range(N_LINKS):
-        cs[i], sn[i] = math.cos(q[2 + i]), math.sin(q[2 + i])
-    # mass matrix
+    forces_into(q, v, drive, par, coef, friction_on, want_damping, Q, Dmp, work)
+    mass_matrix_into(work[0], work[1], par, K, C2, M)
+
+
+@njit(cache=True, error_model="numpy")
+def mass_matrix_into(cs: np.ndarray, sn: np.ndarray, par: np.ndarray, K: np.ndarray,
+                     C2: np.ndarray, M: np.ndarray) -> None:
+    """M of `mass_matrix` from the links' cos and sin: M_theta_ij = m C2_ij cos(theta_i -
+    theta_j) (+ J_b on the diagonal), the base row m K_i n_i."""
+    m = par[M_B]
     M[:, :] = 0.0
     M[0, 0] = M[1, 1] = m * N_LINKS
     for i in range(N_LINKS):
@@ -126,6 +155,24 @@ def mass_and_forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: n
         M[2 + i, 2 + i] = m * C2[i, i] + par[J_B]
         for j in range(i):
             M[2 + i, 2 + j] = M[2 + j, 2 + i] = m * C2[i, j] * (cs[i] * cs[j] + sn[i] * sn[j])
+
+
+@njit(cache=True, error_model="numpy")
+def forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.ndarray,
+                coef: np.ndarray, friction_on: bool, want_damping: bool, Q: np.ndarray,
+                Dmp: np.ndarray, work: np.ndarray) -> None:
+    """Write Q and (if want_damping) Dmp of `generalized_forces`, and the links' cos and sin
+    into work[0] and work[1] (`mass_matrix_into` takes them from there).
+
+    Link velocities p_dot_i = p_dot_{i-1} + b w_{i-1} n_{i-1} + a w_i n_i, the velocity-product
+    accelerations likewise; a force f_i at centroid i enters Q_theta_m as n_m . (b S_{m+1} + a
+    S_m) with the suffix sums S_m = sum_{i >= m} f_i (the a term for m >= 1 only).
+    """
+    m, g, a, b, c = par[M_B], par[G], par[A], par[B], par[C]
+    cs, sn, fx, fy = work[0], work[1], work[2], work[3]
+    gxx, gxy, gyy = work[4], work[5], work[6]
+    for i in range(N_LINKS):
+        cs[i], sn[i] = math.cos(q[2 + i]), math.sin(q[2 + i])
     if want_damping:
         Dmp[:, :] = 0.0
     # per-link forces at the centroids: velocity-product (centripetal) terms and friction
@@ -185,8 +232,8 @@ def mass_and_forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: n
             + sigma * (sn[r] - sn[h])
         dy = b * sn[r] + a * sn[r + 1] + b * sn[r + 1] + a * sn[h] + b * sn[h] + a * sn[r] \
             + sigma * (cs[h] - cs[r])
-        length = math.hypot(dx, dy)
-        ux, uy = dx / length, dy / length
+        inv_length = 1.0 / math.sqrt(dx * dx + dy * dy)  # a chord is never near 0 or 1e150
+        ux, uy = dx * inv_length, dy * inv_length
         g0 = ux * (-ab * sn[r] + sigma * cs[r]) + uy * (ab * cs[r] + sigma * sn[r])
         g1 = ab * (-ux * sn[r + 1] + uy * cs[r + 1])
         g2 = ux * (-ab * sn[h] - sigma * cs[h]) + uy * (ab * cs[h] - sigma * sn[h])

@@ -33,9 +33,17 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
-from snake_sim.fast_model import WORK_ROWS, fast_tanh, mass_and_forces_into, mass_coefficients
-from snake_sim.model import NQ, A, B, lever_arms
-from snake_sim.params import N_ACTUATORS, N_SEGMENTS
+from snake_sim.fast_model import (
+    WORK_ROWS,
+    fast_tanh,
+    forces_into,
+    mass_and_forces_into,
+    mass_coefficients,
+    schur_coefficients,
+    schur_matrix_into,
+)
+from snake_sim.model import M_B, NQ, A, B, lever_arms
+from snake_sim.params import N_ACTUATORS, N_LINKS, N_SEGMENTS
 
 # ROS34PW2: W k_i = h f(t + c_i h, y + sum_j ALPHA_ij k_j) + h T sum_j GAMMA_ij k_j,
 # W = I - GAMMA_DIAG h T, y_new = y + sum_i B_i k_i (Rang & Angermann 2005, table 4).
@@ -121,15 +129,12 @@ def drive_forces(t: float, mode: int, dp: np.ndarray) -> np.ndarray:
     return F
 
 
-@njit(cache=True, error_model="numpy")
-def cholesky_in_place(A: np.ndarray) -> None:
-    """Overwrite the lower triangle of a symmetric positive definite A with L, L L^T = A, but
-    with 1 / L_jj on the diagonal.
-
-    In place and with reciprocals because the integrator factorizes four matrices a step and
-    solves with them seven times: no allocation, multiplications instead of divisions.
+@njit(inline="always", error_model="numpy")
+def _cholesky(A: np.ndarray, n: int) -> None:
+    """`cholesky_in_place` of the leading n x n block; inlined, so that a caller's constant n
+    gives the compiler fixed loop bounds. (By columns, as `_forward` is, it was slower: its
+    updates go through memory, where these sums stay in registers.)
     """
-    n = A.shape[0]
     for j in range(n):
         s = A[j, j]
         for k in range(j):
@@ -143,25 +148,81 @@ def cholesky_in_place(A: np.ndarray) -> None:
             A[i, j] = s * inv
 
 
+@njit(inline="always", error_model="numpy")
+def _forward(L: np.ndarray, x: np.ndarray, n: int) -> None:
+    """x := L^-1 x (L from `_cholesky`, its reciprocal diagonal), leading n x n block.
+
+    By columns: each final x_j updates every later x_i, in the same order as the textbook sums
+    by rows, but the updates of different x_i are independent, so the processor overlaps them
+    instead of waiting on one long sum at a time (a third faster here).
+    """
+    for j in range(n):
+        x[j] *= L[j, j]
+        xj = x[j]
+        for i in range(j + 1, n):
+            x[i] -= L[i, j] * xj
+
+
+@njit(inline="always", error_model="numpy")
+def _backward(L: np.ndarray, x: np.ndarray, n: int) -> None:
+    """x := L^-T x (L from `_cholesky`, its reciprocal diagonal), leading n x n block; by rows
+    of L, each final x_i updating every x_k, k < i, independently."""
+    for i in range(n - 1, -1, -1):
+        x[i] *= L[i, i]
+        xi = x[i]
+        for k in range(i):
+            x[k] -= L[i, k] * xi
+
+
+@njit(cache=True, error_model="numpy")
+def cholesky_in_place(A: np.ndarray) -> None:
+    """Overwrite the lower triangle of a symmetric positive definite A with L, L L^T = A, but
+    with 1 / L_jj on the diagonal.
+
+    In place and with reciprocals because the integrator factorizes four matrices a step and
+    solves with them seven times: no allocation, multiplications instead of divisions.
+    """
+    _cholesky(A, A.shape[0])
+
+
 @njit(cache=True, error_model="numpy")
 def cholesky_solve_in_place(L: np.ndarray, x: np.ndarray) -> None:
     """Overwrite x (the right-hand side) with the solution of (L L^T) x = rhs, L from
     `cholesky_in_place`."""
-    n = x.shape[0]
-    for i in range(n):
-        s = x[i]
-        for j in range(i):
-            s -= L[i, j] * x[j]
-        x[i] = s * L[i, i]
-    for i in range(n - 1, -1, -1):
-        s = x[i]
-        for j in range(i + 1, n):
-            s -= L[j, i] * x[j]
-        x[i] = s * L[i, i]
+    _forward(L, x, x.shape[0])
+    _backward(L, x, x.shape[0])
+
+
+@njit(inline="always", error_model="numpy")
+def _accelerations(cs: np.ndarray, sn: np.ndarray, par: np.ndarray, K: np.ndarray,
+                   S2: np.ndarray, Q: np.ndarray, S: np.ndarray) -> None:
+    """Q := M^-1 Q by the Schur complement of M's base block M_bb = m N I (2 x 2).
+
+    M = [[m N I, B], [B^T, D]], B's column i = m K_i n_i: the angles' part x_theta solves
+    (D - B^T B / (m N)) x_theta = Q_theta - B^T Q_b / (m N), a 9 x 9 system whose matrix
+    `fast_model.schur_matrix_into` forms directly, and x_b = (Q_b - B x_theta) / (m N). That
+    is a 9 x 9 factorization instead of 11 x 11, and no M to assemble.
+    """
+    m = par[M_B]
+    inv_mn = 1.0 / (m * N_LINKS)
+    schur_matrix_into(cs, sn, par, S2, S)
+    qx, qy = Q[0] * inv_mn, Q[1] * inv_mn
+    x = Q[2:]
+    for i in range(N_LINKS):
+        x[i] -= m * K[i] * (cs[i] * qy - sn[i] * qx)
+    _cholesky(S, N_LINKS)
+    _forward(S, x, N_LINKS)
+    _backward(S, x, N_LINKS)
+    bx, by = 0.0, 0.0
+    for i in range(N_LINKS):
+        bx -= K[i] * sn[i] * x[i]
+        by += K[i] * cs[i] * x[i]
+    Q[0] = qx - m * bx * inv_mn
+    Q[1] = qy - m * by * inv_mn
 
 
 #: Rows of the scratch array a step works in (`step_buffer`).
-BUFFER_ROWS = 4 * NQ + 2 * STAGES + 5 + WORK_ROWS
+BUFFER_ROWS = 3 * NQ + 2 * STAGES + 7 + WORK_ROWS
 
 
 @njit(cache=True)
@@ -173,28 +234,35 @@ def step_buffer() -> np.ndarray:
 @njit(cache=True, error_model="numpy")
 def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: int,
                       dp: np.ndarray, par: np.ndarray, coef: np.ndarray, K: np.ndarray,
-                      C2: np.ndarray, friction_on: bool, buf: np.ndarray) -> None:
+                      C2: np.ndarray, S2: np.ndarray, friction_on: bool,
+                      buf: np.ndarray) -> None:
     """Advance (q, v) in place from t to t + h by one ROS34PW2 step.
 
     With y = (q, q_dot) and the Jacobian approximated by T = [[0, I], [0, M0^-1 Dmp]] (M0, Dmp
     at the step's start), each stage's 22 x 22 system reduces to one 11 x 11 system:
-    (M0 - gamma h Dmp) kv_i = h M0 M_i^-1 Q_i + h Dmp sv_i, kq_i = h (v_i + sv_i) + gamma h kv_i,
-    with sv_i = sum_j GAMMA_ij kv_j and (q_i, v_i, M_i, Q_i) at the stage's point.
+    W kv_i = h M0 a_i + h Dmp sv_i with W = M0 - gamma h Dmp, a_i = M_i^-1 Q_i at the stage's
+    point (q_i, v_i), sv_i = sum_j GAMMA_ij kv_j, and kq_i = h (v_i + sv_i) + gamma h kv_i.
+    As M0 = W + gamma h Dmp, kv_i = h a_i + h W^-1 Dmp (gamma h a_i + sv_i): one product with
+    Dmp a stage and no M0 after W is formed (stage 1: a_1 = M0^-1 Q_1, sv_1 = 0, so kv_1 = h
+    W^-1 Q_1). a_i comes from `_accelerations` (9 x 9 Schur complement; S2 from
+    `fast_model.schur_coefficients`).
     """
     gh = GAMMA_DIAG * h
-    # every array of the step in `buf`: M0, Dmp, M_i, W; k_i; Q, stage point, sums, drive
-    M0, Dmp, Ms, LW = buf[:NQ], buf[NQ:2 * NQ], buf[2 * NQ:3 * NQ], buf[3 * NQ:4 * NQ]
-    row = 4 * NQ
+    # every array of the step in `buf`: W, Dmp, Schur complement; k_i; Q, stage point, sums,
+    # drive, a product; the model's scratch
+    LW, Dmp, S = buf[:NQ], buf[NQ:2 * NQ], buf[2 * NQ:3 * NQ]
+    row = 3 * NQ
     kq, kv = buf[row:row + STAGES], buf[row + STAGES:row + 2 * STAGES]
     row += 2 * STAGES
     Q, qs, vs, sv, F = buf[row], buf[row + 1], buf[row + 2], buf[row + 3], buf[row + 4]
-    work = buf[row + 5:]
+    y, u = buf[row + 5], buf[row + 6]
+    work = buf[row + 7:]
     drive_forces_into(t, mode, dp, F)
-    mass_and_forces_into(q, v, F, par, coef, K, C2, friction_on, True, M0, Q, Dmp, work)
+    mass_and_forces_into(q, v, F, par, coef, K, C2, friction_on, True, LW, Q, Dmp, work)
     for r in range(NQ):
         for col in range(NQ):
-            LW[r, col] = M0[r, col] - gh * Dmp[r, col]
-    cholesky_in_place(LW)
+            LW[r, col] -= gh * Dmp[r, col]
+    _cholesky(LW, NQ)
     for i in range(STAGES):
         for n in range(NQ):
             qs[n] = q[n]
@@ -208,18 +276,23 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
         if i == 0:
             for n in range(NQ):
                 kvi[n] = h * Q[n]
+            _forward(LW, kvi, NQ)
+            _backward(LW, kvi, NQ)
         else:
             drive_forces_into(t + C_NODES[i] * h, mode, dp, F)
-            mass_and_forces_into(qs, vs, F, par, coef, K, C2, friction_on, False, Ms, Q, Dmp,
-                                 work)
-            cholesky_in_place(Ms)
-            cholesky_solve_in_place(Ms, Q)  # Q := M_i^-1 Q_i
+            forces_into(qs, vs, F, par, coef, friction_on, False, Q, Dmp, work)
+            _accelerations(work[0], work[1], par, K, S2, Q, S)  # Q := M_i^-1 Q_i
+            for n in range(NQ):
+                y[n] = gh * Q[n] + sv[n]
             for n in range(NQ):
                 s = 0.0
                 for j in range(NQ):
-                    s += M0[n, j] * Q[j] + Dmp[n, j] * sv[j]
-                kvi[n] = h * s
-        cholesky_solve_in_place(LW, kvi)
+                    s += Dmp[n, j] * y[j]
+                u[n] = s
+            _forward(LW, u, NQ)
+            _backward(LW, u, NQ)
+            for n in range(NQ):
+                kvi[n] = h * (Q[n] + u[n])
         for n in range(NQ):
             kq[i, n] = h * (vs[n] + sv[n]) + gh * kvi[n]
     for i in range(STAGES):
@@ -240,10 +313,12 @@ def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, m
     """
     coef = lever_arms(par[A], par[B])
     K, C2 = mass_coefficients(coef)
+    S2 = schur_coefficients(par, K, C2)
     buf = step_buffer()
     rows = 0
     for n in range(n_steps):
-        rosenbrock_w_step(q, v, t0 + n * h, h, mode, dp, par, coef, K, C2, friction_on, buf)
+        rosenbrock_w_step(q, v, t0 + n * h, h, mode, dp, par, coef, K, C2, S2, friction_on,
+                          buf)
         if sample_every > 0 and (n + 1) % sample_every == 0 and rows < out_q.shape[0]:
             out_q[rows, :] = q
             out_v[rows, :] = v

@@ -157,11 +157,18 @@ def run_valves(pressure_mpa: float, duration: float, direction: str = "forward",
         first, last = _sample_index(b0) + 1, _sample_index(b1)
         if _on_sample_grid(b0) and _on_sample_grid(b1):
             q[first:last + 1], _ = snake.advance(b1 - b0, sample_every=every)
+        elif first <= last:
+            # to the first sample, then every sample in one call (not one call per sample:
+            # each call costs tens of microseconds of Python), then on to the switch
+            snake.advance(max(first * SAMPLE_DT - snake.time, 0.0))
+            snake.time = first * SAMPLE_DT
+            q[first] = snake.q
+            if last > first:
+                q[first + 1:last + 1], _ = snake.advance((last - first) * SAMPLE_DT,
+                                                         sample_every=every)
+            snake.time = last * SAMPLE_DT
+            snake.advance(max(b1 - snake.time, 0.0))
         else:
-            for row in range(first, last + 1):
-                snake.advance(max(row * SAMPLE_DT - snake.time, 0.0))
-                snake.time = row * SAMPLE_DT
-                q[row] = snake.q
             snake.advance(max(b1 - snake.time, 0.0))
         snake.time = b1
     info = {"drive": "valves", "pressure_MPa": float(pressure_mpa), "direction": direction,
