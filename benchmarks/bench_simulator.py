@@ -173,13 +173,35 @@ def mujoco_ratio(repeats: int = 9) -> None:
 @njit
 def _time_evaluations(n: int, q: np.ndarray, v: np.ndarray, F: np.ndarray, par: np.ndarray,
                       coef: np.ndarray, damping: bool) -> float:
+    """Stage 1's evaluation (damping: M, Q and Dmp) or a later stage's (Q alone)."""
     K, C2 = fast_model.mass_coefficients(coef)
     M, Q, D = np.empty((model.NQ, model.NQ)), np.empty(model.NQ), np.zeros((model.NQ, model.NQ))
     work = np.empty((fast_model.WORK_ROWS, model.NQ))
     total = 0.0
     for k in range(n):
         q[2 + k % 9] += 1e-15  # a new point each call, nothing for the compiler to hoist
-        fast_model.mass_and_forces_into(q, v, F, par, coef, K, C2, True, damping, M, Q, D, work)
+        if damping:
+            fast_model.mass_and_forces_into(q, v, F, par, coef, K, C2, True, True, M, Q, D,
+                                            work)
+        else:
+            fast_model.forces_into(q, v, F, par, coef, True, False, Q, D, work)
+        total += Q[3]
+    return total
+
+
+@njit
+def _time_accelerations(n: int, q: np.ndarray, Q0: np.ndarray, par: np.ndarray,
+                        coef: np.ndarray) -> float:
+    """M^-1 Q by the 9 x 9 Schur complement (stages 2-4), with the copy of Q."""
+    K, C2 = fast_model.mass_coefficients(coef)
+    S2 = fast_model.schur_coefficients(par, K, C2)
+    cs, sn = np.cos(q[2:]), np.sin(q[2:])
+    S, Q = np.empty((model.NQ, model.NQ)), np.empty(model.NQ)
+    total = 0.0
+    for k in range(n):
+        cs[k % 9] += 1e-15
+        Q[:] = Q0
+        integ._accelerations(cs, sn, par, K, S2, Q, S)
         total += Q[3]
     return total
 
@@ -190,7 +212,7 @@ def _time_cholesky(n: int, W: np.ndarray) -> float:
     total = 0.0
     for _ in range(n):
         L[:, :] = W
-        integ.cholesky_in_place(L)
+        integ._cholesky(L, model.NQ)  # as the step calls it: inlined, fixed size
         total += L[5, 5]
     return total
 
@@ -201,7 +223,8 @@ def _time_solves(n: int, W: np.ndarray) -> float:
     integ.cholesky_in_place(L)
     x = np.ones(W.shape[0])
     for _ in range(n):
-        integ.cholesky_solve_in_place(L, x)
+        integ._forward(L, x, model.NQ)
+        integ._backward(L, x, model.NQ)
     return float(x[0])
 
 
@@ -219,9 +242,11 @@ def _time_drive(n: int, mode: int, dp: np.ndarray) -> float:
 def _time_steps(n: int, q: np.ndarray, v: np.ndarray, mode: int, dp: np.ndarray,
                 par: np.ndarray, coef: np.ndarray) -> float:
     K, C2 = fast_model.mass_coefficients(coef)
+    S2 = fast_model.schur_coefficients(par, K, C2)
     buf = integ.step_buffer()
     for k in range(n):
-        integ.rosenbrock_w_step(q, v, k * 1e-3, 1e-3, mode, dp, par, coef, K, C2, True, buf)
+        integ.rosenbrock_w_step(q, v, k * 1e-3, 1e-3, mode, dp, par, coef, K, C2, S2, True,
+                                buf)
     return float(q[0])
 
 
@@ -233,7 +258,7 @@ def step_profile(calls: int = 100_000) -> None:
     snake.advance(2.0)
     q, v = snake.q, snake.v
     F = integ.drive_forces(snake.time, integ.TANH, snake._dp)
-    M, _, Dmp = fast_model.mass_and_forces(q, v, F, par, coef, True, True)
+    M, Q, Dmp = fast_model.mass_and_forces(q, v, F, par, coef, True, True)
     W = M - integ.GAMMA_DIAG * DEFAULT_DT * Dmp
     valves = ValveSnake(p)
     valves.command((1, 0, 0, 1, 1, 0), (5.5e5,) * 3)
@@ -253,12 +278,14 @@ def step_profile(calls: int = 100_000) -> None:
     step_valves = us(lambda n: _time_steps(n, q.copy(), v.copy(), integ.VALVES, dp_valves, par,
                                            coef), calls // 10)
     pieces = (
-        ("model with Dmp (stage 1)", 1, us(lambda n: _time_evaluations(n, q.copy(), v, F, par,
-                                                                      coef, True))),
-        ("model without Dmp (stages 2-4)", 3, us(lambda n: _time_evaluations(n, q.copy(), v, F,
-                                                                            par, coef, False))),
-        ("11 x 11 Cholesky, with its copy (W; M_2..M_4)", 4, us(lambda n: _time_cholesky(n, W))),
-        ("11 x 11 triangular solve pair", 7, us(lambda n: _time_solves(n, W))),
+        ("model: M, Q and Dmp (stage 1)", 1, us(lambda n: _time_evaluations(n, q.copy(), v, F,
+                                                                           par, coef, True))),
+        ("model: Q alone (stages 2-4)", 3, us(lambda n: _time_evaluations(n, q.copy(), v, F,
+                                                                         par, coef, False))),
+        ("M_i^-1 Q_i by the 9 x 9 Schur complement", 3,
+         us(lambda n: _time_accelerations(n, q, Q, par, coef))),
+        ("11 x 11 Cholesky of W, with its copy", 1, us(lambda n: _time_cholesky(n, W))),
+        ("11 x 11 triangular solve pair with W", 4, us(lambda n: _time_solves(n, W))),
         ("tanh drive, six forces", 4, us(lambda n: _time_drive(n, integ.TANH, snake._dp))),
         ("valve drive, six forces", 4, us(lambda n: _time_drive(n, integ.VALVES, dp_valves))),
     )
