@@ -14,9 +14,9 @@
 5. Wall time of the default sweep, 2 directions x 8 amplitudes x 20 s.
 
 The load average (1 min) and the core count are printed at the start and the end; a figure
-taken at a load above half the cores carries the mark LOADED (benchmarks/load.py): under
-contention both sides' CPU time inflates, MuJoCo's more, so a loaded ratio flatters this
-simulator.
+taken while other work (the load average less this benchmark's own share) is above half the
+cores carries the mark LOADED (benchmarks/load.py): under contention both sides' CPU time
+inflates, MuJoCo's more, so a loaded ratio flatters this simulator.
 
 Run: python -m benchmarks.bench_simulator [--quick]   (--quick skips the 20 s references)
 """
