@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 
 from snake_msgs_py.contract import CommandError
+from snake_msgs_py.waveform import edge_times, valve_pattern
+from snake_sim.params import RobotParams
 from snake_sim.simulate import run_valves
 from snake_sim.snake import ValveSnake
 
@@ -79,3 +81,30 @@ def test_valve_run_moves_at_the_speed_model_md_describes():
         bends.append(np.abs(result.joint_angles).max())
     # more pressure, more bending, faster: the force grows with the pressure (A = k_A P)
     assert speeds[1] > 1.5 * speeds[0] and bends[1] > bends[0] + 0.1, (speeds, bends)
+
+
+def test_a_valve_run_with_switches_off_the_sample_grid_samples_the_snake_at_every_row():
+    """With a period whose switches fall between the 100 Hz samples, run_valves still lands on
+    every switch and records the snake at every sample: the same states as a ValveSnake
+    commanded at the switches and advanced sample by sample."""
+    p = RobotParams(period=2.0037)
+    run = run_valves(0.55, 3.0, params=p)
+    edges = [float(e) for e in edge_times(0.0, 3.0, p.period, p.shift_percent)]
+    assert any(abs(e * 100 - round(e * 100)) > 1e-3 for e in edges)  # off the grid
+    snake = ValveSnake(p)
+    expected = [snake.q.copy()]
+    switches = [e for e in edges if e < 3.0 - 1e-9]
+    for row in range(1, len(run.t)):
+        t_row = row * 0.01
+        while switches and switches[0] <= t_row + 1e-9:  # up to each switch, then command
+            b = switches.pop(0)
+            snake.command(valve_pattern(snake.time + 1e-9, p.period, p.shift_percent),
+                          (5.5e5,) * 3)
+            snake.advance(b - snake.time)
+            snake.time = b
+        snake.command(valve_pattern(snake.time + 1e-9, p.period, p.shift_percent),
+                      (5.5e5,) * 3)
+        snake.advance(t_row - snake.time)
+        snake.time = t_row
+        expected.append(snake.q.copy())
+    np.testing.assert_allclose(run.q, np.array(expected), rtol=0, atol=1e-9)
