@@ -10,9 +10,10 @@ BIT 45, 2005) is of order 3 as a W-method, L-stable and stiffly accurate. It rep
 two-stage, order-2 Rosenbrock-W method of Verwer et al. (SIAM J. Sci. Comput. 1999) because at
 the same 1 ms step it is within 0.25 % of a tight-tolerance solve where the two-stage method
 was 1.9 % off; an error-controlled step did not pay for itself (the measurements are
-in docs/simulator-accuracy.md). Each step costs four evaluations of the model (by
-`fast_model.mass_and_forces_into`), one of Dmp and four 11 x 11 Cholesky factorizations (W and
-the mass matrices of stages 2 to 4).
+in docs/simulator-accuracy.md). Each step costs four evaluations of the model (stage 1 with M
+and Dmp by `fast_model.mass_and_forces_into`, stages 2 to 4 the forces alone by
+`fast_model.forces_into`), one 11 x 11 Cholesky factorization (W) and three 9 x 9 ones (the
+stages' accelerations by the Schur complement of the mass matrix's base block).
 
 The drive enters as six actuator forces A_s w_k(t), evaluated by `drive_forces_into` from a small
 array `dp` whose meaning depends on `mode`:
