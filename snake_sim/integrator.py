@@ -76,29 +76,19 @@ N_VALVE_DP = V_P0 + N_SEGMENTS
 
 
 @njit(cache=True)
-def chamber_state_into(t: float, dp: np.ndarray, w: np.ndarray, P: np.ndarray) -> None:
-    """Write the chamber drives w_k (6) and regulator pressures P_s (3, Pa) at time t >= t0.
-
-    Into arrays the caller owns: an array a compiled function returns costs Python about a
-    hundred microseconds to receive, more than this whole function.
-    """
+def chamber_state(t: float, dp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Chamber drives w_k (6) and regulator pressures P_s (3, Pa) at time t >= t0."""
     dt = t - dp[V_T0]
     ec = math.exp(-dt / dp[V_TAU])
     er = math.exp(-dt / dp[V_TAU_R])
+    w = np.empty(N_ACTUATORS)
+    P = np.empty(N_SEGMENTS)
     for k in range(N_ACTUATORS):
         target = dp[V_TARGET + k]
         w[k] = target + (dp[V_W0 + k] - target) * ec
     for s in range(N_SEGMENTS):
         target = dp[V_PSET + s]
         P[s] = target + (dp[V_P0 + s] - target) * er
-
-
-@njit(cache=True)
-def chamber_state(t: float, dp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Chamber drives w_k (6) and regulator pressures P_s (3, Pa) at time t >= t0."""
-    w = np.empty(N_ACTUATORS)
-    P = np.empty(N_SEGMENTS)
-    chamber_state_into(t, dp, w, P)
     return w, P
 
 

@@ -172,8 +172,7 @@ class ValveSnake(Snake):
     def advance(self, duration: float, sample_every: int = 0) -> tuple[np.ndarray, np.ndarray]:
         dp = self._drive_params()
         out = self._integrate(duration, integ.VALVES, dp, sample_every)
-        self._w, self._pressure = np.empty(N_ACTUATORS), np.empty(N_SEGMENTS)
-        integ.chamber_state_into(self.time, dp, self._w, self._pressure)
+        self._w, self._pressure = integ.chamber_state(self.time, dp)
         return out
 
     @property
