@@ -10,21 +10,28 @@ size, and the wall time of a fit; prints figures (the simulator-studies issue's 
    (forward and reverse at 0.40-0.65 MPa), from Table 1, on the local processes. The speeds are
    made by the model at parameters in the region where the robot's reverse goes tail first
    (mu_n 0.95, mu_tf 0.46, k_w x 1.8, k_A 46 N/MPa), three trials each with Gaussian noise of
-   0.5 mm/s (seeded); prints the wall time, the runs, the values against the truth, the
-   correlated pairs and each condition's residual in stds.
+   0.5 mm/s (seeded); prints the wall time, what the fit asked of the executor (batches, runs
+   by duration, simulated seconds, CPU seconds in the workers, and the wall time those runs
+   take on quiet processes), the values against the truth, the correlated pairs and the
+   largest residual in stds. `--no-search` fits with 60 s runs throughout (the fit before the
+   short-run search), for a before-and-after in one window.
 
 Run from the repository root: python -m benchmarks.bench_studies [--runs 1000] [--jobs 2]
-[--skip-dask] [--skip-throughput] [--skip-fit]; the fit alone: --skip-throughput.
+[--skip-dask] [--skip-throughput] [--skip-fit] [--no-search]; the fit alone: --skip-dask
+--skip-throughput.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import heapq
 import os
 import tempfile
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -74,12 +81,78 @@ def bench_throughput(n: int, duration: float, jobs: int, dask: bool, blocks: int
               f"{speeds['dask'] == speeds['local']}")
 
 
+def _timed(task: tuple[Callable[[Any], Any], Any]) -> tuple[Any, float]:
+    """fn(item) and the CPU seconds it took in the worker."""
+    fn, item = task
+    t0 = time.process_time()
+    out = fn(item)
+    return out, time.process_time() - t0
+
+
+class Metered:
+    """An executor that counts what a study asks of it: batches, runs, simulated and CPU seconds.
+
+    CPU seconds are taken in the workers, run by run, so they hardly depend on the load; from
+    them `quiet_wall_s` replays each batch on `workers` processes as the pool hands out runs (the
+    next run to the first free worker): the wall time the batches take on a quiet machine.
+    """
+
+    def __init__(self, inner: Executor) -> None:
+        self.inner = inner
+        self.batches = 0
+        self.runs = 0
+        self.simulated_s = 0.0
+        self.cpu_s = 0.0
+        self.quiet_wall_s = 0.0
+        self.by_duration: dict[float, list[float]] = {}   # duration: [runs, CPU-s]
+
+    @property
+    def workers(self) -> int:
+        return self.inner.workers
+
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any],
+            on_done: Any = None) -> list[Any]:
+        out = self.inner.map(_timed, [(fn, item) for item in items])
+        cpu = [c for _, c in out]
+        self.batches += 1
+        self.runs += len(items)
+        self.simulated_s += sum(float(getattr(item, "duration", 0.0)) for item in items)
+        self.cpu_s += sum(cpu)
+        for item, c in zip(items, cpu, strict=True):
+            tally = self.by_duration.setdefault(float(getattr(item, "duration", 0.0)), [0, 0.0])
+            tally[0] += 1
+            tally[1] += c
+        free = [0.0] * min(self.workers, max(len(cpu), 1))
+        for c in cpu:
+            heapq.heappush(free, heapq.heappop(free) + c)
+        self.quiet_wall_s += max(free, default=0.0)
+        return [r for r, _ in out]
+
+    def close(self) -> None:
+        self.inner.close()
+
+    def __enter__(self) -> Metered:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def report(self, wall_s: float) -> str:
+        return (f"  work: {self.batches} batches, {self.runs} runs, {self.simulated_s:.0f} "
+                f"simulated s, {self.cpu_s:.1f} CPU-s in the workers = "
+                f"{self.cpu_s / max(self.simulated_s, 1e-9):.5f} CPU-s per simulated s; "
+                f"replayed on {self.workers} quiet processes: {self.quiet_wall_s:.1f} s "
+                f"(measured wall {wall_s:.1f} s)\n" + "\n".join(
+                    f"    runs of {d:g} s: {n:.0f}, {c:.1f} CPU-s = {c / n:.3f} CPU-s a run"
+                    for d, (n, c) in sorted(self.by_duration.items())))
+
+
 #: The model behind the fit's measurements (undisclosed to the fit, which starts at Table 1).
 FIT_TRUTH = {"mu_n": 0.95, "mu_tf": 0.46, "k_w_scale": 1.8, "k_A": 46.0}
 FIT_NOISE_M_S = 5e-4
 
 
-def bench_fit(jobs: int) -> None:
+def bench_fit(jobs: int, search: bool = True) -> None:
     from snake_msgs_py.summary import SIMULATOR_DIRECTION
     from snake_sim.fit_data import Condition
     from snake_sim.fit_report import correlation_line
@@ -101,14 +174,22 @@ def bench_fit(jobs: int) -> None:
         names = list(FIT_TRUTH)
         load = os.getloadavg()[0]
         t0 = time.perf_counter()
-        result = fit(conditions, names, RobotParams(), dict(DEFAULT_RANGES), local,
-                     progress=False)
+        metered = Metered(local)
+        result = fit(conditions, names, RobotParams(), dict(DEFAULT_RANGES), metered,
+                     progress=False, search=search)
         wall = time.perf_counter() - t0
-    print(f"fit {', '.join(names)} to {len(conditions)} conditions x 60 s on {jobs} processes: "
-          f"{wall:.1f} s wall (LOADED: load average {load:.1f} -> {os.getloadavg()[0]:.1f} on "
-          f"{os.cpu_count()} cores), {result.runs} runs ({result.message})")
+    end = os.getloadavg()[0]
+    loaded = ": LOADED" if max(load, end) > (os.cpu_count() or 1) / 2 else ""
+    how = "searched with short runs" if search else "60 s runs throughout (--no-search)"
+    print(f"fit {', '.join(names)} to {len(conditions)} conditions x 60 s ({how}) on {jobs} "
+          f"processes: "
+          f"{wall:.1f} s wall (load average {load:.1f} -> {end:.1f} on {os.cpu_count()} "
+          f"cores{loaded}), {result.runs} runs ({result.message})")
+    print(metered.report(wall))
     for n in names:
-        print(f"  {n} = {result.values[n]:.4g} ± {result.ci95[n]:.2g} (true {FIT_TRUTH[n]:g})")
+        err = (result.values[n] - FIT_TRUTH[n]) / result.ci95[n]
+        print(f"  {n} = {result.values[n]:.4g} ± {result.ci95[n]:.2g} (true {FIT_TRUTH[n]:g}; "
+              f"error {err:+.2f} half-widths)")
     worst = max(abs(r) / s for r, s in zip(result.residuals, result.sigma, strict=True))
     print(f"  RMS {result.rms_residual_m_s * 1e3:.4f} mm/s; largest residual {worst:.2f} "
           f"trial-stds; {correlation_line(result)}")
@@ -122,6 +203,8 @@ def main() -> None:
     parser.add_argument("--skip-dask", action="store_true")
     parser.add_argument("--skip-throughput", action="store_true")
     parser.add_argument("--skip-fit", action="store_true")
+    parser.add_argument("--no-search", action="store_true",
+                        help="fit with 60 s runs throughout, as before the short-run search")
     parser.add_argument("--blocks", type=int, default=10,
                         help="alternate the executors in this many blocks of runs (default 10)")
     args = parser.parse_args()
@@ -131,7 +214,7 @@ def main() -> None:
     if not args.skip_throughput:
         bench_throughput(args.runs, args.duration, args.jobs, not args.skip_dask, args.blocks)
     if not args.skip_fit:
-        bench_fit(args.jobs)
+        bench_fit(args.jobs, search=not args.no_search)
     print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} at the end")
 
 

@@ -1,7 +1,11 @@
 """One local fit: the model parameters that best explain measured speeds, and what the data fix.
 
 Each condition is simulated with the valve drive for its duration. The fit is weighted least
-squares: residual (model - mean) / std, with fit_data.sigmas' weights. The fitted variables stay
+squares: residual (model - mean) / std, with fit_data.sigmas' weights. The search for the
+optimum runs each condition for only SEARCH_PERIODS periods (the gait's motion repeats from
+the end of the warm-up, so a longer run gives the same speed), then the conditions' own
+durations are run at the optimum and its Jacobian's points to confirm it (or, if they differ,
+the fit goes on with them): the answer is always the own durations'. The fitted variables stay
 inside the parameter file's physical ranges (`ranges:`); they are scaled to [0, 1] over those
 ranges (in log10 for a log range), and the Jacobian comes from forward differences, all of its
 runs in one batch on the executor. From that Jacobian J at the optimum: the covariance
@@ -17,7 +21,7 @@ import math
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -35,12 +39,20 @@ from snake_sim.params import (
     with_study_values,
 )
 from snake_sim.runs import RunSpec, run_speed
+from snake_sim.simulate import SAMPLE_DT
 from snake_sim.snake import DEFAULT_DT
 
 #: Forward-difference step of the Jacobian, as a fraction of each variable's range.
 JACOBIAN_STEP = 1e-3
 #: A pair whose correlation is above this in size is named as one the data cannot separate.
 STRONG_CORRELATION = 0.9
+#: The search's runs: the warm-up and two measured periods. From its third period the gait's
+#: motion repeats, so a longer run gives the same speed (measured at the benchmark's 12
+#: conditions: within 2e-9 m/s of 60 s runs, against 3e-4 m/s of trial noise).
+SEARCH_PERIODS = WARMUP_PERIODS + 2
+#: The search's optimum is the fit's when, there and at its Jacobian's points, the conditions'
+#: own durations give the search's speeds within this fraction of each condition's std.
+SAME_SPEEDS = 1e-3
 
 
 @dataclass
@@ -91,6 +103,8 @@ class FitResult:
     wall_s: float
     message: str
     at_bound: list[str] = field(default_factory=list)
+    batches: int = 0
+    search_s: float | None = None   # the search's runs' duration; None: no search
 
     @property
     def residuals(self) -> list[float]:
@@ -144,6 +158,8 @@ class FitResult:
                 for c, s, b, a in zip(self.conditions, self.sigma, self.model_before,
                                       self.model_after, strict=True)],
             "runs": self.runs,
+            "batches": self.batches,
+            "search_duration_s": self.search_s,
             "wall_s": self.wall_s,
             "message": self.message,
         }
@@ -178,13 +194,28 @@ def condition_specs(conditions: Sequence[Condition], params: RobotParams,
             for c in conditions]
 
 
+def search_conditions(conditions: Sequence[Condition], period: float) -> list[Condition] | None:
+    """The conditions cut to SEARCH_PERIODS periods for the search, or None if none is longer."""
+    search_s = round(math.ceil(SEARCH_PERIODS * period / SAMPLE_DT - 1e-9) * SAMPLE_DT, 9)
+    short = [replace(c, duration_s=min(c.duration_s, search_s)) for c in conditions]
+    if all(s.duration_s == c.duration_s for s, c in zip(short, conditions, strict=True)):
+        return None
+    return short
+
+
 def fit(conditions: Sequence[Condition], names: Sequence[str], params: RobotParams,
         ranges: dict[str, Range], executor: Executor, dt: float = DEFAULT_DT,
         progress: bool = True, max_evaluations: int = 30,
-        start: dict[str, float] | None = None) -> FitResult:
+        start: dict[str, float] | None = None, search: bool = True) -> FitResult:
     """Weighted least squares of the speeds over `names`, within `ranges`, from `params`.
 
     `start` replaces some fitted variables' starting values (default: `params`' own).
+    With `search` (and a condition longer than SEARCH_PERIODS periods), the optimum is first
+    sought with runs of SEARCH_PERIODS periods. At its end the conditions' own durations are
+    run there and at the Jacobian's points: if they give the same speeds (SAME_SPEEDS), that
+    is the optimum; if not, the fit goes on from there with the own durations (at most
+    `max_evaluations` evaluations more). The answer, residuals and intervals are always those
+    of the own durations.
     """
     started = time.perf_counter()
     conditions = list(conditions)
@@ -193,7 +224,7 @@ def fit(conditions: Sequence[Condition], names: Sequence[str], params: RobotPara
     scaled = [Scaled(n, ranges[n]) for n in names]
     measured = np.array([c.mean_speed_m_s for c in conditions])
     sigma, weighted = sigmas(conditions)
-    cache: dict[tuple[float, ...], np.ndarray] = {}
+    caches: dict[tuple[float, ...], dict[tuple[float, ...], np.ndarray]] = {}
     runs = 0
     batches = 0
     reporter = Progress("fit", final=False) if progress else None
@@ -202,50 +233,90 @@ def fit(conditions: Sequence[Condition], names: Sequence[str], params: RobotPara
         return with_study_values(params, {s.name: s.to_x(float(zi))
                                           for s, zi in zip(scaled, z, strict=True)})
 
-    def speeds(points: list[np.ndarray], what: str) -> None:
+    def cache_of(phase: list[Condition]) -> dict[tuple[float, ...], np.ndarray]:
+        return caches.setdefault(tuple(c.duration_s for c in phase), {})
+
+    def speeds(phase: list[Condition], points: list[np.ndarray], what: str) -> None:
         nonlocal runs, batches
-        todo = [z for z in points if tuple(z) not in cache]
+        cache = cache_of(phase)
+        todo = list(dict.fromkeys(tuple(z) for z in points if tuple(z) not in cache))
         if not todo:
             return
-        specs = [spec for z in todo for spec in condition_specs(conditions, params_at(z), dt)]
+        specs = [spec for z in todo for spec in condition_specs(phase, params_at(np.array(z)),
+                                                                 dt)]
         batches += 1
         if reporter:
             reporter.restart(f"fit batch {batches} ({what})")
         out = executor.map(run_speed, specs, reporter)
         runs += len(specs)
-        m = len(conditions)
+        m = len(phase)
         for k, z in enumerate(todo):
-            cache[tuple(z)] = np.array(out[k * m:(k + 1) * m])
+            cache[z] = np.array(out[k * m:(k + 1) * m])
 
-    def residual(z: np.ndarray) -> np.ndarray:
-        speeds([z], "speeds")
-        if reporter:
-            at = ", ".join(f"{s.name} = {s.to_x(float(zi)):.5g}"
-                           for s, zi in zip(scaled, z, strict=True))
-            rms = float(np.sqrt(np.mean(np.square(cache[tuple(z)] - measured))))
-            print(f"fit: RMS {rms * 1e3:.3f} mm/s at {at}", file=sys.stderr, flush=True)
-        return np.asarray((cache[tuple(z)] - measured) / sigma)
+    def steps(z: np.ndarray) -> list[np.ndarray]:
+        return [z + _step(zj) * np.eye(len(z))[j] for j, zj in enumerate(z)]
 
-    def jacobian(z: np.ndarray) -> np.ndarray:
-        steps = [z + _step(zj) * np.eye(len(z))[j] for j, zj in enumerate(z)]
-        speeds([z, *steps], "Jacobian")
-        base = cache[tuple(z)]
-        return np.column_stack([(cache[tuple(zs)] - base) / (zs[j] - z[j]) / sigma
-                                for j, zs in enumerate(steps)])
+    def solve(phase: list[Condition], z_start: np.ndarray,
+              label: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
+        cache = cache_of(phase)
+
+        def residual(z: np.ndarray) -> np.ndarray:
+            speeds(phase, [z], f"{label}speeds")
+            if reporter:
+                at = ", ".join(f"{s.name} = {s.to_x(float(zi)):.5g}"
+                               for s, zi in zip(scaled, z, strict=True))
+                rms = float(np.sqrt(np.mean(np.square(cache[tuple(z)] - measured))))
+                print(f"fit: {label}RMS {rms * 1e3:.3f} mm/s at {at}", file=sys.stderr,
+                      flush=True)
+            return np.asarray((cache[tuple(z)] - measured) / sigma)
+
+        def jacobian(z: np.ndarray) -> np.ndarray:
+            around = steps(z)
+            speeds(phase, [z, *around], f"{label}Jacobian")
+            base = cache[tuple(z)]
+            jac = np.column_stack([(cache[tuple(zs)] - base) / (zs[j] - z[j]) / sigma
+                                   for j, zs in enumerate(around)])
+            return jac
+
+        solution = optimize.least_squares(residual, z_start, jac=jacobian, bounds=(0.0, 1.0),
+                                          x_scale=1.0, xtol=1e-4, ftol=1e-6, gtol=1e-8,
+                                          max_nfev=max_evaluations, method="trf")
+        return (np.asarray(solution.x), np.asarray(solution.jac), np.asarray(solution.fun),
+                str(solution.message))
+
+    def jacobian_at(phase: list[Condition], z: np.ndarray) -> np.ndarray:
+        cache = cache_of(phase)
+        return np.column_stack([(cache[tuple(zs)] - cache[tuple(z)]) / (zs[j] - z[j]) / sigma
+                                for j, zs in enumerate(steps(z))])
 
     begin = {s.name: (start or {}).get(s.name, study_value(params, s.name)) for s in scaled}
     z0 = np.array([s.to_z(begin[s.name]) for s in scaled])
-    solution = optimize.least_squares(residual, z0, jac=jacobian, bounds=(0.0, 1.0),
-                                      x_scale=1.0, xtol=1e-4, ftol=1e-6, gtol=1e-8,
-                                      max_nfev=max_evaluations, method="trf")
-    z = np.asarray(solution.x)
-    cov = covariance(np.asarray(solution.jac), np.asarray(solution.fun), weighted)
+    short = search_conditions(conditions, params.period) if search else None
+    if short is None:
+        z, jac, r, message = solve(conditions, z0, "")
+    else:
+        z, _, _, message = solve(short, z0, f"search ({short[0].duration_s:g} s runs), ")
+        around = [z, *steps(z)]
+        speeds(short, around, "search's Jacobian")   # there already unless the search failed
+        # the optimum, its Jacobian and the start at the own durations: one batch
+        speeds(conditions, [*around, z0], "the conditions' own durations")
+        gap = max(float(np.max(np.abs(cache_of(conditions)[tuple(p)]
+                                      - cache_of(short)[tuple(p)]) / sigma)) for p in around)
+        if gap <= SAME_SPEEDS:
+            jac = jacobian_at(conditions, z)
+            r = (cache_of(conditions)[tuple(z)] - measured) / sigma
+            message += (f" (searched with {short[0].duration_s:g} s runs; the conditions' own "
+                        f"durations give the same speeds within {gap:.1e} std)")
+        else:
+            z, jac, r, message = solve(conditions, z, "")
+    cov = covariance(jac, r, weighted)
     m, p = len(conditions), len(names)
     t = float(stats.t.ppf(0.975, m - p)) if m > p else 1.959963984540054
     ci = {s.name: t * math.sqrt(cov[j, j]) * abs(s.dx_dz(float(z[j])))
           if math.isfinite(cov[j, j]) and cov[j, j] >= 0 else math.inf
           for j, s in enumerate(scaled)}
-    speeds([z0], "start")
+    speeds(conditions, [z0], "start")
+    cache = cache_of(conditions)
     return FitResult(
         names=names, values={s.name: s.to_x(float(zi)) for s, zi in zip(scaled, z, strict=True)},
         ci95=ci, correlation=correlation(cov),
@@ -255,8 +326,9 @@ def fit(conditions: Sequence[Condition], names: Sequence[str], params: RobotPara
         model_before=[float(x) for x in cache[tuple(z0)]],
         model_after=[float(x) for x in cache[tuple(z)]],
         params=params_at(z), runs=runs, wall_s=time.perf_counter() - started,
-        message=str(solution.message),
-        at_bound=[s.name for s, zi in zip(scaled, z, strict=True) if zi <= 1e-6 or zi >= 1 - 1e-6])
+        message=message,
+        at_bound=[s.name for s, zi in zip(scaled, z, strict=True) if zi <= 1e-6 or zi >= 1 - 1e-6],
+        batches=batches, search_s=short[0].duration_s if short else None)
 
 
 def covariance(jac: np.ndarray, residual: np.ndarray, weighted: bool) -> np.ndarray:

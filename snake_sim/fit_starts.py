@@ -107,4 +107,5 @@ def best_of(main: FitResult, others: Sequence[FitResult], wall_s: float) -> FitR
     `before` is still the model at the file's values; runs and wall time are every fit's."""
     best = min([main, *others], key=lambda r: r.chi2)
     return replace(best, start=main.start, model_before=main.model_before,
-                   runs=main.runs + sum(r.runs for r in others), wall_s=wall_s)
+                   runs=main.runs + sum(r.runs for r in others),
+                   batches=main.batches + sum(r.batches for r in others), wall_s=wall_s)

@@ -10,8 +10,10 @@ import numpy as np
 import pytest
 
 from snake_msgs_py.summary import REQUIRED_COLUMNS, SIMULATOR_DIRECTION
+from snake_sim import fit_solver
 from snake_sim.executor import LocalExecutor
-from snake_sim.fit_solver import correlation, fit
+from snake_sim.fit_data import Condition
+from snake_sim.fit_solver import condition_specs, correlation, fit, search_conditions
 from snake_sim.params import DEFAULT_RANGES, RobotParams, load_params, load_ranges
 from snake_sim.runs import RunSpec, run_speed
 from tests.support.figures import assert_drawn_figure
@@ -100,3 +102,52 @@ def test_bad_fit_requests_are_refused_in_one_line(tmp_path, args, names):
     line = refusal(out)
     for name in names:
         assert name in line
+
+
+def _k_a_conditions(duration: float) -> list[Condition]:
+    """Forward and reverse at 0.40 and 0.60 MPa, made by the model at k_A = 70 N/MPa, with
+    the noise of a 3-trial mean (seeded) so that the intervals mean something."""
+    true = RobotParams(k_A=70.0)
+    noise = np.random.default_rng(3).normal(0.0, 2e-4 / math.sqrt(3), 4)
+    cells = [(d, s, p) for d, s in (("forward", "forward"), ("reverse", "reverse-signals"))
+             for p in (0.40, 0.60)]
+    return [Condition(d, p, 3, run_speed(RunSpec("valves", p, s, duration, true)) + float(e),
+                      2e-4, duration) for (d, s, p), e in zip(cells, noise, strict=True)]
+
+
+def test_the_search_with_short_runs_ends_where_the_own_durations_do():
+    """12 s conditions: the search runs 8 s (2 warm-up periods and 2 more), and its answer is
+    checked, and reported, at 12 s: the same values as a fit with 12 s runs throughout."""
+    conditions = _k_a_conditions(12.0)
+    with LocalExecutor(2) as executor:
+        searched = fit(conditions, ["k_A"], RobotParams(), dict(DEFAULT_RANGES), executor,
+                       progress=False)
+        throughout = fit(conditions, ["k_A"], RobotParams(), dict(DEFAULT_RANGES), executor,
+                         progress=False, search=False)
+    assert searched.search_s == 8.0 and throughout.search_s is None
+    assert "searched with 8 s runs" in searched.message
+    assert abs(searched.values["k_A"] - 70.0) <= searched.ci95["k_A"] < 5.0
+    assert abs(searched.values["k_A"] - throughout.values["k_A"]) < 0.1 * searched.ci95["k_A"]
+    assert searched.ci95["k_A"] == pytest.approx(throughout.ci95["k_A"], rel=0.1)
+    # what it reports is the model at the conditions' own duration, run afresh
+    again = [run_speed(spec) for spec in condition_specs(conditions, searched.params)]
+    assert searched.model_after == pytest.approx(again, abs=1e-12)
+    before = [run_speed(spec) for spec in condition_specs(conditions, RobotParams())]
+    assert searched.model_before == pytest.approx(before, abs=1e-12)
+
+
+def test_a_search_the_own_durations_disagree_with_is_continued_with_them(monkeypatch):
+    """If the own durations' speeds differed from the short runs' (here: a tolerance below
+    zero makes every difference too large), the fit goes on with the own durations."""
+    monkeypatch.setattr(fit_solver, "SAME_SPEEDS", -1.0)
+    with LocalExecutor(2) as executor:
+        result = fit(_k_a_conditions(12.0), ["k_A"], RobotParams(), dict(DEFAULT_RANGES),
+                     executor, progress=False)
+    assert "searched with" not in result.message
+    assert abs(result.values["k_A"] - 70.0) <= result.ci95["k_A"]
+
+
+def test_conditions_no_longer_than_the_search_are_fitted_without_one():
+    assert search_conditions(_k_a_conditions(8.0), RobotParams().period) is None
+    short = search_conditions(_k_a_conditions(12.0), RobotParams().period)
+    assert short is not None and [c.duration_s for c in short] == [8.0] * 4
