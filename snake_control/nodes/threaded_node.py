@@ -21,6 +21,12 @@ from typing import Any
 SPIN_TIMEOUT_S = 0.05
 #: How often `wait_for` polls its condition.
 POLL_S = 0.02
+#: A request with no answer after this long is sent again (see `call`): not a deadline.
+RESEND_S = 2.0
+
+
+class SpinError(RuntimeError):
+    """The node's spin thread ended on an exception: nothing is received any more."""
 
 
 class ThreadedNode:
@@ -29,6 +35,8 @@ class ThreadedNode:
     A subclass makes its subscriptions and publishers after `__init__` and then calls
     `start_spinning()`; it may override `check()` (called while waiting: raise to stop waiting,
     e.g. a child process has exited) and `timeout_error()` (the exception a wait ends with).
+    A callback that raises ends the spin thread; every wait then raises SpinError naming the
+    exception, instead of waiting out its timeout for messages that can no longer arrive.
     """
 
     def __init__(self, program: str, name: str, ros_args: Sequence[str], *,
@@ -51,15 +59,20 @@ class ThreadedNode:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread: threading.Thread | None = None
+        self._spin_error: BaseException | None = None
+        self._clients: dict[str, Any] = {}
 
     def start_spinning(self) -> None:
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
     def _spin(self) -> None:
-        with contextlib.suppress(Exception):  # the context shut down under a spin_once
+        try:
             while self.context.ok():
                 self.executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        except Exception as exc:
+            if self.context.ok():  # not the context shut down under a spin_once: a failure
+                self._spin_error = exc
 
     # --- waiting and calling --------------------------------------------------------------------
 
@@ -70,25 +83,52 @@ class ThreadedNode:
         return TimeoutError(f"{what}: not within {timeout:g} s")
 
     def wait_for(self, pred: Callable[[], bool], timeout: float, what: str) -> None:
-        """Poll `pred` until it holds; `timeout_error` after `timeout` wall seconds."""
+        """Poll `pred` until it holds; `timeout_error` after `timeout` wall seconds, SpinError
+        at once if the spin thread has ended on an exception."""
         deadline = time.monotonic() + timeout
         while not pred():
             self.check()
+            if self._spin_error is not None:
+                raise SpinError(f"{what}: {self.node.get_name()} receives nothing any more: its "
+                                f"spin thread ended on {type(self._spin_error).__name__}: "
+                                f"{self._spin_error}") from self._spin_error
             if time.monotonic() > deadline:
                 raise self.timeout_error(what, timeout)
             time.sleep(POLL_S)
 
     def call(self, service: str, srv_type: Any, request: Any, timeout: float) -> Any:
-        """One service call, waited for by `wait_for` (so `check` runs while it is pending)."""
-        client = self.node.create_client(srv_type, service)
+        """One service call, waited for by `wait_for` (so `check` runs while it is pending).
+
+        The client is made once per service and kept: a new one is a new pair of endpoints to
+        discover. A request still unanswered after RESEND_S is sent again, and the first answer
+        to any of them is the call's: Fast DDS drops a server's answer when the server has not
+        yet discovered the client's reply reader 100 ms after the request came (rclpy then only
+        warns "failed to send response"), and the client would wait for it in vain. So only
+        requests that may be repeated come here: parameters, the gait's enable (an enabled gait
+        answers with its anchor again), the simulation's reset."""
+        client = self._clients.get(service)
+        if client is None:
+            client = self._clients[service] = self.node.create_client(srv_type, service)
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f"service {service} did not appear within {timeout:g} s")
+        futures = [client.call_async(request)]
+        sent_at = [time.monotonic()]
+
+        def answered() -> bool:
+            if any(f.done() for f in futures):
+                return True
+            if time.monotonic() - sent_at[-1] >= RESEND_S and client.service_is_ready():
+                futures.append(client.call_async(request))
+                sent_at.append(time.monotonic())
+            return False
+
         try:
-            if not client.wait_for_service(timeout_sec=timeout):
-                raise TimeoutError(f"service {service} did not appear within {timeout:g} s")
-            future = client.call_async(request)
-            self.wait_for(future.done, timeout, f"no answer from {service}")
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+            self.wait_for(answered, timeout, f"no answer from {service}")
+        except TimeoutError as exc:
+            there = "still available" if client.service_is_ready() else "gone"
+            raise TimeoutError(f"{exc} ({len(futures)} requests sent; the service is "
+                               f"{there})") from None
+        return next(f for f in futures if f.done()).result()
 
     def close(self) -> None:
         """Shut the context down, then the spin thread, the executor and the node."""
@@ -96,6 +136,7 @@ class ThreadedNode:
 
         with contextlib.suppress(Exception):
             rclpy.shutdown(context=self.context)
+        self._clients.clear()
         if self._thread is not None:
             self._thread.join(timeout=2)
         with contextlib.suppress(Exception):

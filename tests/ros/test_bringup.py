@@ -44,6 +44,8 @@ def exit_codes(output: str) -> dict[str, int]:
 #: Not the parameter file's 0.55: only forwarding makes the gait run this.
 PRESSURE_MPA = 0.45
 DURATION_S = 8.0
+#: A failure bound, not a measurement: the probe takes messages late on a loaded machine.
+SAFE_STATE_TIMEOUT_S = 60.0
 
 
 def test_timed_run_prints_the_speed_and_writes_the_plot(procs, tmp_path) -> None:
@@ -94,6 +96,25 @@ def _bringup_opening_valves(procs, probe) -> tuple[Any, Any, Any, list[int]]:
     return proc, valves, pressures, child_pids(proc.stdout())
 
 
+def _wait_for_safe_state_last(valves: Any, pressures: Any) -> None:
+    """Until the newest valve and setpoint messages are the safe state. The gait has exited,
+    and it exits only once its safe state is acknowledged (or after EXIT_ACK_TIMEOUT_S): those
+    messages are in the probe's reader queue, and only the probe's spin, which a loaded machine
+    may delay, stands between them and the recordings. So a condition with a failure bound,
+    not a window: a failure shows what the probe got last."""
+    def safe_last() -> bool:
+        return (valves.last() is not None and pressures.last() is not None
+                and not any(bytes(valves.last().data)) and not any(pressures.last().data))
+
+    try:
+        rosproc.wait_for(safe_last, SAFE_STATE_TIMEOUT_S,
+                         "the last valve and pressure messages to be the safe state")
+    except TimeoutError as exc:
+        last = [bytes(m.data).hex() for m in valves.messages()[-5:]]
+        raise AssertionError(f"{exc}: the last of {len(valves)} valve messages {last}, the "
+                             f"last setpoints {list(pressures.last().data)}") from None
+
+
 def test_ctrl_c_stops_everything(procs, probe) -> None:
     proc, valves, pressures, pids = _bringup_opening_valves(procs, probe)
     assert proc.stop() == 0, proc.output()
@@ -108,9 +129,7 @@ def test_ctrl_c_stops_everything(procs, probe) -> None:
     # the gait went first, cleanly, and its last messages are the safe state; nothing comes
     # after the processes exited, so the newest messages must settle on it
     assert exit_codes(proc.stdout()) == {"gait": 0, "sim": 0}, proc.output()
-    rosproc.wait_for(lambda: not any(bytes(valves.last().data))
-                     and not any(pressures.last().data), 5,
-                     "the last valve and pressure messages to be the safe state")
+    _wait_for_safe_state_last(valves, pressures)
 
 
 def test_a_child_that_exits_early_is_reported_at_once(procs) -> None:
@@ -153,9 +172,7 @@ def test_sigkill_of_bringup_ends_its_children(procs, probe) -> None:
         for pid in pids:
             if not gone(pid):
                 os.kill(pid, signal.SIGKILL)
-    rosproc.wait_for(lambda: not any(bytes(valves.last().data))
-                     and not any(pressures.last().data), 5,
-                     "the last valve and pressure messages to be the safe state")
+    _wait_for_safe_state_last(valves, pressures)
 
 
 def test_a_child_whose_bringup_is_gone_does_not_start() -> None:

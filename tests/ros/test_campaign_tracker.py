@@ -15,7 +15,9 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import IO
 
 import numpy as np
 import pytest
@@ -34,11 +36,12 @@ DISTANCE_PROMPT = "distance travelled in cm"
 
 
 class Output:
-    """A child's stdout read as it comes (the prompts end without a newline)."""
+    """One of a child's streams read as it comes (the prompts end without a newline; a stream
+    left unread would stop the campaign once the pipe is full)."""
 
-    def __init__(self, proc: subprocess.Popen[bytes]) -> None:
-        assert proc.stdout is not None
-        self._fd = proc.stdout.fileno()
+    def __init__(self, stream: IO[bytes] | None) -> None:
+        assert stream is not None
+        self._fd = stream.fileno()
         self.text = ""
         self._thread = threading.Thread(target=self._read, daemon=True)
         self._thread.start()
@@ -51,10 +54,11 @@ class Output:
         return self.text.count(what)
 
 
-def _ended(proc: subprocess.Popen[bytes], stdout: Output) -> str:
-    """What a campaign that ended early printed: its stdout and its stderr (where it says why)."""
-    stderr = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
-    return f"{stdout.text}\n--- campaign stderr ---\n{stderr}"
+def _printed(proc: subprocess.Popen[bytes], stdout: Output, stderr: Output) -> str:
+    """What the campaign printed so far, with its exit code: its stderr says why it ended (its
+    own line `snake-campaign: ...` and its children's, passed through)."""
+    return (f"campaign exit code {proc.poll()}\n--- campaign stdout ---\n{stdout.text}\n"
+            f"--- campaign stderr ---\n{stderr.text}")
 
 
 def _start_virtual_uno(procs: rosproc.ProcessGroup) -> tuple[rosproc.NodeProcess, str]:
@@ -99,7 +103,7 @@ def test_hardware_campaign_measures_each_trial_from_the_camera(tmp_path: Path, p
         cwd=rosproc.SOURCE_ROOT, env=ros_env.environ(), stdin=subprocess.PIPE,
         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     assert campaign.stdin is not None
-    stdout = Output(campaign)
+    stdout, stderr = Output(campaign.stdout), Output(campaign.stderr)
     try:
         def clip_phase() -> float:
             """Seconds into the clip's current play, from the moving poses seen so far."""
@@ -112,29 +116,39 @@ def test_hardware_campaign_measures_each_trial_from_the_camera(tmp_path: Path, p
         def at_phase(low: float, high: float) -> bool:
             return len(poses) >= 5 and low <= clip_phase() <= high
 
+        def printed() -> str:
+            return _printed(campaign, stdout, stderr) + str(procs.outputs())
+
+        def wait(pred: Callable[[], bool], timeout: float, what: str) -> None:
+            """rosproc.wait_for, failing with what every process printed."""
+            try:
+                rosproc.wait_for(pred, timeout, what)
+            except TimeoutError as exc:
+                raise AssertionError(f"{exc}\n{printed()}") from None
+
         def enter_at(prompts: int, low: float, high: float) -> None:
-            rosproc.wait_for(lambda: stdout.count(READY_PROMPT) >= prompts
-                             or campaign.poll() is not None, 300.0, f"ready prompt {prompts}")
-            assert campaign.poll() is None, _ended(campaign, stdout) + procs.outputs()
-            rosproc.wait_for(lambda: at_phase(low, high), 2 * clip.clip_s,
-                             f"the clip between {low} and {high} s")
+            wait(lambda: stdout.count(READY_PROMPT) >= prompts or campaign.poll() is not None,
+                 300.0, f"ready prompt {prompts}")
+            assert campaign.poll() is None, printed()
+            wait(lambda: at_phase(low, high), 2 * clip.clip_s,
+                 f"the clip between {low} and {high} s")
             campaign.stdin.write(b"\n")  # type: ignore[union-attr]
             campaign.stdin.flush()  # type: ignore[union-attr]
 
         enter_at(1, 0.5, 2.0)  # trial 1: 5 s within the 16 s of motion
         enter_at(2, clip.moving_s + 0.5, clip.moving_s + 2.0)  # trial 2: the robot lost
-        rosproc.wait_for(lambda: stdout.count(DISTANCE_PROMPT) >= 1
-                         or campaign.poll() is not None, 120.0, "the distance prompt")
-        assert campaign.poll() is None, _ended(campaign, stdout)  # the lost trial asks for a distance
+        wait(lambda: stdout.count(DISTANCE_PROMPT) >= 1 or campaign.poll() is not None, 120.0,
+             "the distance prompt")
+        assert campaign.poll() is None, printed()  # the lost trial asks for a distance
         campaign.stdin.write(b"7.5\n")
         campaign.stdin.close()
-        code = campaign.wait(timeout=300)
+        wait(lambda: campaign.poll() is not None, 300.0, "the campaign's end")
+        code = campaign.wait()
     finally:
         if campaign.poll() is None:
             campaign.kill()
             campaign.wait(timeout=30)
-    stderr = campaign.stderr.read().decode() if campaign.stderr else ""
-    assert code == 0, stdout.text + stderr
+    assert code == 0, _printed(campaign, stdout, stderr) + procs.outputs()
     assert stdout.count(DISTANCE_PROMPT) == 1, stdout.text  # only for the lost trial
     assert "the tracker gave no speed" in stdout.text, stdout.text
     with open(out / "trials.csv", newline="", encoding="utf-8") as f:
