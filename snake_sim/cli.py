@@ -11,17 +11,17 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import math
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
 
 import numpy as np
 
 from snake_msgs_py.directions import SIM_DIRECTIONS
 from snake_msgs_py.waveform import MODES
+from snake_sim.cli_args import Parser as _Parser
+from snake_sim.cli_args import positive as _positive
 from snake_sim.executor import ExecutorError, Progress, make_executor
 from snake_sim.params import (
     MAX_SEGMENTS,
@@ -36,26 +36,6 @@ from snake_sim.params import (
 from snake_sim.simulate import Result, run_tanh, run_valves
 from snake_sim.snake import DEFAULT_DT
 from snake_sim.sweep import DEFAULT_AMPLITUDES, DEFAULT_DIRECTIONS, sweep, write_csv
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
-def _positive(name: str, unit: str, allow_zero: bool = False) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        try:
-            x = float(text)
-        except ValueError:
-            x = math.nan
-        if not math.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
-            bound = ">= 0" if allow_zero else "> 0"
-            raise argparse.ArgumentTypeError(f"{name} = {text!r}: allowed is a number {bound}"
-                                             f" {unit}".rstrip())
-        return x
-    parse.__name__ = name
-    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -30,7 +30,7 @@ from snake_control.tracking.track_csv import write_track_csv
 from snake_control.tracking.video import VideoError, VideoFile
 
 # the project's CLI conventions, shared with snake-sim: a bad argument is one line, exit 2
-from snake_sim.cli import _Parser, _positive
+from snake_sim.cli_args import Parser, positive
 
 SETUP_FILE = "tracking.yaml"
 #: Seconds between progress lines on stderr.
@@ -52,7 +52,7 @@ def _board(text: str) -> tuple[int, int]:
 def build_parser() -> argparse.ArgumentParser:
     from snake_sim.params import RobotParams
 
-    p = _Parser(prog="snake-track", description=__doc__.splitlines()[0],
+    p = Parser(prog="snake-track", description=__doc__.splitlines()[0],
                 epilog="snake-track calibrate --help: the camera calibration")
     p.add_argument("video", type=Path, metavar="VIDEO", help="a video of the bed")
     p.add_argument("--setup", type=Path, default=None,
@@ -60,27 +60,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="output directory: track.csv, "
                    "track.png")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
-    p.add_argument("--period", type=_positive("--period", "s"), default=RobotParams().period,
+    p.add_argument("--period", type=positive("--period", "s"), default=RobotParams().period,
                    help=f"the gait's period in s (default {RobotParams().period:g})")
-    p.add_argument("--start", type=_positive("--start", "s", True), default=None,
+    p.add_argument("--start", type=positive("--start", "s", True), default=None,
                    help="the gait's start in the video, s (default: the first motion)")
     p.add_argument("--motion-diagram", type=Path, default=None, metavar="FIG.png",
                    help="write the motion diagram (Fig. 11's form)")
-    p.add_argument("--every", type=_positive("--every", "s"), default=10.0,
+    p.add_argument("--every", type=positive("--every", "s"), default=10.0,
                    help="s between the motion diagram's snapshots (default 10)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     return p
 
 
 def build_calibrate_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="snake-track calibrate",
+    p = Parser(prog="snake-track calibrate",
                 description="Calibrate the camera from images of a ChArUco board")
     p.add_argument("images", type=Path, nargs="+", metavar="IMAGES")
     p.add_argument("--out", type=Path, required=True, help="calibration YAML to write")
     p.add_argument("--board", type=_board, default=(7, 5), help="squares COLSxROWS (7x5)")
-    p.add_argument("--square-m", type=_positive("--square-m", "m"), default=0.03,
+    p.add_argument("--square-m", type=positive("--square-m", "m"), default=0.03,
                    help="printed square side in m (0.03)")
-    p.add_argument("--marker-m", type=_positive("--marker-m", "m"), default=0.022,
+    p.add_argument("--marker-m", type=positive("--marker-m", "m"), default=0.022,
                    help="printed marker side in m (0.022)")
     p.add_argument("--dictionary", default="DICT_4X4_50", help="the board's ArUco dictionary")
     return p
