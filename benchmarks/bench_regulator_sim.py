@@ -56,9 +56,7 @@ def settle_s(times_s: list[float], values: list[float], target: float, tol: floa
 
 def wait_status(client: fh.RawClient, predicate: Callable[[P.StatusFrame], bool],
                 what: str) -> P.StatusFrame:
-    frame = client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and predicate(f), 30.0, what)
-    assert isinstance(frame, P.StatusFrame)
-    return frame
+    return client.wait_frame(P.StatusFrame, predicate, 30.0, what)
 
 
 def main(argv: list[str] | None = None) -> int:

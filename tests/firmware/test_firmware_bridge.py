@@ -170,16 +170,31 @@ def test_shutdown_sends_the_safe_state(uno: fh.FirmwareHarness, procs: rosproc.P
     cmd.set(valves_to_msg(pattern), pressures_to_msg([0.4e6, 0.0, 0.6e6]))
     uno.wait_until(_has(pattern, (_duty(0.4e6), 0, _duty(0.6e6))), 15.0, "the pattern")
     assert bridge.stop(timeout=30) == 0, bridge.output()
-    events = uno.wait_until(_has(SAFE, (0, 0, 0)), 5.0, "the safe state after SIGINT")
+    # Every byte the bridge wrote is in the pty before its exit: once the firmware answers a
+    # HELLO written after them, it has applied each of its frames; the harness stopped then
+    # has printed all it saw, so the record is whole.
+    client = fh.RawClient(uno.link)
+    try:
+        client.write(P.encode(P.HelloFrame(0)))  # one HELLO: its delimiter is our last byte
+        client.wait_frame(P.ReadyFrame, lambda f: True, 10.0, "READY after the bridge's bytes")
+        ours = client.sent.count(0)  # our delimiters: the last ones recorded
+    finally:
+        client.close()
+    assert uno.stop() == 0
+    events = uno.snapshot()
+    timeline = fh.valve_timeline(events, VALVES)
+    assert timeline and timeline[-1][1] == SAFE, timeline[-3:]
+    assert all(fh.duty_now(events, p) == 0 for p in REGS), [fh.duty_now(events, p) for p in REGS]
     # The last frame the bridge wrote is the safe state. Either it vented the pins itself (a
     # frame ends right before the vent), or a stall of the loaded bridge let the firmware's
-    # 250 ms watchdog vent first and the safe frame came after: a frame after the vent that
-    # left the pins safe (the commanded pattern would have been applied again).
-    t_safe = fh.valve_timeline(events, VALVES)[-1][0]
+    # 250 ms watchdog vent first and the safe frame came after: then the bridge wrote a frame
+    # after the vent, and the pins, safe to the end of the record, stayed safe through it.
+    t_safe = timeline[-1][0]
     delims = [e.t_ns for e in events if e.kind == "delim"]
-    t_before = max(t for t in delims if t < t_safe)
+    bridge_delims = delims[:len(delims) - ours]
+    t_before = max(t for t in bridge_delims if t < t_safe)
     by_frame = t_safe - t_before < 20e6
-    assert by_frame or any(t > t_safe for t in delims), \
+    assert by_frame or any(t > t_safe for t in bridge_delims), \
         "vented by the watchdog and no frame after it: the bridge sent no safe frame"
     assert "sent the safe state" in bridge.stderr() + bridge.stdout()
 

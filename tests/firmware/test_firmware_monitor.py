@@ -92,16 +92,14 @@ def _statuses(client: fh.RawClient) -> list[P.StatusFrame]:
 
 
 def _wait_uptime(client: fh.RawClient, uptime_ms: int, timeout: float = 20.0) -> P.StatusFrame:
-    frame = client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and f.uptime_ms >= uptime_ms,
+    frame = client.wait_frame(P.StatusFrame, lambda f: f.uptime_ms >= uptime_ms,
                               timeout, f"a status at uptime {uptime_ms} ms")
-    assert isinstance(frame, P.StatusFrame)
     return frame
 
 
 def _wait_ack(client: fh.RawClient, seq: int) -> P.StatusFrame:
-    frame = client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and f.ack_seq == seq,
+    frame = client.wait_frame(P.StatusFrame, lambda f: f.ack_seq == seq,
                               10.0, f"a status acknowledging command {seq}")
-    assert isinstance(frame, P.StatusFrame)
     return frame
 
 
@@ -136,9 +134,8 @@ def test_status_readings_follow_the_regulator_with_its_lag(
     signals = tuple(PROFILE.to_signal(p) for p in setpoints)
     streamer = Streamer(client, (1, 0, 1, 0, 0, 0), signals)
     try:
-        first = client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and not f.flags
+        first = client.wait_frame(P.StatusFrame, lambda f: not f.flags
                                   and f.signals == signals, 10.0, "the first status applying it")
-        assert isinstance(first, P.StatusFrame)
         last = _wait_uptime(client, first.uptime_ms + 1500)
     finally:
         streamer.stop()
@@ -204,15 +201,14 @@ def test_clamped_survives_the_command_watchdog(built: tuple[Path, Path], tmp_pat
         try:
             client.handshake()
             client.write(P.encode(P.CommandFrame(5, (1, 0, 0, 0, 0, 0), (65535, 0, 0))))
-            tripped = client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and f.ack_seq == 5
+            tripped = client.wait_frame(P.StatusFrame, lambda f: f.ack_seq == 5
                                         and f.watchdog_tripped, 10.0, "the watchdog's status")
-            assert isinstance(tripped, P.StatusFrame)
             assert tripped.flags == P.FLAG_WATCHDOG | P.FLAG_CLAMPED, tripped
             assert tripped.signals == (0, 0, 0) and tripped.valves == (0,) * 6
             client.write(P.encode(P.CommandFrame(6, (1, 0, 0, 0, 0, 0), (1000, 0, 0))))
-            ok = client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and f.ack_seq == 6,
+            ok = client.wait_frame(P.StatusFrame, lambda f: f.ack_seq == 6,
                                    10.0, "the next command's status")
-            assert isinstance(ok, P.StatusFrame) and ok.flags == 0, ok
+            assert ok.flags == 0, ok
         finally:
             client.close()
         assert sim.stop() == 0
@@ -260,27 +256,22 @@ def test_receive_ring_holds_exactly_128_bytes(tmp_path: Path, extra: int, overru
     with fh.FirmwareHarness(elf, harness, tmp_path / "uno", realtime=True) as sim:
         client = fh.RawClient(sim.link)
         try:
-            client.handshake()
-            hellos = client.sent.count(P.encode(P.HelloFrame(0)))
-            client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and f.good_frames == hellos,
-                              10.0, f"a status counting the {hellos} HELLOs")
+            hellos = client.handshake_counting_hellos()
             stall = P.cobs_encode(struct.pack("<BBB", V, 0x7D, 1) + struct.pack(
                 ">H", P.crc16(struct.pack("<BBB", V, 0x7D, 1)))) + b"\x00"
             fill = b"\x00" * (2 + extra) + b"".join(_command_bytes(10 + k) for k in range(9))
             assert len(fill) == 128 + extra
             client.write(stall + fill)
-            eight = client.wait_frame(lambda f: isinstance(f, P.StatusFrame)
-                                      and f.good_frames >= hellos + 8, 10.0, "8 commands")
-            assert isinstance(eight, P.StatusFrame)
+            eight = client.wait_frame(P.StatusFrame, lambda f: f.good_frames >= hellos + 8,
+                                      10.0, "8 commands")
             settled = _wait_uptime(client, eight.uptime_ms + 1)  # the ring is read out
             total = settled.good_frames + settled.overruns
             client.write(_command_bytes(30))
-            client.wait_frame(lambda f: isinstance(f, P.StatusFrame)
-                              and f.good_frames + f.overruns > total, 10.0, "the next frame")
+            client.wait_frame(P.StatusFrame, lambda f: f.good_frames + f.overruns > total,
+                              10.0, "the next frame")
             client.write(_command_bytes(31))
-            end = client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and f.ack_seq == 31,
+            end = client.wait_frame(P.StatusFrame, lambda f: f.ack_seq == 31,
                                     10.0, "the last frame")
-            assert isinstance(end, P.StatusFrame)
         finally:
             client.close()
     assert end.overruns == overruns, end
@@ -309,7 +300,7 @@ def test_a_host_paced_harness_holds_simulated_time_while_the_host_is_silent(
                                10.0, "the hold")
                 time.sleep(0.5)  # the stimulus: the host stays silent after the hold
             else:
-                client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and f.ack_seq == 1
+                client.wait_frame(P.StatusFrame, lambda f: f.ack_seq == 1
                                   and f.watchdog_tripped, 10.0, "the watchdog's vent")
             client.write(P.encode(P.CommandFrame(2, pattern, (0, 0, 0))))
             _wait_ack(client, 2)

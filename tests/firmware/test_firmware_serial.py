@@ -58,9 +58,8 @@ def _bits(pattern: int) -> tuple[int, ...]:
 def _status_after(client: fh.RawClient, seq: int, good: int) -> P.StatusFrame:
     """The first status that acknowledges `seq` and has counted `good` good frames."""
     frame = client.wait_frame(
-        lambda f: isinstance(f, P.StatusFrame) and f.ack_seq == seq and f.good_frames >= good,
+        P.StatusFrame, lambda f: f.ack_seq == seq and f.good_frames >= good,
         10.0, f"a status acknowledging seq {seq} after {good} good frames")
-    assert isinstance(frame, P.StatusFrame)
     return frame
 
 
@@ -185,9 +184,9 @@ def test_watchdog_vents_within_250_ms_of_the_last_frame(sim: fh.FirmwareHarness,
     t_safe = fh.valve_timeline(events, VALVE_PINS)[-1][0]
     t_last = max(e.t_ns for e in events if e.kind == "delim" and e.t_ns < t_safe)
     assert 200e6 <= t_safe - t_last <= 250e6, f"vented {(t_safe - t_last) / 1e6:.2f} ms after"
-    status = client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and f.watchdog_tripped
+    status = client.wait_frame(P.StatusFrame, lambda f: f.watchdog_tripped
                                and f.ack_seq == 6, 5.0, "a WATCHDOG status")
-    assert isinstance(status, P.StatusFrame) and status.valves == (0,) * 6
+    assert status.valves == (0,) * 6
     # ...until the next valid command.
     client.write(P.encode(P.CommandFrame(7, pattern, (0, 0, 0))))
     sim.wait_until(lambda ev: fh.valves_now(ev, VALVE_PINS) == pattern, 5.0, "recovery")
@@ -205,7 +204,7 @@ def test_hardware_watchdog_resets_a_hung_loop(tmp_path: Path) -> None:
         try:
             first = client.handshake()
             # simavr sets MCUSR as the chip does: PORF (0x01) at power-on, WDRF (0x08) below.
-            assert isinstance(first, P.ReadyFrame) and first.reset_cause == 0x01, first
+            assert first.reset_cause == 0x01, first
             pattern = (1, 1, 0, 1, 0, 1)
             client.write(P.encode(P.CommandFrame(1, pattern, (30000, 30000, 30000))))
             sim.wait_until(lambda ev: fh.valves_now(ev, VALVE_PINS) == pattern, 5.0, "pattern")
@@ -223,6 +222,7 @@ def test_hardware_watchdog_resets_a_hung_loop(tmp_path: Path) -> None:
                                                    for e in ev), 5.0, "the reset's report")
             assert any(e.kind == "reset" and t_hang < e.t_ns <= t_safe + 1e6 for e in events)
             client.wait_frame(
+                P.ReadyFrame,
                 lambda f: sum(isinstance(g, P.ReadyFrame) for g in client.frames) > readies,
                 5.0, "READY after the watchdog reset")
             ready = [f for f in client.frames if isinstance(f, P.ReadyFrame)][readies]
@@ -241,7 +241,7 @@ def test_a_hello_flood_gets_few_readies(sim: fh.FirmwareHarness, client: fh.RawC
     status = _status_after(client, 42, 52)  # 1 handshake HELLO + 50 + the command
     assert status.good_frames == 52
     # Every READY is out before the next status's timestamp; wait for one more status.
-    client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and f.uptime_ms
+    client.wait_frame(P.StatusFrame, lambda f: f.uptime_ms
                       >= status.uptime_ms + 60, 10.0, "a later status")
     replies = sum(isinstance(f, P.ReadyFrame) for f in client.frames) - readies
     assert 1 <= replies <= 5, replies
@@ -259,11 +259,7 @@ def test_bytes_lost_in_an_overrun_drop_exactly_the_damaged_frame(tmp_path: Path)
     with fh.FirmwareHarness(elf, harness, tmp_path / "uno", realtime=True) as sim:
         client = fh.RawClient(sim.link)
         try:
-            client.handshake()
-            hellos = client.sent.count(P.encode(P.HelloFrame(0)))
-            # Every HELLO is counted before the burst: the good count before it is exact.
-            client.wait_frame(lambda f: isinstance(f, P.StatusFrame) and f.good_frames == hellos,
-                              10.0, f"a status counting the {hellos} HELLOs")
+            hellos = client.handshake_counting_hellos()
             good = list(range(1, 64))
             burst = bytearray(_raw(V, 0x7D, 1, b""))
             sent = []
@@ -275,9 +271,8 @@ def test_bytes_lost_in_an_overrun_drop_exactly_the_damaged_frame(tmp_path: Path)
             client.write(bytes(burst))
             last = sent[-1]
             status = client.wait_frame(
-                lambda f: isinstance(f, P.StatusFrame) and f.ack_seq == last, 10.0,
+                P.StatusFrame, lambda f: f.ack_seq == last, 10.0,
                 "a status acknowledging the last frame of the burst")
-            assert isinstance(status, P.StatusFrame)
             lost = 60 - (status.good_frames - hellos)
             assert status.overruns == 1, status
             assert (status.crc_errors, status.framing_errors, status.rejected) == (0, 0, 0), status

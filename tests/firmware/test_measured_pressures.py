@@ -14,7 +14,7 @@ import pytest
 
 from snake_control.hardware import profile as hardware_profile
 from snake_control.hardware import protocol as P  # noqa: N812 - short name for a codec
-from snake_control.hardware.pressure_monitor import GRACE_S
+from snake_control.hardware.pressure_monitor import GRACE_S, tolerance_pa
 from snake_msgs_py.contract import (
     TOPIC_APPLIED_PRESSURES,
     TOPIC_DIAGNOSTICS,
@@ -38,6 +38,8 @@ PROFILE = hardware_profile.load(CONFIG / "hardware_itv2050.yaml")
 COUNT_PA = PROFILE.monitor_resolution_pa
 #: Generous failure bounds (not measurements): a loaded machine starts nodes slowly.
 TIMEOUT_S = 60.0
+#: How much later than settling time + GRACE_S the loss's WARN may come (a failure bound).
+WARN_SLACK_S = 1.0
 
 
 @pytest.fixture(scope="module")
@@ -65,14 +67,7 @@ def _bridge(procs: rosproc.ProcessGroup, link: Path) -> rosproc.NodeProcess:
 
 
 def _delivered_pa(setpoint_pa: float) -> float:
-    """Where the simulated regulator settles for `setpoint_pa`: the 8-bit PWM duty's share of
-    10 V, through the regulator's 0-10 V = 0..full scale."""
-    return P.duty_of_signal(PROFILE.to_signal(setpoint_pa)) / 255 * PROFILE.full_scale_pa
-
-
-def _reading_pa(delivered_pa: float) -> float:
-    """The measured pressure the bridge publishes for `delivered_pa` (one ADC step, at 0)."""
-    return max(0.0, PROFILE.monitor_pa(PROFILE.monitor_count(delivered_pa)))
+    return fh.delivered_pa(PROFILE, setpoint_pa)
 
 
 def _series(rec: rosproc.Recorder, i: int) -> list[float]:
@@ -82,7 +77,7 @@ def _series(rec: rosproc.Recorder, i: int) -> list[float]:
 def _settled(rec: rosproc.Recorder, target_pa: float, n: int = 5) -> bool:
     """The last n readings of every regulator are within two counts of `target_pa`'s."""
     msgs = rec.messages()[-n:]
-    want = _reading_pa(target_pa)
+    want = fh.settled_reading_pa(PROFILE, target_pa)
     return len(msgs) == n and all(abs(float(v) - want) <= 2 * COUNT_PA
                                   for m in msgs for v in m.data)
 
@@ -175,7 +170,8 @@ def test_a_lost_supply_warns_naming_the_regulator(built: tuple[Path, Path], tmp_
     assert "supply lost" in message
     # before the loss every reading had reached the setpoint (so the WARN is the loss's)
     before = [s for s in measured.snapshot() if s.t < t_warn]
-    assert any(all(abs(v - _reading_pa(0.55e6)) <= 2 * COUNT_PA for v in s.msg.data)
+    settled = fh.settled_reading_pa(PROFILE, 0.55e6)
+    assert any(all(abs(v - settled) <= 2 * COUNT_PA for v in s.msg.data)
                for s in before), "the regulators never reached 0.55 MPa before the WARN"
     # not before settling time + 1 s after the loss, on the wall clock of both processes
     loss_ns = int(loss_at * 1e9)
@@ -183,6 +179,25 @@ def test_a_lost_supply_warns_naming_the_regulator(built: tuple[Path, Path], tmp_
                          if e.kind == "wall" and e.t_ns >= loss_ns)
     loss_wall_s = (wall_ns - (t_ns - loss_ns)) / 1e9  # simavr runs throttled to real time
     assert t_warn - loss_wall_s >= PROFILE.settling_time_s + GRACE_S, (t_warn, loss_wall_s)
+    # ...and not much after it either: from the bridge's first report that shows the readings
+    # off to its WARN, on the bridge's own stamps (a slow test process does not count), the
+    # settling time + 1 s and at most one more second (the 50 ms STATUS and a loaded bridge)
+    def stamp_s(msg: Any) -> float:
+        return float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
+
+    def on_target(msg: Any) -> list[bool]:
+        values = {kv.key: kv.value for kv in msg.status[0].values}
+        readings = [float(v) for v in values.get("measured MPa", "").split()]
+        return [abs(r - 0.55) <= tolerance_pa(0.55e6) / 1e6 for r in readings]
+
+    reports = [s.msg for s in diags.snapshot()]
+    up = next(k for k, m in enumerate(reports) if on_target(m) == [True] * 3)
+    first_off = next(m for m in reports[up:] if on_target(m) == [False] * 3)
+    warn = next(m for m in reports if m.status[0].level == DiagnosticStatus.WARN
+                and "_regulator reads" in m.status[0].message)
+    late_s = stamp_s(warn) - stamp_s(first_off)
+    assert late_s <= PROFILE.settling_time_s + GRACE_S + WARN_SLACK_S, \
+        f"the WARN came {late_s:.2f} s after the first report of the loss"
     values = {kv.key: kv.value for kv in diags.snapshot()[-1].msg.status[0].values}
     assert values["setpoint MPa"] == "0.550 0.550 0.550"
     assert values["pressure check"] != "ok"

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from snake_control.hardware import profile as hardware_profile
 from snake_msgs_py.contract import TOPIC_APPLIED_VALVES
 from snake_msgs_py.robot import REGULATOR_NAMES, VALVE_NAMES
 from tests.support import firmware_harness as fh
@@ -24,16 +25,17 @@ from std_msgs.msg import UInt8MultiArray  # noqa: E402
 from snake_msgs_py.messages import COMMAND_QOS  # noqa: E402
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
-PROFILE = CONFIG / "hardware_itv2050.yaml"
+PROFILE_FILE = CONFIG / "hardware_itv2050.yaml"
+PROFILE = hardware_profile.load(PROFILE_FILE)
 TIMEOUT_S = 120.0  # failure bounds: a first run may build the firmware; the box is loaded
 #: Short steps: the routine's timing is not under test here, its order and verdicts are.
-FAST = ("--valve-time", "0.3", "--print-period", "0.2", "--hardware-profile", str(PROFILE))
+FAST = ("--valve-time", "0.3", "--print-period", "0.2", "--hardware-profile", str(PROFILE_FILE))
 
 
 def _virtual_uno(procs: rosproc.ProcessGroup, *args: str) -> str:
     """Start the source tree's snake-virtual-uno; the pty path from its first line."""
     uno = procs.argv([sys.executable, "-m", "snake_control.hardware.virtual_uno",
-                      "--profile", str(PROFILE), *args], label="virtual_uno")
+                      "--profile", str(PROFILE_FILE), *args], label="virtual_uno")
 
     def printed() -> bool:
         assert uno.alive(), uno.output()
@@ -45,7 +47,7 @@ def _virtual_uno(procs: rosproc.ProcessGroup, *args: str) -> str:
 
 def _bridge(procs: rosproc.ProcessGroup, pty: str) -> rosproc.NodeProcess:
     return procs.executable("bridge", "-p", f"port:={pty}", "-p", "boot_wait_s:=0.0",
-                            "-p", f"hardware_profile:={PROFILE}")
+                            "-p", f"hardware_profile:={PROFILE_FILE}")
 
 
 def _valve_check(procs: rosproc.ProcessGroup, *args: str) -> rosproc.NodeProcess:
@@ -75,9 +77,15 @@ def test_valve_check_opens_each_valve_then_passes_each_regulator(procs, probe) -
     # each regulator stepped alone: readings printed while it rises, then PASS by name
     verdicts = _lines(check, "PASS ") + _lines(check, "FAIL ")
     assert [v.split()[1].rstrip(":") for v in verdicts] == list(REGULATOR_NAMES), out
+    # PASS allows +-0.03 MPa (valve_check's tolerance), so that alone could not fail here. The
+    # simulated regulator lags, never overshoots: a reading above its settled ADC count (two
+    # counts and the print's rounding allowed) is a wrong conversion, one below is a regulator
+    # not settled yet (a loaded machine runs the simulation late), which PASS bounds.
+    top_mpa = (fh.settled_reading_pa(PROFILE, 0.3e6) + 2 * PROFILE.monitor_resolution_pa) / 1e6
     for i, verdict in enumerate(verdicts):
         m = re.match(rf"PASS {REGULATOR_NAMES[i]}: reads (0\.\d+) MPa for 0\.300 MPa", verdict)
-        assert m and abs(float(m.group(1)) - 0.3) <= 0.03, verdict
+        assert m, verdict
+        assert 0.27 <= float(m.group(1)) <= top_mpa + 0.0005, (verdict, top_mpa)
     readings = [float(x) for x in re.findall(r"measured tail (\d\.\d+)", out)]
     assert readings and min(readings) < 0.29 <= max(readings), out  # the tail rising
     assert "sent the safe state" in out
@@ -104,7 +112,7 @@ def test_ctrl_c_leaves_the_robot_safe(procs, probe) -> None:
     pty = _virtual_uno(procs)
     _bridge(procs, pty)
     check = procs.argv([*rosproc.executable_argv("valve_check"), "--valve-time", "5",
-                        "--hardware-profile", str(PROFILE)], label="valve_check")
+                        "--hardware-profile", str(PROFILE_FILE)], label="valve_check")
     rosproc.wait_for(lambda: bool(_lines(check, "valve 2/6")), TIMEOUT_S, "the second valve")
     rosproc.wait_for(lambda: applied.last() is not None
                      and tuple(applied.last().data) == (0, 1, 0, 0, 0, 0), TIMEOUT_S,

@@ -58,9 +58,9 @@ def test_prints_the_pty_alone_first_speaks_the_protocol_and_exits_0(tmp_path: Pa
         client = fh.RawClient(pty)
         try:
             ready = client.handshake(timeout=20)
-            assert isinstance(ready, P.ReadyFrame) and ready.max_signal == PROFILE.max_signal
-            status = client.wait_frame(lambda f: isinstance(f, P.StatusFrame), 10.0, "a STATUS")
-            assert isinstance(status, P.StatusFrame) and status.watchdog_tripped
+            assert ready.max_signal == PROFILE.max_signal
+            status = client.wait_frame(P.StatusFrame, lambda f: True, 10.0, "a STATUS")
+            assert status.watchdog_tripped
             # Vented regulators: the monitors read 1 V, 0 Pa within one count.
             assert all(abs(PROFILE.monitor_pa(c)) <= PROFILE.monitor_resolution_pa
                        for c in status.monitor_counts), status
@@ -92,15 +92,16 @@ def test_readings_rise_with_the_lag_then_fall_when_the_supply_is_lost(tmp_path: 
 
             threading.Thread(target=stream, daemon=True).start()
 
-            def reads(f: object, low: float, high: float) -> bool:
-                return (isinstance(f, P.StatusFrame) and f.signals == signals and not f.flags
+            def reads(f: P.StatusFrame, low: float, high: float) -> bool:
+                return (f.signals == signals and not f.flags
                         and all(low <= PROFILE.monitor_pa(c) <= high for c in f.monitor_counts))
 
-            first = client.wait_frame(lambda f: reads(f, -1e9, 1e9), 10.0, "the command applied")
-            up = client.wait_frame(lambda f: reads(f, 450e3, 550e3), 10.0, "0.5 MPa read back")
-            assert isinstance(up, P.StatusFrame)
-            down = client.wait_frame(lambda f: reads(f, -1e9, 20e3)
-                                     and f.uptime_ms > up.uptime_ms,  # type: ignore[attr-defined]
+            first = client.wait_frame(P.StatusFrame, lambda f: reads(f, -1e9, 1e9), 10.0,
+                                      "the command applied")
+            up = client.wait_frame(P.StatusFrame, lambda f: reads(f, 450e3, 550e3), 10.0,
+                                   "0.5 MPa read back")
+            down = client.wait_frame(P.StatusFrame, lambda f: reads(f, -1e9, 20e3)
+                                     and f.uptime_ms > up.uptime_ms,
                                      20.0, "the readings falling after the supply loss")
         finally:
             stop.set()
@@ -108,8 +109,6 @@ def test_readings_rise_with_the_lag_then_fall_when_the_supply_is_lost(tmp_path: 
     finally:
         code = uno.stop(signal.SIGINT)
     assert code == 0, uno.stderr()
-    assert isinstance(first, P.StatusFrame) and isinstance(up, P.StatusFrame)
-    assert isinstance(down, P.StatusFrame)
     # Not instantly: a first-order lag of tau = 0.15 s reaches 90 % of its step after
     # tau ln 10 = 0.345 s; `first` is the first STATUS after the command (one 50 ms period at
     # most after it), so at least 0.345 - 0.05 s lie between the two readings (a regulator
@@ -133,7 +132,6 @@ def test_itv2010_profile_runs_the_itv2010_build(tmp_path: Path) -> None:
             client.close()
     finally:
         assert uno.stop() == 0, uno.stderr()
-    assert isinstance(ready, P.ReadyFrame)
     assert ready.max_signal == hardware_profile.load(profile).max_signal == 65535
     assert "build-itv2010" in uno.stderr(), uno.stderr()
 

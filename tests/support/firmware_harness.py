@@ -16,8 +16,16 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, TypeVar
 
 import pytest
+
+if TYPE_CHECKING:
+    from snake_control.hardware.profile import HardwareProfile
+    from snake_control.hardware.protocol import ReadyFrame
+
+#: A frame type of snake_control.hardware.protocol, for RawClient.wait_frame.
+F = TypeVar("F")
 
 REPO = Path(__file__).resolve().parents[2]
 FIRMWARE_DIR = REPO / "firmware"
@@ -251,6 +259,20 @@ def pressure_range(events: Sequence[Event], regulator: int, t0_ns: int,
     return min(values), max(values)
 
 
+def delivered_pa(profile: HardwareProfile, setpoint_pa: float) -> float:
+    """Where a simulated regulator settles for `setpoint_pa`: the 8-bit PWM duty's share of
+    10 V, through the regulator's 0-10 V = 0..full scale."""
+    from snake_control.hardware import protocol
+
+    return protocol.duty_of_signal(profile.to_signal(setpoint_pa)) / 255 * profile.full_scale_pa
+
+
+def settled_reading_pa(profile: HardwareProfile, setpoint_pa: float) -> float:
+    """The measured pressure the bridge reports for a regulator settled at `setpoint_pa`: the
+    ADC count of its monitor output (one count is about 1.1 kPa), 0 when vented."""
+    return max(0.0, profile.monitor_pa(profile.monitor_count(delivered_pa(profile, setpoint_pa))))
+
+
 def pressure_now(events: Sequence[Event], regulator: int) -> int:
     for ev in reversed(events):
         if ev.kind == "pressure" and ev.pin == regulator:
@@ -266,7 +288,6 @@ class RawClient:
 
         from snake_control.hardware import protocol
 
-        self._protocol = protocol
         self.port = serial.Serial(str(port), baud, timeout=0.05)
         self.decoder = protocol.StreamDecoder()
         self.frames: list[object] = []
@@ -292,29 +313,45 @@ class RawClient:
         self.sent += data
         self.port.write(data)
 
-    def wait_frame(self, predicate: Callable[[object], bool], timeout: float, what: str) -> object:
+    def wait_frame(self, kind: type[F], predicate: Callable[[F], bool], timeout: float,
+                   what: str) -> F:
+        """The first frame of `kind` (P.StatusFrame, P.ReadyFrame) that `predicate` accepts,
+        typed as that kind; AssertionError naming `what` after `timeout` s."""
         deadline = time.monotonic() + timeout
         with self._cond:
             while True:
                 for frame in self.frames:
-                    if predicate(frame):
+                    if isinstance(frame, kind) and predicate(frame):
                         return frame
                 left = deadline - time.monotonic()
                 if left <= 0:
                     raise AssertionError(f"timed out after {timeout} s waiting for {what}")
                 self._cond.wait(min(left, 0.2))
 
-    def handshake(self, timeout: float = 5.0) -> object:
+    def handshake(self, timeout: float = 5.0) -> ReadyFrame:
         """HELLO until READY."""
-        P = self._protocol
+        from snake_control.hardware import protocol as P  # noqa: N812 - the tests' name
+
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             self.write(P.encode(P.HelloFrame(0)))
             try:
-                return self.wait_frame(lambda f: isinstance(f, P.ReadyFrame), 0.25, "READY")
+                return self.wait_frame(P.ReadyFrame, lambda f: True, 0.25, "READY")
             except AssertionError:
                 continue
         raise AssertionError(f"no READY within {timeout} s")
+
+    def handshake_counting_hellos(self, timeout: float = 10.0) -> int:
+        """HELLO until READY, then until a STATUS whose good-frame count is every HELLO sent
+        (the firmware counts each, also those before its READY): that count, so a test's
+        later counts are exact."""
+        from snake_control.hardware import protocol as P  # noqa: N812 - the tests' name
+
+        self.handshake()
+        hellos = self.sent.count(P.encode(P.HelloFrame(0)))
+        self.wait_frame(P.StatusFrame, lambda f: f.good_frames == hellos, timeout,
+                        f"a status counting the {hellos} HELLOs")
+        return hellos
 
     def close(self) -> None:
         self._stop.set()
