@@ -147,6 +147,18 @@ class ParameterTable:
     def names(self) -> list[str]:
         return [s.name for s in self.specs]
 
+    def help_text(self, prog: str) -> str:
+        """What `prog --help` prints: how to pass parameters, and each one in a line."""
+        lines = [f"usage: {prog} [--ros-args [-p NAME:=VALUE ...] [--params-file FILE]]", "",
+                 f"{self.title}:"]
+        for s in self.specs:
+            kind = f"{s.type_name}, {s.unit}" if s.unit else s.type_name
+            allowed = f"; allowed {s.allowed_text()}" if s.allowed_text() else ""
+            lines.append(f"  {s.name} ({kind}, default {s.default_markdown().strip('`')}"
+                         f"{allowed}): {s.meaning}")
+        lines += ["", "docs/parameters.md has the same table; docs/ros.md, the node's topics."]
+        return "\n".join(lines) + "\n"
+
     def markdown(self) -> str:
         """This node's section of docs/parameters.md."""
         rows = ["| parameter | type, unit | default | allowed | at run time | meaning |",

@@ -74,11 +74,34 @@ class StackNode(Node):
         """Called once on the way out, before destroy_node, with rclpy still up."""
 
 
+def _help(argv: list[str], make: Callable[[], StackNode]) -> str | None:
+    """The node's help if its own arguments (outside --ros-args) ask for it, else None: a node
+    takes no options of its own, and `--help` must not start it (the bridge would open the
+    robot's port)."""
+    from rclpy.utilities import remove_ros_args
+
+    try:
+        own = remove_ros_args(args=list(argv))[1:]
+    except RuntimeError:  # an unknown ROS argument: rclpy.init says which
+        return None
+    if not any(a in ("-h", "--help") for a in own):
+        return None
+    module = sys.modules[make.__module__]
+    prog = (argv[0].rsplit("/", 1)[-1] if argv else "") or make.__module__
+    summary = (module.__doc__ or "").strip().split("\n\n")[0]
+    table = getattr(module, "PARAMETERS", None)
+    return f"{summary}\n\n" + (table.help_text(prog) if table is not None else "")
+
+
 def run_node(argv: list[str] | None, make: Callable[[], StackNode]) -> int:
     """Init rclpy with `argv` (its --ros-args), build the node, spin until a signal, end safely.
 
-    Returns 0 after a signal, 2 if the node refused to start.
+    Returns 0 after a signal or `--help`, 2 if the node refused to start.
     """
+    text = _help(argv if argv is not None else sys.argv, make)
+    if text is not None:
+        sys.stdout.write(text)
+        return 0
     rclpy.init(args=argv if argv is not None else sys.argv,
                signal_handler_options=SignalHandlerOptions.NO)
     catch_stop_signals()

@@ -184,6 +184,24 @@ def test_bridge_with_the_virtual_uno(user, uprobe) -> None:
         bridge.output()
 
 
+def _console_scripts() -> list[str]:
+    """Every console script the package installs (its entry points)."""
+    from importlib.metadata import entry_points
+
+    return sorted({ep.name for ep in entry_points(group="console_scripts")
+                   if ep.value.startswith(("snake_control.", "snake_sim."))})
+
+
+@pytest.mark.parametrize("name", _console_scripts())
+def test_every_console_script_answers_help_without_starting(user, name: str) -> None:
+    """`--help` prints a usage line and exits 0: a node does not start (the bridge would open
+    the robot's port), a command runs nothing."""
+    group, cwd = user
+    proc = run(group, cwd, name, "--help")
+    assert proc.wait(START_TIMEOUT_S) == 0, proc.output()
+    assert "usage:" in proc.stdout(), proc.output()
+
+
 def test_bridge_missing_profile_is_one_line(user, tmp_path) -> None:
     group, cwd = user
     missing = tmp_path / "no_such_profile.yaml"
