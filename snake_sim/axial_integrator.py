@@ -20,8 +20,9 @@ import math
 import numpy as np
 from numba import njit
 
-from snake_sim.axial_fast import mass_and_forces
+from snake_sim.axial_fast import WORK_ROWS, mass_and_forces_into
 from snake_sim.axial_model import K_AX, SEGMENTS
+from snake_sim.fast_model import fast_tanh
 from snake_sim.integrator import (
     ALPHA,
     B_WEIGHTS,
@@ -60,33 +61,64 @@ def chamber_state(t: float, dp: np.ndarray, segments: int) -> tuple[np.ndarray, 
 
 
 @njit(cache=True)
+def drive_forces_into(t: float, mode: int, dp: np.ndarray, segments: int,
+                      F: np.ndarray) -> None:
+    """Write the 2S chamber forces F_k = A_s w_k(t) (N, positive pushes the chord's tips apart)
+    into F[:2S], without the arrays of `chamber_state` (four calls a step)."""
+    na = 2 * segments
+    if mode == TANH:
+        for k in range(na):
+            F[k] = dp[0] * fast_tanh(dp[1] * math.sin(2.0 * math.pi * t / dp[2] + dp[3 + k]))
+    elif mode == VALVES:
+        ec = math.exp(-(t - dp[V_T0]) / dp[V_TAU])
+        er = math.exp(-(t - dp[V_T0]) / dp[V_TAU_R])
+        for k in range(na):
+            target = dp[V_TARGET + k]
+            w = target + (dp[V_TARGET + na + k] - target) * ec
+            s = V_TARGET + 2 * na + k // 2
+            P = dp[s] + (dp[s + segments] - dp[s]) * er
+            F[k] = dp[V_KA] * P * w
+    else:
+        F[:na] = 0.0
+
+
+@njit(cache=True)
 def drive_forces(t: float, mode: int, dp: np.ndarray, segments: int) -> np.ndarray:
     """The 2S chamber forces F_k = A_s w_k(t) (N, positive pushes the chord's tips apart)."""
-    F = np.zeros(2 * segments)
-    if mode == TANH:
-        for k in range(2 * segments):
-            F[k] = dp[0] * math.tanh(dp[1] * math.sin(2.0 * math.pi * t / dp[2] + dp[3 + k]))
-    elif mode == VALVES:
-        w, P = chamber_state(t, dp, segments)
-        for k in range(2 * segments):
-            F[k] = dp[V_KA] * P[k // 2] * w[k]
+    F = np.empty(2 * segments)
+    drive_forces_into(t, mode, dp, segments, F)
     return F
+
+
+@njit(cache=True)
+def step_buffer(nq: int) -> np.ndarray:
+    """Scratch for `rosenbrock_w_step`, allocated once per `integrate` call, not per step."""
+    return np.empty((4 * nq + 2 * STAGES + 6 + WORK_ROWS, nq))
 
 
 @njit(cache=True, error_model="numpy")
 def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: int,
-                      dp: np.ndarray, par: np.ndarray, friction_on: bool) -> None:
+                      dp: np.ndarray, par: np.ndarray, friction_on: bool,
+                      buf: np.ndarray) -> None:
     """Advance (q, v) in place from t to t + h by one ROS34PW2 step (module docstring)."""
     segs = int(par[SEGMENTS])
     nq = q.shape[0]
     first_e = nq - 2 * segs
     gh = GAMMA_DIAG * h
     kax = par[K_AX]
-    kq = np.zeros((STAGES, nq))
-    kv = np.zeros((STAGES, nq))
-    qs, vs, sq, sv = np.empty(nq), np.empty(nq), np.empty(nq), np.empty(nq)
-    M0, Q, Dmp = mass_and_forces(q, v, drive_forces(t, mode, dp, segs), par, friction_on, True)
-    LW = M0 - gh * Dmp
+    # every array of the step in `buf`: M0, Dmp, M_i, W; k_i; Q, stage point, sums, drive
+    M0, Dmp, Ms, LW = buf[:nq], buf[nq:2 * nq], buf[2 * nq:3 * nq], buf[3 * nq:4 * nq]
+    row = 4 * nq
+    kq, kv = buf[row:row + STAGES], buf[row + STAGES:row + 2 * STAGES]
+    row += 2 * STAGES
+    Q, qs, vs, sq, sv, F = buf[row], buf[row + 1], buf[row + 2], buf[row + 3], buf[row + 4], \
+        buf[row + 5]
+    work = buf[row + 6:]
+    drive_forces_into(t, mode, dp, segs, F)
+    mass_and_forces_into(q, v, F, par, friction_on, True, M0, Q, Dmp, work)
+    for r in range(nq):
+        for col in range(nq):
+            LW[r, col] = M0[r, col] - gh * Dmp[r, col]
     for col in range(first_e, nq):
         LW[col, col] += gh * gh * kax
     cholesky_in_place(LW)
@@ -100,13 +132,18 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
                 sv[n] += GAMMA[i, j] * kv[j, n]
         rhs = kv[i]
         if i == 0:
-            rhs[:] = h * Q
+            for n in range(nq):
+                rhs[n] = h * Q[n]
         else:
-            Ms, Qi, _ = mass_and_forces(qs, vs, drive_forces(t + C_NODES[i] * h, mode, dp, segs),
-                                        par, friction_on, False)
+            drive_forces_into(t + C_NODES[i] * h, mode, dp, segs, F)
+            mass_and_forces_into(qs, vs, F, par, friction_on, False, Ms, Q, Dmp, work)
             cholesky_in_place(Ms)
-            cholesky_solve_in_place(Ms, Qi)  # Qi := M_i^-1 Q_i
-            rhs[:] = h * (M0 @ Qi + Dmp @ sv)
+            cholesky_solve_in_place(Ms, Q)  # Q := M_i^-1 Q_i
+            for n in range(nq):
+                s = 0.0
+                for j in range(nq):
+                    s += M0[n, j] * Q[j] + Dmp[n, j] * sv[j]
+                rhs[n] = h * s
         for col in range(first_e, nq):  # the axial springs' part of T
             rhs[col] -= kax * (h * sq[col] + gh * h * (vs[col] + sv[col]))
         cholesky_solve_in_place(LW, rhs)
@@ -125,9 +162,10 @@ def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, m
     """Take n_steps steps of h from t0, updating (q, v) in place; every `sample_every` steps
     the state goes to the next row of out_q / out_v (as snake_sim.integrator.integrate).
     Returns the rows written."""
+    buf = step_buffer(q.shape[0])
     rows = 0
     for n in range(n_steps):
-        rosenbrock_w_step(q, v, t0 + n * h, h, mode, dp, par, friction_on)
+        rosenbrock_w_step(q, v, t0 + n * h, h, mode, dp, par, friction_on, buf)
         if sample_every > 0 and (n + 1) % sample_every == 0 and rows < out_q.shape[0]:
             out_q[rows, :] = q
             out_v[rows, :] = v

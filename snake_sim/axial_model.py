@@ -25,6 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
+from snake_sim.fast_model import fast_tanh
 from snake_sim.model import ETA_N, ETA_T, J_B, M_B, MU_N, MU_TB, MU_TF, V_S, A, B, C, G
 from snake_sim.params import RobotParams
 
@@ -244,8 +245,8 @@ def friction_at(tx: float, ty: float, vx: float, vy: float,
     mu_dif = 0.5 * (par[MU_TF] - par[MU_TB])
     vt = tx * vx + ty * vy
     vn = -ty * vx + tx * vy
-    st = math.tanh(vt / vs)
-    sn = math.tanh(vn / vs)
+    st = fast_tanh(vt / vs)
+    sn = fast_tanh(vn / vs)
     ft = -m * g * (mu_sum * st + mu_dif * st * st) - par[ETA_T] * vt
     fn = -m * g * par[MU_N] * sn - par[ETA_N] * vn
     gt = m * g * (mu_sum + 2.0 * mu_dif * st) * (1.0 - st * st) / vs
