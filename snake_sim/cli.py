@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import math
 import sys
@@ -36,6 +37,9 @@ from snake_sim.params import (
 from snake_sim.simulate import Result, run_tanh, run_valves
 from snake_sim.snake import DEFAULT_DT
 from snake_sim.sweep import DEFAULT_AMPLITUDES, DEFAULT_DIRECTIONS, sweep, write_csv
+
+MODE_HELP = ("valve drive: the gait's mode (peristaltic: both chambers of a segment together); "
+             "the tanh drive only undulates")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -83,22 +87,26 @@ def build_parser() -> argparse.ArgumentParser:
                      help="simulated seconds, a multiple of 0.01 (default 60)")
     run.add_argument("--direction", choices=SIM_DIRECTIONS, default="forward")
     run.add_argument("--drive", choices=("tanh", "valves"), default="tanh")
-    run.add_argument("--mode", choices=MODES, default="undulation",
-                     help="valve drive: the gait's mode (peristaltic: both chambers of a "
-                          "segment together)")
+    run.add_argument("--mode", choices=MODES, default="undulation", help=MODE_HELP)
     run.add_argument("--pressure", type=_positive("--pressure", "MPa"), default=0.55,
                      help="valve drive: regulator setpoint in MPa (default 0.55)")
     run.add_argument("--csv", type=Path, help="write t,com_x,com_y,theta_1..theta_9 at 100 Hz")
     run.add_argument("--plot", type=Path, help="write a PNG of the path and body snapshots")
     run.add_argument("--json", action="store_true", help="print a JSON summary")
 
-    sw = sub.add_parser("sweep", parents=[common], help="speed over amplitudes (Fig. 4)")
+    sw = sub.add_parser("sweep", parents=[common], help="speed over amplitudes (Fig. 4)",
+                        description="The tanh drive's speed over amplitudes (the paper's Fig. 4). "
+                                    "No --mode: the tanh drive (eq. 13) only undulates; "
+                                    "peristalsis runs on the valve drive (run, fit, "
+                                    "sensitivity).")
     sw.add_argument("--amplitudes", type=_positive("--amplitudes", "N"), nargs="+",
                     default=list(DEFAULT_AMPLITUDES), help="N (default 5 10 ... 40)")
     sw.add_argument("--directions", choices=SIM_DIRECTIONS, nargs="+",
                     default=list(DEFAULT_DIRECTIONS))
     sw.add_argument("--duration", type=_positive("--duration", "s"), default=20.0,
                     help="simulated seconds per run (default 20)")
+    sw.add_argument("--mode", choices=MODES, default="undulation",
+                    help="undulation only: the tanh drive (eq. 13) does not run peristalsis")
     sw.add_argument("--csv", type=Path, default=Path("sweep.csv"))
     sw.add_argument("--plot", type=Path, default=Path("sweep.png"))
     _add_executor_args(sw)
@@ -110,6 +118,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "(optional duration_s, default 60)")
     ft.add_argument("--fit", required=True, metavar="NAMES",
                     help="comma-separated parameters to fit, e.g. k_A,mu_tb")
+    ft.add_argument("--mode", choices=MODES, default="undulation",
+                    help="the gait's mode the campaign ran, for every condition (summary.csv "
+                         "does not say; default undulation)")
     ft.add_argument("--out", type=Path, help="write the fitted, complete parameter file")
     ft.add_argument("--json", action="store_true", help="print a JSON result")
     ft.add_argument("--plot", type=Path, help="write a PNG: measured, model before and after "
@@ -138,6 +149,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="comma-separated parameters (default: per drive, see docs/studies.md)")
     se.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH[:log]",
                     help="override a physical range of the parameter file")
+    se.add_argument("--mode", choices=MODES, default="undulation",
+                    help="valve drive: the gait's mode of every run (peristaltic: both "
+                         "chambers of a segment together); the tanh drive only undulates")
     se.add_argument("--method", choices=("morris", "sobol"), default="morris")
     se.add_argument("--trajectories", type=int, default=8, help="Morris trajectories (8)")
     se.add_argument("--num-levels", type=int, default=4, help="Morris grid levels (4)")
@@ -196,6 +210,10 @@ def _run(args: argparse.Namespace, params: RobotParams) -> int:
 
 
 def _sweep(args: argparse.Namespace, params: RobotParams) -> int:
+    if args.mode != "undulation":
+        raise ValueError(f"--mode = {args.mode}: the sweep is the tanh drive's (Fig. 4), which "
+                         "only undulates; peristalsis runs on the valve drive (snake-sim run, "
+                         "fit or sensitivity --drive valves)")
     start = time.perf_counter()
     tasks = [(d, a) for d in args.directions for a in args.amplitudes]
 
@@ -244,7 +262,8 @@ def _fit(args: argparse.Namespace, params: RobotParams) -> int:
     )
     from snake_sim.params import write_params
 
-    conditions = read_measurements(args.measured)
+    conditions = [dataclasses.replace(c, mode=args.mode)
+                  for c in read_measurements(args.measured)]
     ranges = load_ranges(args.params)
     names = _names(args.fit)
     fitted, held = (split(conditions, parse_pressures(args.holdout), len(names))
@@ -332,11 +351,15 @@ def _sensitivity(args: argparse.Namespace, params: RobotParams) -> int:
             raise ValueError(f"{flag} = {value}: allowed is a whole number >= {low}")
     if args.method == "sobol" and args.samples & (args.samples - 1):
         raise ValueError(f"--samples = {args.samples}: allowed is a power of 2")
+    if args.drive == "tanh" and args.mode != "undulation":
+        raise ValueError(f"--mode = {args.mode}: the tanh drive only undulates; use --drive "
+                         "valves")
     build_problem(names, ranges)  # refuse before connecting or running
     with make_executor(args.scheduler, args.jobs) as executor:
         result = run_study(args.drive, levels, directions, names, ranges, params, executor,
                            args.method, args.trajectories, args.num_levels, args.samples,
-                           args.duration, args.seed, args.dt, progress=not args.quiet)
+                           args.duration, args.seed, args.dt, progress=not args.quiet,
+                           mode=args.mode)
     if args.csv:
         write_samples_csv(result, args.csv)
     if args.plot:

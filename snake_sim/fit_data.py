@@ -42,13 +42,16 @@ class Condition:
     mean_speed_m_s: float
     std_speed_m_s: float
     duration_s: float = DEFAULT_DURATION_S
+    #: The gait's mode the campaign ran (`snake-sim fit --mode`; summary.csv does not say).
+    mode: str = "undulation"
 
     @property
     def sim_direction(self) -> str:
         return SIMULATOR_DIRECTION[self.direction]
 
     def label(self) -> str:
-        return f"{self.direction} {self.pressure_MPa:.2f} MPa {self.duration_s:g} s"
+        mode = "" if self.mode == "undulation" else f" {self.mode}"
+        return f"{self.direction} {self.pressure_MPa:.2f} MPa {self.duration_s:g} s{mode}"
 
 
 def _number(path: Path, line: int, column: str, text: str, allowed: str,

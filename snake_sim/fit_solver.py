@@ -138,7 +138,7 @@ class FitResult:
             "weighted": self.weighted,
             "conditions": [
                 {"direction": c.direction, "pressure_MPa": c.pressure_MPa,
-                 "duration_s": c.duration_s, "measured_m_s": c.mean_speed_m_s,
+                 "duration_s": c.duration_s, "mode": c.mode, "measured_m_s": c.mean_speed_m_s,
                  "sigma_m_s": s, "model_before_m_s": b, "model_m_s": a,
                  "residual_m_s": a - c.mean_speed_m_s}
                 for c, s, b, a in zip(self.conditions, self.sigma, self.model_before,
@@ -173,8 +173,9 @@ def check_request(conditions: Sequence[Condition], names: Sequence[str],
 
 def condition_specs(conditions: Sequence[Condition], params: RobotParams,
                     dt: float = DEFAULT_DT) -> list[RunSpec]:
-    """One valve-drive run per condition: its pressure, simulator direction and duration."""
-    return [RunSpec("valves", c.pressure_MPa, c.sim_direction, c.duration_s, params, dt)
+    """One valve-drive run per condition: its pressure, simulator direction, duration and
+    gait mode."""
+    return [RunSpec("valves", c.pressure_MPa, c.sim_direction, c.duration_s, params, dt, c.mode)
             for c in conditions]
 
 

@@ -39,7 +39,7 @@ from snake_sim.params import (
     check_study_ranges,
     with_study_values,
 )
-from snake_sim.runs import LEVEL_UNITS, RunSpec, run_speed
+from snake_sim.runs import LEVEL_UNITS, UNDULATION, RunSpec, run_speed
 from snake_sim.snake import DEFAULT_DT
 
 METHODS = ("morris", "sobol")
@@ -73,6 +73,7 @@ class SensitivityResult:
     indices: dict[str, dict[str, dict[str, float]]]   # output -> variable -> statistic
     runs: int
     wall_s: float
+    mode: str = UNDULATION
 
     def positive(self, output: str) -> int:
         return int(np.sum(self.values[:, self.outputs.index(output)] > 0))
@@ -140,7 +141,7 @@ class SensitivityResult:
 
     def to_json(self) -> dict[str, Any]:
         return {
-            "method": self.method, "drive": self.drive, "names": self.names,
+            "method": self.method, "drive": self.drive, "mode": self.mode, "names": self.names,
             "ranges": {k: [r.low, r.high, "log" if r.log else "linear"]
                        for k, r in self.ranges.items()},
             "conditions": [{"direction": d, "level": lv, "unit": LEVEL_UNITS[self.drive]}
@@ -206,9 +207,10 @@ def run_study(drive: str, levels: Sequence[float], directions: Sequence[str],
               names: Sequence[str], ranges: dict[str, Range], params: RobotParams,
               executor: Executor, method: str = "morris", trajectories: int = 8,
               num_levels: int = 4, samples: int = 64, duration: float = 30.0,
-              seed: int = 1, dt: float = DEFAULT_DT,
-              progress: bool = True) -> SensitivityResult:
-    """Sample, run every sample at every condition, and analyse each output."""
+              seed: int = 1, dt: float = DEFAULT_DT, progress: bool = True,
+              mode: str = UNDULATION) -> SensitivityResult:
+    """Sample, run every sample at every condition (in the gait's `mode`: the valve drive
+    also runs peristalsis), and analyse each output."""
     try:
         from SALib.analyze import morris as morris_analyze
         from SALib.analyze import sobol as sobol_analyze
@@ -220,6 +222,10 @@ def run_study(drive: str, levels: Sequence[float], directions: Sequence[str],
     started = time.perf_counter()
     if method not in METHODS:
         raise SensitivityError(f"--method = {method!r}; allowed: {', '.join(METHODS)}")
+    try:
+        RunSpec(drive, 1.0, "forward", duration, params, dt, mode)
+    except ValueError as err:
+        raise SensitivityError(f"--mode: {err}") from None
     problem = build_problem(list(names), ranges)
     conditions = [(d, float(lv)) for d in directions for lv in levels]
     if method == "morris":
@@ -230,7 +236,7 @@ def run_study(drive: str, levels: Sequence[float], directions: Sequence[str],
     specs = []
     for row in physical:
         p = with_study_values(params, dict(zip(names, (float(x) for x in row), strict=True)))
-        specs += [RunSpec(drive, lv, d, duration, p, dt) for d, lv in conditions]
+        specs += [RunSpec(drive, lv, d, duration, p, dt, mode) for d, lv in conditions]
     reporter = Progress(f"{method} {drive}") if progress else None
     speeds = np.array(executor.map(run_speed, specs, reporter)).reshape(len(X), len(conditions))
     outs = output_names(conditions, LEVEL_UNITS[drive])
@@ -249,12 +255,13 @@ def run_study(drive: str, levels: Sequence[float], directions: Sequence[str],
                          for j, v in enumerate(names)}
     return SensitivityResult(method, drive, list(names), {n: ranges[n] for n in names},
                              conditions, [n for n, _ in outs], physical, Y, indices,
-                             len(specs), time.perf_counter() - started)
+                             len(specs), time.perf_counter() - started, mode)
 
 
 def format_table(result: SensitivityResult) -> str:
     """One block per output: each variable's indices, largest first."""
-    lines = [f"{result.method} over {', '.join(result.names)}: {len(result.samples)} samples "
+    mode = "" if result.mode == UNDULATION else f" ({result.mode})"
+    lines = [f"{result.method}{mode} over {', '.join(result.names)}: {len(result.samples)} samples "
              f"x {len(result.conditions)} conditions = {result.runs} runs "
              f"({result.wall_s:.0f} s)"]
     main = "mu_star" if result.method == "morris" else "ST"
