@@ -3,29 +3,43 @@
 1. Cost: CPU seconds per simulated second of the valve drive (0.55 MPa, 20 s runs) under the
    axial model (three segments) and under the prb model, interleaved on one core, and their
    ratio. Target (issue 19): at most 1.5.
-2. Accuracy: the axial model's speed (valve drive, 0.55 MPa, 20 s) at the default 1 ms step
-   and at 0.5 ms against a tight-tolerance solve of its term-by-term equations
-   (snake_sim.axial_reference, LSODA at rtol 1e-8), every direction in undulation and one
-   actuator in peristalsis (T = 4 s). Target: within 0.5 %. Minutes per case.
+2. Where an axial step's time goes: each piece of one ROS34PW2 step timed alone in a compiled
+   loop (as benchmarks/bench_simulator.py section 4 does for the prb model), at a state of a
+   running gait.
+3. Accuracy: the speed at the default 1 ms step and at 0.5 ms against a tight-tolerance solve
+   of the term-by-term equations (snake_sim.axial_reference, LSODA at rtol 1e-8), 20 s: the
+   tanh drive (20 N) and the valve drive (0.55 MPa) in every direction, and peristalsis (one
+   actuator, T = 4 s, both scales' directions; the three-segment robot, T = 2 s). Target:
+   within 0.5 %. A minute or so per case.
 
-Run: python benchmarks/bench_axial.py [--repeats N] [--quick]   (--quick: cost only)
+Run: python -m benchmarks.bench_axial [--repeats N] [--quick]   (--quick: sections 1 and 2)
 """
 
 from __future__ import annotations
 
 import argparse
-import os
+import math
 import statistics
 import time
+from collections.abc import Callable
 
+import numpy as np
+from numba import njit
+
+from benchmarks.load import load_reported, mark
 from snake_msgs_py.directions import SIM_DIRECTIONS
-from snake_sim.axial_reference import reference_valves
+from snake_sim import axial_fast as af
+from snake_sim import axial_integrator as ax_integ
+from snake_sim import integrator as integ
+from snake_sim.axial_reference import reference_tanh, reference_valves
+from snake_sim.axial_snake import AxialValveSnake
 from snake_sim.params import RobotParams
-from snake_sim.simulate import run_valves
+from snake_sim.simulate import Result, run_tanh, run_valves
 
-PRESSURE_MPA, COST_S, ACCURACY_S = 0.55, 20.0, 20.0
+PRESSURE_MPA, AMPLITUDE_N, COST_S, ACCURACY_S = 0.55, 20.0, 20.0, 20.0
 PRB = RobotParams()
 AXIAL = RobotParams(model="axial")
+ONE_ACTUATOR = AXIAL.with_segments(1).replace(period=4.0)
 
 
 def cpu_per_sim_s(params: RobotParams) -> float:
@@ -41,34 +55,132 @@ def cost(repeats: int) -> None:
         prb.append(cpu_per_sim_s(PRB))
         axial.append(cpu_per_sim_s(AXIAL))
     p, a = statistics.median(prb), statistics.median(axial)
-    print(f"cost (CPU s per simulated s, median of {repeats}): prb {p:.3f}, axial {a:.3f}, "
-          f"ratio {a / p:.2f} (target <= 1.5)")
+    print(f"1. cost (CPU s per simulated s, median of {repeats}): prb {p:.4f}, axial {a:.4f}, "
+          f"ratio {a / p:.2f} (target <= 1.5){mark()}", flush=True)
+
+
+@njit
+def _time_evaluations(n: int, q: np.ndarray, v: np.ndarray, F: np.ndarray, par: np.ndarray,
+                      damping: bool) -> float:
+    nq = q.shape[0]
+    M, Q, D = np.empty((nq, nq)), np.empty(nq), np.zeros((nq, nq))
+    work = np.empty((af.WORK_ROWS, nq))
+    total = 0.0
+    for k in range(n):
+        q[2 + k % 9] += 1e-15  # a new point each call, nothing for the compiler to hoist
+        af.mass_and_forces_into(q, v, F, par, True, damping, M, Q, D, work)
+        total += Q[3]
+    return total
+
+
+@njit
+def _time_cholesky(n: int, W: np.ndarray) -> float:
+    L = np.empty_like(W)
+    total = 0.0
+    for _ in range(n):
+        L[:, :] = W
+        integ.cholesky_in_place(L)
+        total += L[5, 5]
+    return total
+
+
+@njit
+def _time_solves(n: int, W: np.ndarray) -> float:
+    L = W.copy()
+    integ.cholesky_in_place(L)
+    x = np.ones(W.shape[0])
+    for _ in range(n):
+        integ.cholesky_solve_in_place(L, x)
+    return float(x[0])
+
+
+@njit
+def _time_steps(n: int, q: np.ndarray, v: np.ndarray, dp: np.ndarray, par: np.ndarray) -> float:
+    buf = ax_integ.step_buffer(q.shape[0])
+    for k in range(n):
+        ax_integ.rosenbrock_w_step(q, v, k * 1e-3, 1e-3, ax_integ.VALVES, dp, par, True, buf)
+    return float(q[0])
+
+
+def step_profile(calls: int = 50_000) -> None:
+    """Microseconds of CPU per call of each piece of an axial step, three segments."""
+    snake = AxialValveSnake(AXIAL)
+    snake.command((1, 0, 0, 1, 1, 0), (5.5e5,) * 3)
+    snake.advance(1.0)
+    snake.command((0, 1, 1, 0, 0, 1), (5.5e5,) * 3)
+    snake.advance(0.05)
+    q, v, par = snake.q, snake.v, snake._par
+    dp = snake._drive_params()
+    F = ax_integ.drive_forces(snake.time, ax_integ.VALVES, dp, 3)
+    M, _, Dmp = af.mass_and_forces(q, v, F, par, True, True)
+    W = M - integ.GAMMA_DIAG * 1e-3 * Dmp
+
+    def us(call: Callable[[int], object], n: int = calls) -> float:
+        call(10)  # compile
+        best = math.inf
+        for _ in range(3):
+            cpu = time.process_time()
+            call(n)
+            best = min(best, time.process_time() - cpu)
+        return best / n * 1e6
+
+    nq = q.shape[0]
+    step = us(lambda n: _time_steps(n, q.copy(), v.copy(), dp, par), calls // 10)
+    pieces = (
+        ("model with Dmp (stage 1)", 1, us(lambda n: _time_evaluations(n, q.copy(), v, F, par,
+                                                                      True))),
+        ("model without Dmp (stages 2-4)", 3, us(lambda n: _time_evaluations(n, q.copy(), v, F,
+                                                                            par, False))),
+        (f"{nq} x {nq} Cholesky, with its copy (W; M_2..M_4)", 4,
+         us(lambda n: _time_cholesky(n, W))),
+        (f"{nq} x {nq} triangular solve pair", 7, us(lambda n: _time_solves(n, W))),
+    )
+    print(f"2. one axial step's pieces, each alone in a compiled loop, best of 3 (us of CPU)"
+          f"{mark()}")
+    print(f"   whole step (valves): {step:.2f} us")
+    for name, per_step, c in pieces:
+        print(f"   {name:48s} {c:6.3f} us x {per_step} a step = {c * per_step:6.2f} us")
+
+
+def _ours(drive: str, direction: str, mode: str, params: RobotParams, dt: float) -> Result:
+    if drive == "tanh":
+        return run_tanh(AMPLITUDE_N, ACCURACY_S, direction, params, dt)
+    return run_valves(PRESSURE_MPA, ACCURACY_S, direction, params, dt, mode)
 
 
 def accuracy() -> None:
-    cases = [(d, "undulation", AXIAL) for d in SIM_DIRECTIONS]
-    cases.append(("forward", "peristaltic", AXIAL.with_segments(1).replace(period=4.0)))
-    for direction, mode, params in cases:
-        ref = reference_valves(PRESSURE_MPA, ACCURACY_S, direction, params, mode,
-                               rtol=1e-8, method="LSODA").speed_m_s
-        line = f"accuracy {direction:16s} {mode:11s} S={params.segments}: reference " \
-               f"{ref * 1000:+.4f} mm/s"
+    print("3. accuracy against LSODA at rtol 1e-8, 20 s (speed; error in % and in mm/s)")
+    cases: list[tuple[str, str, str, RobotParams]] = [
+        ("tanh", d, "undulation", AXIAL) for d in SIM_DIRECTIONS]
+    cases += [("valves", d, "undulation", AXIAL) for d in SIM_DIRECTIONS]
+    cases += [("valves", d, "peristaltic", ONE_ACTUATOR) for d in ("forward", "reverse-friction")]
+    cases.append(("valves", "forward", "peristaltic", AXIAL))
+    for drive, direction, mode, params in cases:
+        if drive == "tanh":
+            ref = reference_tanh(AMPLITUDE_N, ACCURACY_S, direction, params, method="LSODA")
+        else:
+            ref = reference_valves(PRESSURE_MPA, ACCURACY_S, direction, params, mode,
+                                   method="LSODA")
+        r = ref.speed_m_s
+        line = (f"   {drive:6s} {direction:16s} {mode:11s} S={params.segments} "
+                f"T={params.period:g} s: reference {r * 1000:+.4f} mm/s")
         for dt in (1e-3, 5e-4):
-            got = run_valves(PRESSURE_MPA, ACCURACY_S, direction, params, dt, mode).speed_m_s
-            line += f"; {dt * 1000:g} ms {got * 1000:+.4f} mm/s ({abs(got / ref - 1) * 100:.3f} %)"
+            got = _ours(drive, direction, mode, params, dt).speed_m_s
+            line += (f"; {dt * 1000:g} ms {got * 1000:+.4f} ({(got / r - 1) * 100:+.3f} %, "
+                     f"{(got - r) * 1000:+.4f} mm/s)")
         print(line, flush=True)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--quick", action="store_true", help="cost only, no reference solves")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--quick", action="store_true", help="no reference solves")
     args = parser.parse_args()
-    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores "
-          "(figures on a loaded machine are LOADED figures)")
-    cost(args.repeats)
-    if not args.quick:
-        accuracy()
+    with load_reported():
+        cost(args.repeats)
+        step_profile()
+        if not args.quick:
+            accuracy()
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ loop is compiled, a few times faster): for tests and benchmarks.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numba import njit
@@ -42,19 +43,29 @@ def state_derivative(t: float, y: np.ndarray, mode: int, dp: np.ndarray, par: np
     return out
 
 
-
-def _solve(y0: np.ndarray, t0: float, t1: float, mode: int, dp: np.ndarray, par: np.ndarray,
-           coef: np.ndarray, t_eval: np.ndarray, rtol: float,
-           method: str) -> tuple[np.ndarray, np.ndarray]:
-    """(y at t1, y at each of t_eval) over one smooth piece [t0, t1]; t_eval within it."""
+def solve_piece(fun: Callable[[float, np.ndarray], np.ndarray], y0: np.ndarray, t0: float,
+                t1: float, t_eval: np.ndarray, rtol: float,
+                method: str) -> tuple[np.ndarray, np.ndarray]:
+    """(y at t1, y at each of t_eval) of y' = fun(t, y) over one smooth piece [t0, t1]; t_eval
+    within it. Shared with the axial model's reference (snake_sim.axial_reference)."""
     times = np.append(t_eval, t1) if not len(t_eval) or t_eval[-1] < t1 else t_eval
     with np.errstate(over="ignore"):  # SciPy's difference Jacobian probes huge steps
-        sol = solve_ivp(lambda t, y: state_derivative(t, y, mode, dp, par, coef), (t0, t1), y0,
-                        method=method, t_eval=times, rtol=rtol, atol=rtol * 1e-3)
+        sol = solve_ivp(fun, (t0, t1), y0, method=method, t_eval=times, rtol=rtol,
+                        atol=rtol * 1e-3)
     if not sol.success:
         raise RuntimeError(f"reference solve failed on [{t0:g}, {t1:g}] s: {sol.message}")
     ys = np.asarray(sol.y.T)
     return ys[-1], ys[:len(t_eval)]
+
+
+def pieces(t: np.ndarray,
+           edges: Sequence[float] | np.ndarray) -> list[tuple[float, float, np.ndarray]]:
+    """The smooth pieces [t0, t1] of a valve run sampled at t, between its switching times
+    `edges`, each with its samples in [t0, t1) (the last piece also takes t1)."""
+    t_end = float(t[-1])
+    bounds = [0.0, *[float(e) for e in edges if e < t_end - 1e-12], t_end]
+    return [(t0, t1, t[(t >= t0 - 1e-12) & ((t < t1 - 1e-12) | (t1 == t_end))])
+            for t0, t1 in itertools.pairwise(bounds)]
 
 
 def reference_tanh(amplitude: float, duration: float, direction: str = "forward",
@@ -69,7 +80,8 @@ def reference_tanh(amplitude: float, duration: float, direction: str = "forward"
     n = _samples(duration)
     t = np.arange(n + 1) * SAMPLE_DT
     y0 = np.concatenate([model.straight_state(), np.zeros(model.NQ)])
-    _, ys = _solve(y0, 0.0, float(t[-1]), integ.TANH, dp, par, coef, t, rtol, method)
+    _, ys = solve_piece(lambda tt, y: state_derivative(tt, y, integ.TANH, dp, par, coef), y0,
+                        0.0, float(t[-1]), t, rtol, method)
     info = {"drive": "tanh", "amplitude_N": float(amplitude), "direction": direction,
             "rtol": rtol, "method": method}
     return Result(t, ys[:, :model.NQ], p, info)
@@ -86,23 +98,21 @@ def reference_valves(pressure_mpa: float, duration: float, direction: str = "for
     order = gait_direction_of(direction)
     n = _samples(duration)
     t = np.arange(n + 1) * SAMPLE_DT
-    t_end = float(t[-1])
-    bounds = [0.0, *[float(e) for e in edge_times(0.0, t_end, p.period, p.shift_percent, order)
-                     if e < t_end - 1e-12], t_end]
+    edges = edge_times(0.0, float(t[-1]), p.period, p.shift_percent, order)
     setpoints = np.full(N_SEGMENTS, pressure_mpa * PA_PER_MPA)
     w = -np.ones(N_ACTUATORS)
     pressure = np.zeros(N_SEGMENTS)
     y = np.concatenate([model.straight_state(), np.zeros(model.NQ)])
     rows: list[np.ndarray] = []
-    for t0, t1 in itertools.pairwise(bounds):
+    for t0, t1, inside in pieces(t, edges):
         valves = valve_pattern(t0 + 1e-9, p.period, p.shift_percent, order)
         targets = [1.0 if s else -1.0 for s in valves]
         dp = np.array([t0, p.chamber_lag, p.regulator_lag, p.k_A / PA_PER_MPA, *targets, *w,
                        *setpoints, *pressure])
-        # samples in [t0, t1); the last piece also takes t1
-        inside = t[(t >= t0 - 1e-12) & ((t < t1 - 1e-12) | (t1 == t_end))]
-        y_end, ys = _solve(y, t0, t1, integ.VALVES, dp, par, coef, inside, rtol,
-                           method)
+
+        def fun(tt: float, yy: np.ndarray, dp: np.ndarray = dp) -> np.ndarray:
+            return state_derivative(tt, yy, integ.VALVES, dp, par, coef)
+        y_end, ys = solve_piece(fun, y, t0, t1, inside, rtol, method)
         rows.append(ys)
         y = y_end
         w, pressure = integ.chamber_state(t1, dp)
