@@ -18,7 +18,6 @@ Run: python -m benchmarks.bench_axial [--repeats N] [--quick]   (--quick: sectio
 from __future__ import annotations
 
 import argparse
-import math
 import statistics
 import time
 from collections.abc import Callable
@@ -26,6 +25,7 @@ from collections.abc import Callable
 import numpy as np
 from numba import njit
 
+from benchmarks.bench_simulator import _time_cholesky, _time_solves
 from benchmarks.load import load_reported, mark
 from snake_msgs_py.directions import SIM_DIRECTIONS
 from snake_sim import axial_fast as af
@@ -74,32 +74,17 @@ def _time_evaluations(n: int, q: np.ndarray, v: np.ndarray, F: np.ndarray, par: 
 
 
 @njit
-def _time_cholesky(n: int, W: np.ndarray) -> float:
-    L = np.empty_like(W)
-    total = 0.0
-    for _ in range(n):
-        L[:, :] = W
-        integ.cholesky_in_place(L)
-        total += L[5, 5]
-    return total
-
-
-@njit
-def _time_solves(n: int, W: np.ndarray) -> float:
-    L = W.copy()
-    integ.cholesky_in_place(L)
-    x = np.ones(W.shape[0])
-    for _ in range(n):
-        integ.cholesky_solve_in_place(L, x)
-    return float(x[0])
-
-
-@njit
 def _time_steps(n: int, q: np.ndarray, v: np.ndarray, dp: np.ndarray, par: np.ndarray) -> float:
     buf = ax_integ.step_buffer(q.shape[0])
     for k in range(n):
         ax_integ.rosenbrock_w_step(q, v, k * 1e-3, 1e-3, ax_integ.VALVES, dp, par, True, buf)
     return float(q[0])
+
+
+def _cpu_s(call: Callable[[int], object], n: int) -> float:
+    start = time.process_time()
+    call(n)
+    return time.process_time() - start
 
 
 def step_profile(calls: int = 50_000) -> None:
@@ -117,12 +102,7 @@ def step_profile(calls: int = 50_000) -> None:
 
     def us(call: Callable[[int], object], n: int = calls) -> float:
         call(10)  # compile
-        best = math.inf
-        for _ in range(3):
-            cpu = time.process_time()
-            call(n)
-            best = min(best, time.process_time() - cpu)
-        return best / n * 1e6
+        return min(_cpu_s(call, n) for _ in range(3)) / n * 1e6
 
     nq = q.shape[0]
     step = us(lambda n: _time_steps(n, q.copy(), v.copy(), dp, par), calls // 10)

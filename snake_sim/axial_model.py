@@ -184,21 +184,11 @@ def mass_matrix(par: np.ndarray, H: np.ndarray) -> np.ndarray:
     """M = sum_i m_b H_i^T H_i + J_b on every angle (positive definite: each stretch moves the
     links ahead of it, which no other coordinate does)."""
     _, n, nq = _sizes(par)
-    m = par[M_B]
     M = np.zeros((nq, nq))
-    cols = np.empty(nq, dtype=np.int64)
     for i in range(n):
-        count = link_columns(i, n, cols)
-        for a_ in range(count):
-            r = cols[a_]
-            hr0, hr1 = H[i, 0, r], H[i, 1, r]
-            for b_ in range(a_, count):
-                col = cols[b_]
-                M[r, col] += m * (hr0 * H[i, 0, col] + hr1 * H[i, 1, col])
+        Hi = np.ascontiguousarray(H[i])
+        M += par[M_B] * (Hi.T @ Hi)
         M[2 + i, 2 + i] += par[J_B]
-    for r in range(nq):
-        for col in range(r):
-            M[r, col] = M[col, r]
     return M
 
 
@@ -369,18 +359,16 @@ def energy(q: np.ndarray, v: np.ndarray, par: np.ndarray) -> float:
 
 @njit(cache=True)
 def momenta(q: np.ndarray, v: np.ndarray, par: np.ndarray) -> tuple[float, float, float]:
-    """Linear momentum (x, y) and angular momentum about the origin of the whole chain."""
-    _, n, nq = _sizes(par)
+    """Linear momentum (x, y) and angular momentum about the origin of the whole chain: the
+    link velocities H_i q_dot, summed with the links' mass and their moments."""
+    _, n, _ = _sizes(par)
     m = par[M_B]
     p = link_positions(q, par)
     H = link_jacobians(q, par)
-    px, py, L = 0.0, 0.0, 0.0
+    vel = np.empty((n, 2))
     for i in range(n):
-        vx, vy = 0.0, 0.0
-        for col in range(nq):
-            vx += H[i, 0, col] * v[col]
-            vy += H[i, 1, col] * v[col]
-        px += m * vx
-        py += m * vy
-        L += m * (p[i, 0] * vy - p[i, 1] * vx) + par[J_B] * v[2 + i]
-    return px, py, L
+        vel[i, 0] = np.dot(H[i, 0], v)
+        vel[i, 1] = np.dot(H[i, 1], v)
+    moment = np.sum(p[:, 0] * vel[:, 1] - p[:, 1] * vel[:, 0])
+    return (m * float(np.sum(vel[:, 0])), m * float(np.sum(vel[:, 1])),
+            m * float(moment) + par[J_B] * float(np.sum(v[2:2 + n])))
