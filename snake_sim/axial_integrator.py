@@ -24,8 +24,6 @@ from snake_sim.axial_fast import WORK_ROWS, mass_and_forces_into
 from snake_sim.axial_model import K_AX, SEGMENTS
 from snake_sim.fast_model import fast_tanh
 from snake_sim.integrator import (
-    ALPHA,
-    B_WEIGHTS,
     C_NODES,
     GAMMA,
     GAMMA_DIAG,
@@ -33,8 +31,13 @@ from snake_sim.integrator import (
     STAGES,
     TANH,
     VALVES,
-    cholesky_in_place,
-    cholesky_solve_in_place,
+    _backward,
+    _cholesky,
+    _forward,
+    combine_stages,
+    damping_product,
+    stage_point,
+    stage_position_increment,
 )
 
 __all__ = ["NONE", "TANH", "VALVES", "chamber_state", "drive_forces", "integrate"]
@@ -93,66 +96,98 @@ def drive_forces(t: float, mode: int, dp: np.ndarray, segments: int) -> np.ndarr
 @njit(cache=True)
 def step_buffer(nq: int) -> np.ndarray:
     """Scratch for `rosenbrock_w_step`, allocated once per `integrate` call, not per step."""
-    return np.empty((4 * nq + 2 * STAGES + 6 + WORK_ROWS, nq))
+    return np.empty((4 * nq + 2 * STAGES + 8 + WORK_ROWS, nq))
+
+
+@njit(inline="always", error_model="numpy")
+def _accelerations(M: np.ndarray, Q: np.ndarray, S: np.ndarray, nq: int) -> None:
+    """Q := M^-1 Q by the Schur complement of M's base block M_bb = m N I (2 x 2), as
+    snake_sim.integrator does for the prb model: with B = M[:2, 2:] the rest solves
+    (D - B^T B / (m N)) x_r = Q_r - B^T Q_b / (m N), an (nq - 2) square system, and
+    x_b = (Q_b - B x_r) / (m N). M[0, 0] is m N exactly (axial_fast: every link moves with
+    the base), so no 2 x 2 solve either."""
+    inv_mn = 1.0 / M[0, 0]
+    nr = nq - 2
+    for r in range(nr):
+        b0r, b1r = M[0, 2 + r] * inv_mn, M[1, 2 + r] * inv_mn
+        for col in range(r + 1):
+            S[r, col] = M[2 + r, 2 + col] - (b0r * M[0, 2 + col] + b1r * M[1, 2 + col])
+    qx, qy = Q[0] * inv_mn, Q[1] * inv_mn
+    x = Q[2:]
+    for r in range(nr):
+        x[r] -= M[0, 2 + r] * qx + M[1, 2 + r] * qy
+    _cholesky(S, nr)
+    _forward(S, x, nr)
+    _backward(S, x, nr)
+    bx, by = 0.0, 0.0
+    for r in range(nr):
+        bx += M[0, 2 + r] * x[r]
+        by += M[1, 2 + r] * x[r]
+    Q[0] = qx - bx * inv_mn
+    Q[1] = qy - by * inv_mn
 
 
 @njit(cache=True, error_model="numpy")
 def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: int,
                       dp: np.ndarray, par: np.ndarray, friction_on: bool,
                       buf: np.ndarray) -> None:
-    """Advance (q, v) in place from t to t + h by one ROS34PW2 step (module docstring)."""
+    """Advance (q, v) in place from t to t + h by one ROS34PW2 step (module docstring).
+
+    As in snake_sim.integrator: M0 = W + gamma h Dmp - gamma^2 h^2 k_axial I_e, so stage i's
+    kv_i = h a_i + h W^-1 [Dmp (gamma h a_i + sv_i) - k_axial I_e (gamma^2 h^2 a_i + sq_i
+    + gamma h (v_i + sv_i))]: one product with Dmp a stage and no M0 after W is formed;
+    a_i = M_i^-1 Q_i by the Schur complement of M_i's base block (`_accelerations`). The stage
+    sums and the step's result are integrator.py's own pieces."""
     segs = int(par[SEGMENTS])
     nq = q.shape[0]
     first_e = nq - 2 * segs
     gh = GAMMA_DIAG * h
     kax = par[K_AX]
-    # every array of the step in `buf`: M0, Dmp, M_i, W; k_i; Q, stage point, sums, drive
-    M0, Dmp, Ms, LW = buf[:nq], buf[nq:2 * nq], buf[2 * nq:3 * nq], buf[3 * nq:4 * nq]
+    # every array of the step in `buf`: W, Dmp, M_i, Schur complement; k_i; Q, stage point,
+    # sums, drive, a product; the model's scratch
+    LW, Dmp, Ms, S = buf[:nq], buf[nq:2 * nq], buf[2 * nq:3 * nq], buf[3 * nq:4 * nq]
     row = 4 * nq
     kq, kv = buf[row:row + STAGES], buf[row + STAGES:row + 2 * STAGES]
     row += 2 * STAGES
     Q, qs, vs, sq, sv, F = buf[row], buf[row + 1], buf[row + 2], buf[row + 3], buf[row + 4], \
         buf[row + 5]
-    work = buf[row + 6:]
+    y, u = buf[row + 6], buf[row + 7]
+    work = buf[row + 8:]
     drive_forces_into(t, mode, dp, segs, F)
-    mass_and_forces_into(q, v, F, par, friction_on, True, M0, Q, Dmp, work)
+    mass_and_forces_into(q, v, F, par, friction_on, True, LW, Q, Dmp, work)
     for r in range(nq):
         for col in range(nq):
-            LW[r, col] = M0[r, col] - gh * Dmp[r, col]
+            LW[r, col] -= gh * Dmp[r, col]
     for col in range(first_e, nq):
         LW[col, col] += gh * gh * kax
-    cholesky_in_place(LW)
+    _cholesky(LW, nq)
     for i in range(STAGES):
-        for n in range(nq):
-            qs[n], vs[n], sq[n], sv[n] = q[n], v[n], 0.0, 0.0
+        stage_point(i, q, v, kq, kv, qs, vs, sv, nq)
+        for col in range(first_e, nq):  # sq_i, needed on the stretches only
+            sq[col] = 0.0
             for j in range(i):
-                qs[n] += ALPHA[i, j] * kq[j, n]
-                vs[n] += ALPHA[i, j] * kv[j, n]
-                sq[n] += GAMMA[i, j] * kq[j, n]
-                sv[n] += GAMMA[i, j] * kv[j, n]
-        rhs = kv[i]
-        if i == 0:
+                sq[col] += GAMMA[i, j] * kq[j, col]
+        kvi = kv[i]
+        if i == 0:  # a_1 = M0^-1 Q_1, sv_1 = sq_1 = 0: kv_1 = W^-1 h (Q_1 - k gamma h v_e)
             for n in range(nq):
-                rhs[n] = h * Q[n]
+                kvi[n] = h * Q[n]
+            for col in range(first_e, nq):
+                kvi[col] -= kax * gh * h * v[col]
+            _forward(LW, kvi, nq)
+            _backward(LW, kvi, nq)
         else:
             drive_forces_into(t + C_NODES[i] * h, mode, dp, segs, F)
             mass_and_forces_into(qs, vs, F, par, friction_on, False, Ms, Q, Dmp, work)
-            cholesky_in_place(Ms)
-            cholesky_solve_in_place(Ms, Q)  # Q := M_i^-1 Q_i
+            _accelerations(Ms, Q, S, nq)  # Q := M_i^-1 Q_i
+            damping_product(gh, Q, sv, Dmp, y, u, nq)
+            for col in range(first_e, nq):  # the axial springs' part of T
+                u[col] -= kax * (gh * gh * Q[col] + sq[col] + gh * (vs[col] + sv[col]))
+            _forward(LW, u, nq)
+            _backward(LW, u, nq)
             for n in range(nq):
-                s = 0.0
-                for j in range(nq):
-                    s += M0[n, j] * Q[j] + Dmp[n, j] * sv[j]
-                rhs[n] = h * s
-        for col in range(first_e, nq):  # the axial springs' part of T
-            rhs[col] -= kax * (h * sq[col] + gh * h * (vs[col] + sv[col]))
-        cholesky_solve_in_place(LW, rhs)
-        for n in range(nq):
-            kq[i, n] = h * (vs[n] + sv[n]) + gh * rhs[n]
-    for i in range(STAGES):
-        for n in range(nq):
-            q[n] += B_WEIGHTS[i] * kq[i, n]
-            v[n] += B_WEIGHTS[i] * kv[i, n]
+                kvi[n] = h * (Q[n] + u[n])
+        stage_position_increment(h, gh, vs, sv, kvi, kq[i], nq)
+    combine_stages(q, v, kq, kv, nq)
 
 
 @njit(cache=True)

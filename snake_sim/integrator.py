@@ -232,6 +232,54 @@ def _accelerations(cs: np.ndarray, sn: np.ndarray, par: np.ndarray, K: np.ndarra
     Q[1] = qy - m * by * inv_mn
 
 
+@njit(inline="always")
+def stage_point(i: int, q: np.ndarray, v: np.ndarray, kq: np.ndarray, kv: np.ndarray,
+                qs: np.ndarray, vs: np.ndarray, sv: np.ndarray, n: int) -> None:
+    """Stage i's point (qs, vs) = y + sum_j ALPHA_ij k_j and sv = sum_j GAMMA_ij kv_j over the
+    first n coordinates; shared with snake_sim.axial_integrator, inlined."""
+    for c in range(n):
+        qs[c] = q[c]
+        vs[c] = v[c]
+        sv[c] = 0.0
+        for j in range(i):
+            qs[c] += ALPHA[i, j] * kq[j, c]
+            vs[c] += ALPHA[i, j] * kv[j, c]
+            sv[c] += GAMMA[i, j] * kv[j, c]
+
+
+@njit(inline="always")
+def damping_product(gh: float, a: np.ndarray, sv: np.ndarray, Dmp: np.ndarray, y: np.ndarray,
+                    u: np.ndarray, n: int) -> None:
+    """u := Dmp (gamma h a_i + sv_i), the one product with Dmp a stage (`rosenbrock_w_step`),
+    y its scratch; first n coordinates."""
+    for c in range(n):
+        y[c] = gh * a[c] + sv[c]
+    for c in range(n):
+        s = 0.0
+        for j in range(n):
+            s += Dmp[c, j] * y[j]
+        u[c] = s
+
+
+@njit(inline="always")
+def stage_position_increment(h: float, gh: float, vs: np.ndarray, sv: np.ndarray,
+                             kvi: np.ndarray, kqi: np.ndarray, n: int) -> None:
+    """kq_i = h (v_i + sv_i) + gamma h kv_i: the positions' stage increment from the
+    velocities'."""
+    for c in range(n):
+        kqi[c] = h * (vs[c] + sv[c]) + gh * kvi[c]
+
+
+@njit(inline="always")
+def combine_stages(q: np.ndarray, v: np.ndarray, kq: np.ndarray, kv: np.ndarray,
+                   n: int) -> None:
+    """The step's result y += sum_i B_i k_i over the first n coordinates, in place."""
+    for i in range(STAGES):
+        for c in range(n):
+            q[c] += B_WEIGHTS[i] * kq[i, c]
+            v[c] += B_WEIGHTS[i] * kv[i, c]
+
+
 #: Rows of the scratch array a step works in (`step_buffer`).
 BUFFER_ROWS = 3 * NQ + 2 * STAGES + 7 + WORK_ROWS
 
@@ -275,14 +323,7 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
             LW[r, col] -= gh * Dmp[r, col]
     _cholesky(LW, NQ)
     for i in range(STAGES):
-        for n in range(NQ):
-            qs[n] = q[n]
-            vs[n] = v[n]
-            sv[n] = 0.0
-            for j in range(i):
-                qs[n] += ALPHA[i, j] * kq[j, n]
-                vs[n] += ALPHA[i, j] * kv[j, n]
-                sv[n] += GAMMA[i, j] * kv[j, n]
+        stage_point(i, q, v, kq, kv, qs, vs, sv, NQ)
         kvi = kv[i]
         if i == 0:
             for n in range(NQ):
@@ -293,23 +334,13 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
             drive_forces_into(t + C_NODES[i] * h, mode, dp, F)
             forces_into(qs, vs, F, par, coef, friction_on, False, Q, Dmp, work)
             _accelerations(work[0], work[1], par, K, S2, Q, S)  # Q := M_i^-1 Q_i
-            for n in range(NQ):
-                y[n] = gh * Q[n] + sv[n]
-            for n in range(NQ):
-                s = 0.0
-                for j in range(NQ):
-                    s += Dmp[n, j] * y[j]
-                u[n] = s
+            damping_product(gh, Q, sv, Dmp, y, u, NQ)
             _forward(LW, u, NQ)
             _backward(LW, u, NQ)
             for n in range(NQ):
                 kvi[n] = h * (Q[n] + u[n])
-        for n in range(NQ):
-            kq[i, n] = h * (vs[n] + sv[n]) + gh * kvi[n]
-    for i in range(STAGES):
-        for n in range(NQ):
-            q[n] += B_WEIGHTS[i] * kq[i, n]
-            v[n] += B_WEIGHTS[i] * kv[i, n]
+        stage_position_increment(h, gh, vs, sv, kvi, kq[i], NQ)
+    combine_stages(q, v, kq, kv, NQ)
 
 
 @njit(cache=True)
