@@ -1,15 +1,16 @@
 """The axial model's cost and step accuracy next to the prb model's; prints figures.
 
 1. Cost: CPU seconds per simulated second of the valve drive (0.55 MPa, 20 s runs) under the
-   axial model (three segments) and under the prb model, interleaved on one core, and their
-   ratio. Target (issue 19): at most 1.5.
+   prb model (1 ms) and the axial model (three segments) at the prb step and at its own
+   default (snake_sim.axial_snake.AXIAL_DEFAULT_DT), interleaved in one process, and the
+   ratios. Target (issue 19): at most 1.5.
 2. Where an axial step's time goes: each piece of one ROS34PW2 step timed alone in a compiled
    loop (as benchmarks/bench_simulator.py section 4 does for the prb model), at a state of a
    running gait.
-3. Accuracy: the speed at the default 1 ms step and at 0.5 ms against a tight-tolerance solve
-   of the term-by-term equations (snake_sim.axial_reference, LSODA at rtol 1e-8), 20 s: the
-   tanh drive (20 N) and the valve drive (0.55 MPa) in every direction, and peristalsis (one
-   actuator, T = 4 s, both scales' directions; the three-segment robot, T = 2 s). Target:
+3. Accuracy: the speed at 1 ms and at 0.5 ms (the axial default) against a tight-tolerance
+   solve of the term-by-term equations (snake_sim.axial_reference, LSODA at rtol 1e-8), 20 s:
+   the tanh drive (20 N) and the valve drive (0.55 MPa) in every direction, and peristalsis
+   (one actuator, T = 4 s, both scales' directions; the three-segment robot, T = 2 s). Target:
    within 0.5 %. A minute or so per case.
 
 Run: python -m benchmarks.bench_axial [--repeats N] [--quick]   (--quick: sections 1 and 2)
@@ -25,14 +26,14 @@ from collections.abc import Callable
 import numpy as np
 from numba import njit
 
-from benchmarks.bench_simulator import _time_cholesky, _time_solves
 from benchmarks.load import load_reported, mark
 from snake_msgs_py.directions import SIM_DIRECTIONS
 from snake_sim import axial_fast as af
 from snake_sim import axial_integrator as ax_integ
 from snake_sim import integrator as integ
+from snake_sim.axial_model import K_AX
 from snake_sim.axial_reference import reference_tanh, reference_valves
-from snake_sim.axial_snake import AxialValveSnake
+from snake_sim.axial_snake import AXIAL_DEFAULT_DT, AxialValveSnake
 from snake_sim.params import RobotParams
 from snake_sim.simulate import Result, run_tanh, run_valves
 
@@ -42,21 +43,26 @@ AXIAL = RobotParams(model="axial")
 ONE_ACTUATOR = AXIAL.with_segments(1).replace(period=4.0)
 
 
-def cpu_per_sim_s(params: RobotParams) -> float:
+def cpu_per_sim_s(params: RobotParams, dt: float | None = None) -> float:
     start = time.process_time()
-    run_valves(PRESSURE_MPA, COST_S, params=params)
+    run_valves(PRESSURE_MPA, COST_S, params=params, dt=dt)
     return (time.process_time() - start) / COST_S
 
 
 def cost(repeats: int) -> None:
-    cpu_per_sim_s(PRB), cpu_per_sim_s(AXIAL)  # compile and warm up
-    prb, axial = [], []
+    cases = (("prb 1 ms", PRB, None), ("axial 1 ms", AXIAL, 1e-3),
+             (f"axial {AXIAL_DEFAULT_DT * 1000:g} ms (default)", AXIAL, None))
+    for _, params, dt in cases:  # compile and warm up
+        cpu_per_sim_s(params, dt)
+    times: list[list[float]] = [[] for _ in cases]
     for _ in range(repeats):
-        prb.append(cpu_per_sim_s(PRB))
-        axial.append(cpu_per_sim_s(AXIAL))
-    p, a = statistics.median(prb), statistics.median(axial)
-    print(f"1. cost (CPU s per simulated s, median of {repeats}): prb {p:.4f}, axial {a:.4f}, "
-          f"ratio {a / p:.2f} (target <= 1.5){mark()}", flush=True)
+        for runs, (_, params, dt) in zip(times, cases, strict=True):
+            runs.append(cpu_per_sim_s(params, dt))
+    med = [statistics.median(runs) for runs in times]
+    print(f"1. cost (CPU s per simulated s, median of {repeats}, interleaved){mark()}")
+    for (name, _, _), m in zip(cases, med, strict=True):
+        print(f"   {name:24s} {m:.4f}  ratio to prb {m / med[0]:.2f} (target <= 1.5)",
+              flush=True)
 
 
 @njit
@@ -74,11 +80,47 @@ def _time_evaluations(n: int, q: np.ndarray, v: np.ndarray, F: np.ndarray, par: 
 
 
 @njit
-def _time_steps(n: int, q: np.ndarray, v: np.ndarray, dp: np.ndarray, par: np.ndarray) -> float:
+def _time_steps(n: int, q: np.ndarray, v: np.ndarray, dp: np.ndarray, par: np.ndarray,
+                h: float) -> float:
     buf = ax_integ.step_buffer(q.shape[0])
     for k in range(n):
-        ax_integ.rosenbrock_w_step(q, v, k * 1e-3, 1e-3, ax_integ.VALVES, dp, par, True, buf)
+        ax_integ.rosenbrock_w_step(q, v, k * h, h, ax_integ.VALVES, dp, par, True, buf)
     return float(q[0])
+
+
+@njit
+def _time_cholesky(n: int, W: np.ndarray) -> float:
+    L = np.empty_like(W)
+    total = 0.0
+    for _ in range(n):
+        L[:, :] = W
+        integ._cholesky(L, W.shape[0])
+        total += L[5, 5]
+    return total
+
+
+@njit
+def _time_solves(n: int, W: np.ndarray) -> float:
+    L = W.copy()
+    integ.cholesky_in_place(L)
+    x = np.ones(W.shape[0])
+    for _ in range(n):
+        integ._forward(L, x, W.shape[0])
+        integ._backward(L, x, W.shape[0])
+    return float(x[0])
+
+
+@njit
+def _time_accelerations(n: int, M: np.ndarray, Q: np.ndarray) -> float:
+    nq = Q.shape[0]
+    S = np.empty((nq, nq))
+    x = np.empty(nq)
+    total = 0.0
+    for _ in range(n):
+        x[:] = Q
+        ax_integ._accelerations(M, x, S, nq)
+        total += x[3]
+    return total
 
 
 def _cpu_s(call: Callable[[int], object], n: int) -> float:
@@ -98,28 +140,33 @@ def step_profile(calls: int = 50_000) -> None:
     dp = snake._drive_params()
     F = ax_integ.drive_forces(snake.time, ax_integ.VALVES, dp, 3)
     M, _, Dmp = af.mass_and_forces(q, v, F, par, True, True)
-    W = M - integ.GAMMA_DIAG * 1e-3 * Dmp
+    W = M - integ.GAMMA_DIAG * AXIAL_DEFAULT_DT * Dmp
 
     def us(call: Callable[[int], object], n: int = calls) -> float:
         call(10)  # compile
         return min(_cpu_s(call, n) for _ in range(3)) / n * 1e6
 
     nq = q.shape[0]
-    step = us(lambda n: _time_steps(n, q.copy(), v.copy(), dp, par), calls // 10)
+    h = AXIAL_DEFAULT_DT
+    step = us(lambda n: _time_steps(n, q.copy(), v.copy(), dp, par, h), calls // 10)
+    W = W + (integ.GAMMA_DIAG * h) ** 2 * par[K_AX] * np.diag(
+        (np.arange(nq) >= nq - 6).astype(float))
+    _, Qs, _ = af.mass_and_forces(q, v, F, par, True, False)
     pieces = (
         ("model with Dmp (stage 1)", 1, us(lambda n: _time_evaluations(n, q.copy(), v, F, par,
                                                                       True))),
         ("model without Dmp (stages 2-4)", 3, us(lambda n: _time_evaluations(n, q.copy(), v, F,
                                                                             par, False))),
-        (f"{nq} x {nq} Cholesky, with its copy (W; M_2..M_4)", 4,
-         us(lambda n: _time_cholesky(n, W))),
-        (f"{nq} x {nq} triangular solve pair", 7, us(lambda n: _time_solves(n, W))),
+        (f"{nq} x {nq} Cholesky, with its copy (W)", 1, us(lambda n: _time_cholesky(n, W))),
+        (f"M_i^-1 Q_i by the {nq - 2} x {nq - 2} Schur complement", 3,
+         us(lambda n: _time_accelerations(n, M, Qs))),
+        (f"{nq} x {nq} triangular solve pair (W)", 4, us(lambda n: _time_solves(n, W))),
     )
-    print(f"2. one axial step's pieces, each alone in a compiled loop, best of 3 (us of CPU)"
-          f"{mark()}")
+    print(f"2. one axial step's pieces at {h * 1000:g} ms, each alone in a compiled loop, best "
+          f"of 3 (us of CPU){mark()}")
     print(f"   whole step (valves): {step:.2f} us")
     for name, per_step, c in pieces:
-        print(f"   {name:48s} {c:6.3f} us x {per_step} a step = {c * per_step:6.2f} us")
+        print(f"   {name:52s} {c:6.3f} us x {per_step} a step = {c * per_step:6.2f} us")
 
 
 def _ours(drive: str, direction: str, mode: str, params: RobotParams, dt: float) -> Result:

@@ -16,13 +16,24 @@ from snake_sim import axial_model as am
 from snake_sim.params import RobotParams
 from snake_sim.snake import DEFAULT_DT, DEFAULT_MAX_PRESSURE_PA, Snake, TanhSnake, ValveSnake
 
+#: The axial model's integrator step (s): at the prb model's 1 ms the stiff stretch mode puts
+#: peristalsis 4 to 12 % off a tight solve; at 0.5 ms every measured case is within 0.5 %
+#: (docs/simulator-accuracy.md, "The axial model").
+AXIAL_DEFAULT_DT = 5e-4
+
+
+def default_dt(params: RobotParams) -> float:
+    """The integrator step a run of `params.model` takes unless told otherwise (s)."""
+    return AXIAL_DEFAULT_DT if params.model == "axial" else DEFAULT_DT
+
 
 class AxialSnake(Snake):
     """State and integration of an axial-model chain; starts straight along +x, unstretched,
     at rest, p_1 at the origin. q = [x, y, theta (3S), e (2S)] (snake_sim.axial_model)."""
 
-    def __init__(self, params: RobotParams | None = None, dt: float = DEFAULT_DT,
+    def __init__(self, params: RobotParams | None = None, dt: float | None = None,
                  friction: bool = True, q0: np.ndarray | None = None) -> None:
+        dt = AXIAL_DEFAULT_DT if dt is None else dt
         if not (isinstance(dt, (int, float)) and 0.0 < dt <= 0.01):
             raise ValueError(f"dt = {dt!r} s: allowed is 0 < dt <= 0.01 s")
         self.params = params if params is not None else RobotParams(model="axial")
@@ -80,7 +91,7 @@ class AxialTanhSnake(AxialSnake):
     """The paper's open-loop tanh drive on an axial-model chain (2S phases)."""
 
     def __init__(self, amplitude: float, phases: Sequence[float] | np.ndarray,
-                 params: RobotParams | None = None, dt: float = DEFAULT_DT,
+                 params: RobotParams | None = None, dt: float | None = None,
                  friction: bool = True, q0: np.ndarray | None = None) -> None:
         super().__init__(params, dt, friction, q0)
         if not (isinstance(amplitude, (int, float)) and math.isfinite(amplitude)
@@ -103,7 +114,7 @@ class AxialValveSnake(AxialSnake, ValveSnake):
     node's); another length is an offline chain, checked for its own counts.
     """
 
-    def __init__(self, params: RobotParams | None = None, dt: float = DEFAULT_DT,
+    def __init__(self, params: RobotParams | None = None, dt: float | None = None,
                  friction: bool = True, max_pressure_pa: float = DEFAULT_MAX_PRESSURE_PA,
                  q0: np.ndarray | None = None) -> None:
         AxialSnake.__init__(self, params, dt, friction, q0)
@@ -138,17 +149,19 @@ class AxialValveSnake(AxialSnake, ValveSnake):
         return out
 
 
-def valve_snake(params: RobotParams, dt: float = DEFAULT_DT, friction: bool = True,
+def valve_snake(params: RobotParams, dt: float | None = None, friction: bool = True,
                 max_pressure_pa: float = DEFAULT_MAX_PRESSURE_PA) -> ValveSnake:
-    """The valve-driven snake of the model `params.model` names."""
+    """The valve-driven snake of the model `params.model` names; dt None: `default_dt`."""
+    dt = default_dt(params) if dt is None else dt
     if params.model == "axial":
         return AxialValveSnake(params, dt, friction, max_pressure_pa)
     return ValveSnake(params, dt, friction, max_pressure_pa)
 
 
 def tanh_snake(amplitude: float, phases: Sequence[float] | np.ndarray, params: RobotParams,
-               dt: float = DEFAULT_DT, friction: bool = True) -> TanhSnake | AxialTanhSnake:
-    """The tanh-driven snake of the model `params.model` names."""
+               dt: float | None = None, friction: bool = True) -> TanhSnake | AxialTanhSnake:
+    """The tanh-driven snake of the model `params.model` names; dt None: `default_dt`."""
+    dt = default_dt(params) if dt is None else dt
     if params.model == "axial":
         return AxialTanhSnake(amplitude, phases, params, dt, friction)
     return TanhSnake(amplitude, phases, params, dt, friction)

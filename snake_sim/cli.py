@@ -23,6 +23,7 @@ import numpy as np
 
 from snake_msgs_py.directions import SIM_DIRECTIONS
 from snake_msgs_py.waveform import MODES
+from snake_sim.axial_snake import AXIAL_DEFAULT_DT
 from snake_sim.executor import ExecutorError, Progress, make_executor
 from snake_sim.params import (
     MAX_SEGMENTS,
@@ -69,8 +70,9 @@ def build_parser() -> argparse.ArgumentParser:
     common = _Parser(add_help=False)
     common.add_argument("--params", type=Path, default=None,
                         help="robot parameter YAML (default: Table 1, as config/robot.yaml)")
-    common.add_argument("--dt", type=_positive("--dt", "s"), default=DEFAULT_DT,
-                        help=f"integrator step in s, dividing 0.01 (default {DEFAULT_DT})")
+    common.add_argument("--dt", type=_positive("--dt", "s"), default=None,
+                        help=f"integrator step in s, dividing 0.01 (default: the model's, "
+                             f"{DEFAULT_DT} prb, {AXIAL_DEFAULT_DT} axial)")
     common.add_argument("--model", choices=MODELS, default=None,
                         help="prb (the paper's) or axial (chambers stretch); default: the "
                              "parameter file's, prb")

@@ -16,7 +16,6 @@ from snake_sim.executor import Executor
 from snake_sim.fit_data import Condition, FitError, sigmas
 from snake_sim.fit_solver import FitResult, condition_specs
 from snake_sim.runs import run_speed
-from snake_sim.snake import DEFAULT_DT
 
 #: Pressures within this (MPa) of a hold-out pressure are that pressure.
 SAME_PRESSURE_MPA = 1e-6
@@ -76,7 +75,7 @@ class Prediction:
 
 
 def predict(result: FitResult, held: Sequence[Condition], everything: Sequence[Condition],
-            executor: Executor, dt: float = DEFAULT_DT) -> list[Prediction]:
+            executor: Executor, dt: float | None = None) -> list[Prediction]:
     """The fitted model at each held-out condition, all runs in one batch."""
     sigma, _ = sigmas(list(everything))
     by_condition = {id(c): float(s) for c, s in zip(everything, sigma, strict=True)}

@@ -35,7 +35,6 @@ from snake_sim.params import (
     with_study_values,
 )
 from snake_sim.runs import RunSpec, run_speed
-from snake_sim.snake import DEFAULT_DT
 
 #: Forward-difference step of the Jacobian, as a fraction of each variable's range.
 JACOBIAN_STEP = 1e-3
@@ -172,7 +171,7 @@ def check_request(conditions: Sequence[Condition], names: Sequence[str],
 
 
 def condition_specs(conditions: Sequence[Condition], params: RobotParams,
-                    dt: float = DEFAULT_DT) -> list[RunSpec]:
+                    dt: float | None = None) -> list[RunSpec]:
     """One valve-drive run per condition: its pressure, simulator direction, duration and
     gait mode."""
     return [RunSpec("valves", c.pressure_MPa, c.sim_direction, c.duration_s, params, dt, c.mode)
@@ -180,7 +179,7 @@ def condition_specs(conditions: Sequence[Condition], params: RobotParams,
 
 
 def fit(conditions: Sequence[Condition], names: Sequence[str], params: RobotParams,
-        ranges: dict[str, Range], executor: Executor, dt: float = DEFAULT_DT,
+        ranges: dict[str, Range], executor: Executor, dt: float | None = None,
         progress: bool = True, max_evaluations: int = 30,
         start: dict[str, float] | None = None) -> FitResult:
     """Weighted least squares of the speeds over `names`, within `ranges`, from `params`.

@@ -19,7 +19,6 @@ from snake_sim.executor import Executor, LocalExecutor, Progress
 from snake_sim.fit_data import Condition, FitError
 from snake_sim.fit_solver import FitResult, Scaled, fit
 from snake_sim.params import Range, RobotParams
-from snake_sim.snake import DEFAULT_DT
 
 #: Ends closer than this, in every variable, as a fraction of its range, are one optimum.
 SAME_OPTIMUM = 0.02
@@ -50,7 +49,7 @@ class StartTask:
     params: RobotParams
     ranges: dict[str, Range]
     start: dict[str, float]
-    dt: float
+    dt: float | None
     max_evaluations: int
 
 
@@ -63,7 +62,7 @@ def fit_from(task: StartTask) -> FitResult:
 
 def fit_starts(conditions: Sequence[Condition], names: Sequence[str], params: RobotParams,
                ranges: dict[str, Range], executor: Executor, starts: Sequence[dict[str, float]],
-               dt: float = DEFAULT_DT, max_evaluations: int = 30,
+               dt: float | None = None, max_evaluations: int = 30,
                progress: bool = True) -> list[FitResult]:
     """A local fit from each start, all in one batch on the executor."""
     tasks = [StartTask(tuple(conditions), tuple(names), params, dict(ranges), dict(s), dt,

@@ -12,7 +12,6 @@ from snake_msgs_py.directions import SIM_DIRECTIONS, check_direction
 from snake_msgs_py.waveform import MODES
 from snake_sim.params import RobotParams
 from snake_sim.simulate import check_mode, run_tanh, run_valves
-from snake_sim.snake import DEFAULT_DT
 
 DRIVES = ("tanh", "valves")
 #: The drive level's unit: the tanh drive's amplitude A in N, the valve drive's setpoint in MPa.
@@ -24,14 +23,15 @@ UNDULATION = MODES[0]
 @dataclass(frozen=True)
 class RunSpec:
     """A whole run: drive and its level (N or MPa), direction, simulated seconds, parameters,
-    step, and the gait's mode (the valve drive's; the tanh drive only undulates)."""
+    step (None: the model's default, snake_sim.axial_snake.default_dt), and the gait's mode
+    (the valve drive's; the tanh drive only undulates)."""
 
     drive: str
     level: float
     direction: str
     duration: float
     params: RobotParams
-    dt: float = DEFAULT_DT
+    dt: float | None = None
     mode: str = UNDULATION
 
     def __post_init__(self) -> None:

@@ -40,7 +40,6 @@ from snake_sim.params import (
     with_study_values,
 )
 from snake_sim.runs import LEVEL_UNITS, UNDULATION, RunSpec, run_speed
-from snake_sim.snake import DEFAULT_DT
 
 METHODS = ("morris", "sobol")
 DEFAULT_VARY = {
@@ -207,7 +206,7 @@ def run_study(drive: str, levels: Sequence[float], directions: Sequence[str],
               names: Sequence[str], ranges: dict[str, Range], params: RobotParams,
               executor: Executor, method: str = "morris", trajectories: int = 8,
               num_levels: int = 4, samples: int = 64, duration: float = 30.0,
-              seed: int = 1, dt: float = DEFAULT_DT, progress: bool = True,
+              seed: int = 1, dt: float | None = None, progress: bool = True,
               mode: str = UNDULATION) -> SensitivityResult:
     """Sample, run every sample at every condition (in the gait's `mode`: the valve drive
     also runs peristalsis), and analyse each output."""

@@ -23,10 +23,9 @@ from snake_msgs_py.directions import (
 )
 from snake_msgs_py.waveform import MODES, actuator_phases, edge_times, valve_pattern
 from snake_sim import axial_model, model
-from snake_sim.axial_snake import tanh_snake, valve_snake
+from snake_sim.axial_snake import default_dt, tanh_snake, valve_snake
 from snake_sim.metrics import undulation_speed
 from snake_sim.params import RobotParams
-from snake_sim.snake import DEFAULT_DT
 
 SAMPLE_DT = 0.01  # s: 100 Hz
 
@@ -105,11 +104,12 @@ def check_mode(mode: str) -> None:
 
 
 def run_tanh(amplitude: float, duration: float, direction: str = "forward",
-             params: RobotParams | None = None, dt: float = DEFAULT_DT) -> Result:
+             params: RobotParams | None = None, dt: float | None = None) -> Result:
     """The paper's simulation: tanh drive of amplitude A (N) for `duration` seconds."""
     check_direction(direction, SIM_DIRECTIONS)
     _check_duration(duration)
     p = _params_for(params or RobotParams(), direction)
+    dt = default_dt(p) if dt is None else dt
     every = _sample_every(dt)
     phases = actuator_phases(p.shift_percent, gait_direction_of(direction), p.segments)
     snake = tanh_snake(amplitude, phases, p, dt)
@@ -123,7 +123,7 @@ def run_tanh(amplitude: float, duration: float, direction: str = "forward",
 
 
 def run_valves(pressure_mpa: float, duration: float, direction: str = "forward",
-               params: RobotParams | None = None, dt: float = DEFAULT_DT,
+               params: RobotParams | None = None, dt: float | None = None,
                mode: str = "undulation") -> Result:
     """The valve drive: the gait's square waves, every regulator set to `pressure_mpa`.
 
@@ -135,6 +135,7 @@ def run_valves(pressure_mpa: float, duration: float, direction: str = "forward",
     check_mode(mode)
     _check_duration(duration)
     p = _params_for(params or RobotParams(), direction)
+    dt = default_dt(p) if dt is None else dt
     snake = valve_snake(p, dt)
     if not (isinstance(pressure_mpa, (int, float)) and pressure_mpa >= 0.0
             and pressure_mpa * PA_PER_MPA <= snake.max_pressure_pa):

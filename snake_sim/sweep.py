@@ -12,7 +12,6 @@ from snake_sim.executor import Executor as ExecutorLike
 from snake_sim.executor import LocalExecutor, OnDone
 from snake_sim.params import RobotParams
 from snake_sim.runs import RunSpec, run_speed
-from snake_sim.snake import DEFAULT_DT
 
 DEFAULT_AMPLITUDES = tuple(float(a) for a in range(5, 41, 5))
 DEFAULT_DIRECTIONS = (FORWARD, REVERSE_FRICTION)
@@ -26,7 +25,7 @@ class SweepPoint:
 
 
 def sweep_specs(amplitudes: Sequence[float], directions: Sequence[str], duration: float,
-                params: RobotParams, dt: float = DEFAULT_DT) -> list[RunSpec]:
+                params: RobotParams, dt: float | None = None) -> list[RunSpec]:
     """The tanh-drive runs of a sweep, direction-major, in the order given."""
     return [RunSpec("tanh", float(a), d, duration, params, dt)
             for d in directions for a in amplitudes]
@@ -34,7 +33,7 @@ def sweep_specs(amplitudes: Sequence[float], directions: Sequence[str], duration
 
 def sweep(amplitudes: Sequence[float] = DEFAULT_AMPLITUDES,
           directions: Sequence[str] = DEFAULT_DIRECTIONS, duration: float = 20.0,
-          params: RobotParams | None = None, dt: float = DEFAULT_DT, jobs: int | None = None,
+          params: RobotParams | None = None, dt: float | None = None, jobs: int | None = None,
           on_done: OnDone | None = None,
           executor: ExecutorLike | None = None) -> list[SweepPoint]:
     """Speed of every (direction, amplitude), in the order given.

@@ -1,12 +1,13 @@
 """The axial model's integrator against a tight-tolerance solve of its term-by-term equations
-(snake_sim.axial_reference): undulation at the default 1 ms step, and peristalsis at the
-0.5 ms step these docs take for it (at 1 ms it is 4 % off: docs/simulator-accuracy.md)."""
+(snake_sim.axial_reference) at the axial model's default step, 0.5 ms: undulation, and
+peristalsis, which at the prb model's 1 ms is 4 to 12 % off (docs/simulator-accuracy.md)."""
 
 from __future__ import annotations
 
 import pytest
 
 from snake_sim.axial_reference import reference_tanh, reference_valves
+from snake_sim.axial_snake import AXIAL_DEFAULT_DT
 from snake_sim.params import RobotParams
 from snake_sim.simulate import run_tanh, run_valves
 
@@ -22,9 +23,13 @@ def test_the_tanh_drive_at_the_default_step(direction):
     assert ours == pytest.approx(ref, rel=0.005)
 
 
-def test_one_actuator_in_peristalsis_at_half_a_millisecond():
-    ours = run_valves(0.55, 12.0, "forward", ONE_ACTUATOR, 5e-4, "peristaltic").speed_m_s
-    ref = reference_valves(0.55, 12.0, "forward", ONE_ACTUATOR, "peristaltic",
+@pytest.mark.parametrize(("params", "duration"), [(ONE_ACTUATOR, 12.0), (AXIAL, 6.0)],
+                         ids=["one-actuator", "three-segments"])
+def test_peristalsis_at_the_default_step(params, duration):
+    assert AXIAL_DEFAULT_DT == 5e-4
+    result = run_valves(0.55, duration, "forward", params, mode="peristaltic")
+    assert result.info["dt_s"] == AXIAL_DEFAULT_DT
+    ref = reference_valves(0.55, duration, "forward", params, "peristaltic",
                            method="LSODA").speed_m_s
     assert ref > 5e-5
-    assert ours == pytest.approx(ref, rel=0.005)
+    assert result.speed_m_s == pytest.approx(ref, rel=0.005)
