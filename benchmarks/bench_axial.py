@@ -26,6 +26,7 @@ from collections.abc import Callable
 import numpy as np
 from numba import njit
 
+from benchmarks.bench_simulator import _time_cholesky, _time_solves
 from benchmarks.load import load_reported, mark
 from snake_msgs_py.directions import SIM_DIRECTIONS
 from snake_sim import axial_fast as af
@@ -89,28 +90,6 @@ def _time_steps(n: int, q: np.ndarray, v: np.ndarray, dp: np.ndarray, par: np.nd
 
 
 @njit
-def _time_cholesky(n: int, W: np.ndarray) -> float:
-    L = np.empty_like(W)
-    total = 0.0
-    for _ in range(n):
-        L[:, :] = W
-        integ._cholesky(L, W.shape[0])
-        total += L[5, 5]
-    return total
-
-
-@njit
-def _time_solves(n: int, W: np.ndarray) -> float:
-    L = W.copy()
-    integ.cholesky_in_place(L)
-    x = np.ones(W.shape[0])
-    for _ in range(n):
-        integ._forward(L, x, W.shape[0])
-        integ._backward(L, x, W.shape[0])
-    return float(x[0])
-
-
-@njit
 def _time_accelerations(n: int, M: np.ndarray, Q: np.ndarray) -> float:
     nq = Q.shape[0]
     S = np.empty((nq, nq))
@@ -157,10 +136,10 @@ def step_profile(calls: int = 50_000) -> None:
                                                                       True))),
         ("model without Dmp (stages 2-4)", 3, us(lambda n: _time_evaluations(n, q.copy(), v, F,
                                                                             par, False))),
-        (f"{nq} x {nq} Cholesky, with its copy (W)", 1, us(lambda n: _time_cholesky(n, W))),
+        (f"{nq} x {nq} Cholesky, with its copy (W)", 1, us(lambda n: _time_cholesky(n, W, nq))),
         (f"M_i^-1 Q_i by the {nq - 2} x {nq - 2} Schur complement", 3,
          us(lambda n: _time_accelerations(n, M, Qs))),
-        (f"{nq} x {nq} triangular solve pair (W)", 4, us(lambda n: _time_solves(n, W))),
+        (f"{nq} x {nq} triangular solve pair (W)", 4, us(lambda n: _time_solves(n, W, nq))),
     )
     print(f"2. one axial step's pieces at {h * 1000:g} ms, each alone in a compiled loop, best "
           f"of 3 (us of CPU){mark()}")

@@ -207,24 +207,26 @@ def _time_accelerations(n: int, q: np.ndarray, Q0: np.ndarray, par: np.ndarray,
 
 
 @njit
-def _time_cholesky(n: int, W: np.ndarray) -> float:
+def _time_cholesky(n: int, W: np.ndarray, size: int = model.NQ) -> float:
+    """n factorizations of W's leading size x size block; size omitted is a compile-time
+    constant, as the prb step's."""
     L = np.empty_like(W)
     total = 0.0
     for _ in range(n):
         L[:, :] = W
-        integ._cholesky(L, model.NQ)  # as the step calls it: inlined, fixed size
+        integ._cholesky(L, size)  # as the step calls it: inlined, fixed size
         total += L[5, 5]
     return total
 
 
 @njit
-def _time_solves(n: int, W: np.ndarray) -> float:
+def _time_solves(n: int, W: np.ndarray, size: int = model.NQ) -> float:
     L = W.copy()
     integ.cholesky_in_place(L)
     x = np.ones(W.shape[0])
     for _ in range(n):
-        integ._forward(L, x, model.NQ)
-        integ._backward(L, x, model.NQ)
+        integ._forward(L, x, size)
+        integ._backward(L, x, size)
     return float(x[0])
 
 

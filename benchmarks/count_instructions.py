@@ -9,6 +9,7 @@ switched on only around the run (after imports and a warm-up that loads numba's 
 
 prints "I refs" on exit: divide by the simulated seconds (here 1). Run the same command once
 without valgrind first, so that numba compiles outside it (under valgrind that takes very long).
+`--model axial` counts the axial model's run (three segments, its default step unless `--dt`).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import argparse
 import os
 import subprocess
 
+from snake_sim.params import RobotParams
 from snake_sim.simulate import run_tanh, run_valves
 
 LEVELS = {"tanh": 20.0, "valves": 0.55}
@@ -32,11 +34,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("drive", choices=sorted(LEVELS))
     parser.add_argument("seconds", type=float, help="simulated seconds (a multiple of 0.01)")
+    parser.add_argument("--model", choices=("prb", "axial"), default="prb")
+    parser.add_argument("--dt", type=float, default=None, help="step in s (the model's default)")
     args = parser.parse_args()
     run = run_tanh if args.drive == "tanh" else run_valves
-    run(LEVELS[args.drive], 0.1)  # load numba's cache, warm up
+    params = RobotParams(model=args.model)
+    run(LEVELS[args.drive], 0.1, params=params, dt=args.dt)  # load numba's cache, warm up
     instrumentation("on")
-    run(LEVELS[args.drive], args.seconds)
+    run(LEVELS[args.drive], args.seconds, params=params, dt=args.dt)
     instrumentation("off")
 
 
