@@ -40,7 +40,6 @@ from snake_sim.params import (
 )
 from snake_sim.runs import RunSpec, run_speed
 from snake_sim.simulate import SAMPLE_DT
-from snake_sim.snake import DEFAULT_DT
 
 #: Forward-difference step of the Jacobian, as a fraction of each variable's range.
 JACOBIAN_STEP = 1e-3
@@ -152,7 +151,7 @@ class FitResult:
             "weighted": self.weighted,
             "conditions": [
                 {"direction": c.direction, "pressure_MPa": c.pressure_MPa,
-                 "duration_s": c.duration_s, "measured_m_s": c.mean_speed_m_s,
+                 "duration_s": c.duration_s, "mode": c.mode, "measured_m_s": c.mean_speed_m_s,
                  "sigma_m_s": s, "model_before_m_s": b, "model_m_s": a,
                  "residual_m_s": a - c.mean_speed_m_s}
                 for c, s, b, a in zip(self.conditions, self.sigma, self.model_before,
@@ -188,9 +187,10 @@ def check_request(conditions: Sequence[Condition], names: Sequence[str],
 
 
 def condition_specs(conditions: Sequence[Condition], params: RobotParams,
-                    dt: float = DEFAULT_DT) -> list[RunSpec]:
-    """One valve-drive run per condition: its pressure, simulator direction and duration."""
-    return [RunSpec("valves", c.pressure_MPa, c.sim_direction, c.duration_s, params, dt)
+                    dt: float | None = None) -> list[RunSpec]:
+    """One valve-drive run per condition: its pressure, simulator direction, duration and
+    gait mode."""
+    return [RunSpec("valves", c.pressure_MPa, c.sim_direction, c.duration_s, params, dt, c.mode)
             for c in conditions]
 
 
@@ -204,7 +204,7 @@ def search_conditions(conditions: Sequence[Condition], period: float) -> list[Co
 
 
 def fit(conditions: Sequence[Condition], names: Sequence[str], params: RobotParams,
-        ranges: dict[str, Range], executor: Executor, dt: float = DEFAULT_DT,
+        ranges: dict[str, Range], executor: Executor, dt: float | None = None,
         progress: bool = True, max_evaluations: int = 30,
         start: dict[str, float] | None = None, search: bool = True) -> FitResult:
     """Weighted least squares of the speeds over `names`, within `ranges`, from `params`.
