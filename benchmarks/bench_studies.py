@@ -179,7 +179,8 @@ def bench_fit(jobs: int, search: bool = True) -> None:
                      progress=False, search=search)
         wall = time.perf_counter() - t0
     end = os.getloadavg()[0]
-    loaded = ": LOADED" if max(load, end) > (os.cpu_count() or 1) / 2 else ""
+    # the fit's own workers fill both cores, so only the load at its start tells of other work
+    loaded = ": LOADED" if load > (os.cpu_count() or 1) / 2 else ""
     how = "searched with short runs" if search else "60 s runs throughout (--no-search)"
     print(f"fit {', '.join(names)} to {len(conditions)} conditions x 60 s ({how}) on {jobs} "
           f"processes: "
