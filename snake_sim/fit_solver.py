@@ -271,12 +271,8 @@ def fit(conditions: Sequence[Condition], names: Sequence[str], params: RobotPara
             return np.asarray((cache[tuple(z)] - measured) / sigma)
 
         def jacobian(z: np.ndarray) -> np.ndarray:
-            around = steps(z)
-            speeds(phase, [z, *around], f"{label}Jacobian")
-            base = cache[tuple(z)]
-            jac = np.column_stack([(cache[tuple(zs)] - base) / (zs[j] - z[j]) / sigma
-                                   for j, zs in enumerate(around)])
-            return jac
+            speeds(phase, [z, *steps(z)], f"{label}Jacobian")
+            return jacobian_at(phase, z)
 
         solution = optimize.least_squares(residual, z_start, jac=jacobian, bounds=(0.0, 1.0),
                                           x_scale=1.0, xtol=1e-4, ftol=1e-6, gtol=1e-8,
