@@ -102,8 +102,17 @@ def run_node(argv: list[str] | None, make: Callable[[], StackNode]) -> int:
     if text is not None:
         sys.stdout.write(text)
         return 0
-    rclpy.init(args=argv if argv is not None else sys.argv,
-               signal_handler_options=SignalHandlerOptions.NO)
+    args = argv if argv is not None else sys.argv
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RuntimeError as exc:
+        if type(exc).__name__ != "UnknownROSArgsError":  # rclpy's, a word after --ros-args
+            raise
+        prog = (args[0].rsplit("/", 1)[-1] if args else "") or "node"
+        print(f"error: {prog}: unknown ROS arguments {exc} after --ros-args (allowed there: "
+              f"-p NAME:=VALUE, -r FROM:=TO, --params-file FILE, --log-level LEVEL and the "
+              f"other ROS 2 arguments; the node's parameters: {prog} --help)", file=sys.stderr)
+        return 2
     catch_stop_signals()
     node: StackNode | None = None
     try:

@@ -144,3 +144,12 @@ def test_refuses_while_the_gait_publishes(procs, probe) -> None:
     # valve_check never commanded anything: no applied state had one valve alone open
     assert not any(sum(m.data) == 1 for m in applied.messages())
     assert gait.alive()
+
+
+def test_refuses_in_one_line_when_no_bridge_appears(procs) -> None:
+    check = _valve_check(procs, "--discovery-timeout", "1")
+    assert check.wait(TIMEOUT_S) == 2, check.output()
+    lines = check.stderr().strip().splitlines()
+    assert lines == ["valve_check: no bridge (a node subscribing to /valve_states and "
+                     "publishing /applied/pressures) appeared within 1 s"], check.output()
+    assert "Traceback" not in check.output()

@@ -202,6 +202,20 @@ def test_every_console_script_answers_help_without_starting(user, name: str) -> 
     assert "usage:" in proc.stdout(), proc.output()
 
 
+@pytest.mark.parametrize("name", ["snake-gait", "snake-bridge", "snake-sim-node", "snake-tracker"])
+def test_a_node_refuses_an_unknown_ros_argument_in_one_line(user, name: str) -> None:
+    """`--help` after `--ros-args` is not a ROS argument: one line saying so, exit 2, nothing
+    started (rclpy.init raised before any node existed)."""
+    group, cwd = user
+    proc = run(group, cwd, name, ros_args=("--help",))
+    assert proc.wait(START_TIMEOUT_S) == 2, proc.output()
+    lines = [line for line in proc.stderr().splitlines() if line.strip()]
+    assert len(lines) == 1, proc.output()
+    assert lines[0].startswith(f"error: {name}: unknown ROS arguments ['--help'] after "
+                               "--ros-args"), proc.output()
+    assert f"{name} --help" in lines[0], proc.output()
+
+
 def test_bridge_missing_profile_is_one_line(user, tmp_path) -> None:
     group, cwd = user
     missing = tmp_path / "no_such_profile.yaml"
