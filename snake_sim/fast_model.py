@@ -34,13 +34,73 @@ from snake_sim.model import (
 )
 from snake_sim.params import N_ACTUATORS, N_LINKS
 
+#: From this |x| on (27 ln 2, the smallest double where it holds), expm1(-2 |x|) is exactly
+#: -1.0 in double and so the formula exactly +-1.0: `fast_tanh` returns that without the expm1.
+#: tests/unit/snake_sim/test_fast_model.py checks the shortcut against the formula around it.
+TANH_SATURATES = 18.714973875118524
+
 
 @njit(cache=True)
 def fast_tanh(x: float) -> float:
     """tanh(x) to within 1e-16 by expm1, three times as fast as math.tanh here (it is called 72
-    times a step)."""
+    times a step); +-1.0 beyond `TANH_SATURATES`, where the formula gives exactly that (the
+    friction's tanh(v / v_s) often is there: v_s is 1 mm/s)."""
+    ax = abs(x)
+    if ax >= TANH_SATURATES:
+        return math.copysign(1.0, x)
+    e = math.expm1(-2.0 * ax)
+    return math.copysign(-e / (2.0 + e), x)
+
+
+@njit(cache=True)
+def fast_tanh_formula(x: float) -> float:
+    """`fast_tanh` without its shortcut: what the tests hold the shortcut to."""
     e = math.expm1(-2.0 * abs(x))
     return math.copysign(-e / (2.0 + e), x)
+
+
+# Elementary functions as polynomials over a whole array, for `forces_into`: the compiler
+# vectorizes these loops (four doubles at a time here), where it calls the library one value at
+# a time. Plain IEEE arithmetic, no fastmath: the same numbers in every process.
+INV_PIO2 = 6.36619772367581382433e-01
+PIO2_1 = 1.57079632673412561417e+00  # pi/2 in three parts (fdlibm's): the first two 33 bits
+PIO2_2 = 6.07710050630396597660e-11
+PIO2_2T = 2.02226624879595063154e-21
+# fdlibm's __kernel_sin and __kernel_cos on [-pi/4, pi/4]
+SIN_C = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+         2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
+COS_C = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+         -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
+#: Largest |angle| `sincos_into` reduces itself (n pi/2 by parts stays exact while |n| < 2^20,
+#: with margin); beyond it the library's sin and cos.
+SINCOS_MAX = 1.0e5
+
+
+@njit(cache=True, error_model="numpy")
+def sincos_into(x: np.ndarray, cs: np.ndarray, sn: np.ndarray) -> None:
+    """cs, sn := cos x, sin x elementwise, within 1 ulp of the library's for |x| <=
+    `SINCOS_MAX` (fdlibm's reduction by pi/2 and kernels, the quadrant picked by arithmetic,
+    not branches, so the loop vectorizes); the library's beyond it."""
+    for i in range(x.shape[0]):
+        xi = x[i]
+        n = np.floor(xi * INV_PIO2 + 0.5)
+        r = ((xi - n * PIO2_1) - n * PIO2_2) - n * PIO2_2T
+        z = r * r
+        s = r + z * r * (SIN_C[0] + z * (SIN_C[1] + z * (SIN_C[2] + z * (
+            SIN_C[3] + z * (SIN_C[4] + z * SIN_C[5])))))
+        hz = 0.5 * z
+        w = 1.0 - hz
+        c = w + (((1.0 - w) - hz) + z * z * (COS_C[0] + z * (COS_C[1] + z * (COS_C[2] + z * (
+            COS_C[3] + z * (COS_C[4] + z * COS_C[5]))))))
+        quadrant = n - 4.0 * np.floor(0.25 * n)  # 0, 1, 2 or 3
+        odd = 1.0 if quadrant == 1.0 or quadrant == 3.0 else 0.0
+        sign_s = -1.0 if quadrant >= 2.0 else 1.0
+        sign_c = -1.0 if quadrant == 1.0 or quadrant == 2.0 else 1.0
+        sn[i] = sign_s * (odd * c + (1.0 - odd) * s)  # each product exact: one term is 0
+        cs[i] = sign_c * (odd * s + (1.0 - odd) * c)
+    for i in range(x.shape[0]):
+        if abs(x[i]) > SINCOS_MAX:
+            cs[i], sn[i] = math.cos(x[i]), math.sin(x[i])
 
 
 @njit(cache=True)
@@ -84,7 +144,7 @@ def schur_matrix_into(cs: np.ndarray, sn: np.ndarray, par: np.ndarray, S2: np.nd
 
 
 #: Rows of the scratch array `mass_and_forces_into` takes.
-WORK_ROWS = 7
+WORK_ROWS = 11
 
 
 @njit(cache=True)
@@ -171,15 +231,16 @@ def forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.ndarray
     m, g, a, b, c = par[M_B], par[G], par[A], par[B], par[C]
     cs, sn, fx, fy = work[0], work[1], work[2], work[3]
     gxx, gxy, gyy = work[4], work[5], work[6]
-    for i in range(N_LINKS):
-        cs[i], sn[i] = math.cos(q[2 + i]), math.sin(q[2 + i])
+    # the friction's tangential and normal velocities, then their smooth signs in a loop of
+    # their own (independent calls the processor overlaps; 5 % of a step faster than in the
+    # chain's loop)
+    vt, vn, st, snn = work[7], work[8], work[9], work[10]
+    sincos_into(q[2:], cs, sn)
     if want_damping:
         Dmp[:, :] = 0.0
     # per-link forces at the centroids: velocity-product (centripetal) terms and friction
     vx, vy = v[0], v[1]
     ax, ay = 0.0, 0.0
-    mu_sum = 0.5 * (par[MU_TF] + par[MU_TB])
-    mu_dif = 0.5 * (par[MU_TF] - par[MU_TB])
     vs = par[V_S]
     for i in range(N_LINKS):
         wi = v[2 + i]
@@ -191,21 +252,27 @@ def forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.ndarray
             ay -= b * wp * wp * sn[i - 1] + a * wi * wi * sn[i]
         fx[i] = -m * ax
         fy[i] = -m * ay
-        if friction_on:
+        vt[i] = cs[i] * vx + sn[i] * vy
+        vn[i] = -sn[i] * vx + cs[i] * vy
+        st[i] = vt[i] / vs
+        snn[i] = vn[i] / vs
+    if friction_on:
+        for i in range(N_LINKS):
+            st[i] = fast_tanh(st[i])
+            snn[i] = fast_tanh(snn[i])
+        mu_sum = 0.5 * (par[MU_TF] + par[MU_TB])
+        mu_dif = 0.5 * (par[MU_TF] - par[MU_TB])
+        for i in range(N_LINKS):
             tx, ty = cs[i], sn[i]
-            vt = tx * vx + ty * vy
-            vn = -ty * vx + tx * vy
-            st = fast_tanh(vt / vs)
-            snn = fast_tanh(vn / vs)
-            ft = -m * g * (mu_sum * st + mu_dif * st * st) - par[ETA_T] * vt
-            fn = -m * g * par[MU_N] * snn - par[ETA_N] * vn
+            ft = -m * g * (mu_sum * st[i] + mu_dif * st[i] * st[i]) - par[ETA_T] * vt[i]
+            fn = -m * g * par[MU_N] * snn[i] - par[ETA_N] * vn[i]
             fx[i] += ft * tx - fn * ty
             fy[i] += ft * ty + fn * tx
             if want_damping:
                 # G_i = gt t t^T + gn n n^T, the slope of the friction force at centroid i
-                gt = m * g * (mu_sum + 2.0 * mu_dif * st) * (1.0 - st * st) / vs
+                gt = m * g * (mu_sum + 2.0 * mu_dif * st[i]) * (1.0 - st[i] * st[i]) / vs
                 gt = max(gt, 0.0) + par[ETA_T]
-                gn = m * g * par[MU_N] * (1.0 - snn * snn) / vs + par[ETA_N]
+                gn = m * g * par[MU_N] * (1.0 - snn[i] * snn[i]) / vs + par[ETA_N]
                 gxx[i] = gt * tx * tx + gn * ty * ty
                 gxy[i] = (gt - gn) * tx * ty
                 gyy[i] = gt * ty * ty + gn * tx * tx
