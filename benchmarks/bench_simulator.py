@@ -248,7 +248,7 @@ def _time_steps(n: int, q: np.ndarray, v: np.ndarray, mode: int, dp: np.ndarray,
     buf = integ.step_buffer()
     for k in range(n):
         integ.rosenbrock_w_step(q, v, k * 1e-3, 1e-3, mode, dp, par, coef, K, C2, S2, True,
-                                buf)
+                                buf, (k + 1) * 1e-3, k > 0)
     return float(q[0])
 
 

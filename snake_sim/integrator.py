@@ -283,9 +283,14 @@ def step_buffer() -> np.ndarray:
 @njit(cache=True, error_model="numpy")
 def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: int,
                       dp: np.ndarray, par: np.ndarray, coef: np.ndarray, K: np.ndarray,
-                      C2: np.ndarray, S2: np.ndarray, friction_on: bool,
-                      buf: np.ndarray) -> None:
-    """Advance (q, v) in place from t to t + h by one ROS34PW2 step.
+                      C2: np.ndarray, S2: np.ndarray, friction_on: bool, buf: np.ndarray,
+                      t_end: float, drive_ready: bool) -> None:
+    """Advance (q, v) in place from t to t_end = t + h (t_end as the caller computes it, up to
+    rounding) by one ROS34PW2 step.
+
+    Stage 4 is at t_end, and its drive stays in `buf`: a caller whose next step starts at this
+    t_end, bitwise, passes drive_ready there and the step skips its stage 1 drive (one of four
+    evaluations of the tanh drive).
 
     With y = (q, q_dot) and the Jacobian approximated by T = [[0, I], [0, M0^-1 Dmp]] (M0, Dmp
     at the step's start), each stage's 22 x 22 system reduces to one 11 x 11 system:
@@ -306,7 +311,8 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
     Q, qs, vs, sv, F = buf[row], buf[row + 1], buf[row + 2], buf[row + 3], buf[row + 4]
     y, u = buf[row + 5], buf[row + 6]
     work = buf[row + 7:]
-    drive_forces_into(t, mode, dp, F)
+    if not drive_ready:
+        drive_forces_into(t, mode, dp, F)
     mass_and_forces_into(q, v, F, par, coef, K, C2, friction_on, True, LW, Q, Dmp, work)
     for r in range(NQ):
         for col in range(NQ):
@@ -321,7 +327,7 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
             _forward(LW, kvi, NQ)
             _backward(LW, kvi, NQ)
         else:
-            drive_forces_into(t + C_NODES[i] * h, mode, dp, F)
+            drive_forces_into(t_end if i == STAGES - 1 else t + C_NODES[i] * h, mode, dp, F)
             forces_into(qs, vs, F, par, coef, friction_on, False, Q, Dmp, work)
             _accelerations(work[0], work[1], par, K, S2, Q, S)  # Q := M_i^-1 Q_i
             damping_product(gh, Q, sv, Dmp, y, u, NQ)
@@ -349,10 +355,12 @@ def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, m
     buf = step_buffer()
     rows = 0
     for n in range(n_steps):
+        # each step ends where the next starts, bitwise: the next reuses its last drive
         rosenbrock_w_step(q, v, t0 + n * h, h, mode, dp, par, coef, K, C2, S2, friction_on,
-                          buf)
+                          buf, t0 + (n + 1) * h, n > 0)
         if sample_every > 0 and (n + 1) % sample_every == 0 and rows < out_q.shape[0]:
             out_q[rows, :] = q
             out_v[rows, :] = v
             rows += 1
     return rows
+
