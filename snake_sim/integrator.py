@@ -364,3 +364,43 @@ def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, m
             rows += 1
     return rows
 
+
+@njit(cache=True)
+def integrate_valve_pieces(q: np.ndarray, v: np.ndarray, h: float, bounds: np.ndarray,
+                           targets: np.ndarray, setpoints: np.ndarray, lags: np.ndarray,
+                           w: np.ndarray, P: np.ndarray, par: np.ndarray, friction_on: bool,
+                           sample_every: int, first_rows: np.ndarray, out_q: np.ndarray,
+                           out_v: np.ndarray) -> None:
+    """A valve run's smooth pieces in one call: piece j from bounds[j] to bounds[j + 1] under
+    the chamber targets targets[j] (+-1) and the regulator setpoints (Pa), taken exactly as
+    `snake.ValveSnake.advance` takes one piece (the same steps, so the same numbers: the
+    Python between the pieces' calls was 3 % of a valve run).
+
+    lags = (chamber lag, regulator lag, k_A in N/Pa); w and P (chamber drives and regulator
+    pressures) are updated in place; piece j's samples (every `sample_every` steps) go to the
+    rows of out_q, out_v from first_rows[j].
+    """
+    dp = np.empty(N_VALVE_DP)
+    for j in range(bounds.shape[0] - 1):
+        t0 = bounds[j]
+        duration = bounds[j + 1] - t0
+        dp[V_T0], dp[V_TAU], dp[V_TAU_R], dp[V_KA] = t0, lags[0], lags[1], lags[2]
+        for k in range(N_ACTUATORS):
+            dp[V_TARGET + k] = targets[j, k]
+            dp[V_W0 + k] = w[k]
+        for s in range(N_SEGMENTS):
+            dp[V_PSET + s] = setpoints[s]
+            dp[V_P0 + s] = P[s]
+        # as Snake._integrate: whole steps, then one shorter step if the piece needs it
+        n_full = math.floor(duration / h + 1e-9)
+        rest = duration - n_full * h
+        r0 = first_rows[j]
+        r1 = r0 + n_full // sample_every
+        integrate(q, v, t0, h, n_full, VALVES, dp, par, friction_on, sample_every,
+                  out_q[r0:r1], out_v[r0:r1])
+        if rest > 1e-9:
+            integrate(q, v, t0 + n_full * h, rest, 1, VALVES, dp, par, friction_on, 0,
+                      out_q[:0], out_v[:0])
+        w_end, P_end = chamber_state(t0 + duration, dp)
+        w[:] = w_end
+        P[:] = P_end

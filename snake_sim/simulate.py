@@ -23,9 +23,11 @@ from snake_msgs_py.directions import (
 )
 from snake_msgs_py.waveform import MODES, actuator_phases, edge_times, valve_pattern
 from snake_sim import axial_model, model
+from snake_sim import integrator as integ
 from snake_sim.axial_snake import default_dt, tanh_snake, valve_snake
 from snake_sim.metrics import undulation_speed
 from snake_sim.params import RobotParams
+from snake_sim.snake import ValveSnake
 
 SAMPLE_DT = 0.01  # s: 100 Hz
 
@@ -151,10 +153,24 @@ def run_valves(pressure_mpa: float, duration: float, direction: str = "forward",
     t_end = n * SAMPLE_DT
     edges = edge_times(0.0, t_end, p.period, p.shift_percent, order, p.segments)
     bounds = [0.0, *[float(e) for e in edges if e < t_end - 1e-9], t_end]
-    for b0, b1 in itertools.pairwise(bounds):
-        # the pattern just after the switch
-        snake.command(valve_pattern(b0 + 1e-9, p.period, p.shift_percent, order, mode,
-                                    p.segments), setpoints)
+    # the pattern just after each switch
+    patterns = [valve_pattern(b0 + 1e-9, p.period, p.shift_percent, order, mode, p.segments)
+                for b0 in bounds[:-1]]
+    if type(snake) is ValveSnake and all(_on_sample_grid(b) for b in bounds):
+        _valve_pieces_compiled(snake, bounds, patterns, setpoints, every, q)
+    else:
+        valve_pieces(snake, bounds, patterns, setpoints, every, q)
+    info = {"drive": "valves", "pressure_MPa": float(pressure_mpa), "direction": direction,
+            "mode": mode, "dt_s": dt, **_model_info(p)}
+    return Result(np.arange(n + 1) * SAMPLE_DT, q, p, info)
+
+
+def valve_pieces(snake: ValveSnake, bounds: list[float], patterns: list[tuple[int, ...]],
+                 setpoints: tuple[float, ...], every: int, q: np.ndarray) -> None:
+    """Advance `snake` through the pieces between `bounds` under `patterns`, one command and
+    advance() a piece, its 100 Hz samples into q (row i at time i * SAMPLE_DT)."""
+    for (b0, b1), pattern in zip(itertools.pairwise(bounds), patterns, strict=True):
+        snake.command(pattern, setpoints)
         first, last = _sample_index(b0) + 1, _sample_index(b1)
         if _on_sample_grid(b0) and _on_sample_grid(b1):
             q[first:last + 1], _ = snake.advance(b1 - b0, sample_every=every)
@@ -172,9 +188,28 @@ def run_valves(pressure_mpa: float, duration: float, direction: str = "forward",
         else:
             snake.advance(max(b1 - snake.time, 0.0))
         snake.time = b1
-    info = {"drive": "valves", "pressure_MPa": float(pressure_mpa), "direction": direction,
-            "mode": mode, "dt_s": dt, **_model_info(p)}
-    return Result(np.arange(n + 1) * SAMPLE_DT, q, p, info)
+
+
+def _valve_pieces_compiled(snake: ValveSnake, bounds: list[float],
+                           patterns: list[tuple[int, ...]], setpoints: tuple[float, ...],
+                           every: int, q: np.ndarray) -> None:
+    """`valve_pieces` for the prb model with every switch on the sample grid (the default
+    gait's case), in one compiled call: the same steps and numbers, without the Python of a
+    command and an advance() a piece (tests/unit/snake_sim/test_valve_drive.py checks both
+    agree bitwise)."""
+    snake.command(patterns[0], setpoints)  # checks the setpoints once
+    p = snake.params
+    targets = np.array([[1.0 if s else -1.0 for s in pattern] for pattern in patterns])
+    lags = np.array([p.chamber_lag, p.regulator_lag, p.k_A / PA_PER_MPA])
+    w, pressure = snake.chamber_drive(), snake.applied_pressures_pa()
+    first_rows = np.array([_sample_index(b0) + 1 for b0 in bounds[:-1]])
+    out_v = np.empty_like(q)
+    integ.integrate_valve_pieces(snake.q, snake.v, snake.dt, np.array(bounds), targets,
+                                 np.array(snake.setpoints_pa), lags, w, pressure, snake._par,
+                                 snake.friction, every, first_rows, q, out_v)
+    snake.command(patterns[-1], setpoints)
+    snake.time = bounds[-1]
+    snake._w, snake._pressure = w, pressure
 
 
 def _model_info(p: RobotParams) -> dict[str, object]:

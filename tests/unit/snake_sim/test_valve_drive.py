@@ -1,12 +1,15 @@
 """The steppable valve drive: commands, lags, the safe state, and stepping in pieces."""
 
+import itertools
 import math
 
 import numpy as np
 import pytest
 
 from snake_msgs_py.contract import CommandError
+from snake_msgs_py.directions import gait_direction_of
 from snake_msgs_py.waveform import edge_times, valve_pattern
+from snake_sim import integrator
 from snake_sim.params import RobotParams
 from snake_sim.simulate import run_valves
 from snake_sim.snake import ValveSnake
@@ -108,3 +111,37 @@ def test_a_valve_run_with_switches_off_the_sample_grid_samples_the_snake_at_ever
         snake.time = t_row
         expected.append(snake.q.copy())
     np.testing.assert_allclose(run.q, np.array(expected), rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize(("direction", "mode"), [("forward", "undulation"),
+                                                 ("reverse-signals", "undulation"),
+                                                 ("forward", "peristaltic")])
+def test_a_valve_run_in_one_compiled_call_is_the_snake_advanced_piece_by_piece(
+        direction, mode, monkeypatch):
+    """run_valves takes the default gait's pieces (switches on the sample grid) in one
+    compiled call; a ValveSnake commanded at each switch and advanced to the next, as the ROS
+    simulation node drives it, gives the same states bitwise."""
+    calls = []
+    compiled = integrator.integrate_valve_pieces
+
+    def counted(*args):
+        calls.append(1)
+        compiled(*args)
+
+    monkeypatch.setattr(integrator, "integrate_valve_pieces", counted)
+    p = RobotParams()
+    run = run_valves(0.55, 3.0, direction, params=p, mode=mode)
+    assert calls == [1]
+    order = gait_direction_of(direction)
+    edges = [float(e) for e in edge_times(0.0, 3.0, p.period, p.shift_percent, order)]
+    bounds = [0.0, *[e for e in edges if e < 3.0 - 1e-9], 3.0]
+    assert len(bounds) > 4
+    snake = ValveSnake(p)
+    expected = [snake.q.copy()]
+    for b0, b1 in itertools.pairwise(bounds):
+        snake.command(valve_pattern(b0 + 1e-9, p.period, p.shift_percent, order, mode),
+                      (5.5e5,) * 3)
+        samples, _ = snake.advance(b1 - b0, sample_every=10)
+        expected.extend(samples)
+        snake.time = b1
+    assert np.array_equal(run.q, np.array(expected))
