@@ -288,28 +288,33 @@ def step_profile(calls: int = 100_000) -> None:
          us(lambda n: _time_accelerations(n, q, Q, par, coef))),
         ("11 x 11 Cholesky of W, with its copy", 1, us(lambda n: _time_cholesky(n, W))),
         ("11 x 11 triangular solve pair with W", 4, us(lambda n: _time_solves(n, W))),
-        ("tanh drive, six forces", 4, us(lambda n: _time_drive(n, integ.TANH, snake._dp))),
-        ("valve drive, six forces", 4, us(lambda n: _time_drive(n, integ.VALVES, dp_valves))),
+        ("tanh drive, six forces (stage 1 reuses 4's)", 3,
+         us(lambda n: _time_drive(n, integ.TANH, snake._dp))),
+        ("valve drive, six forces (likewise)", 3,
+         us(lambda n: _time_drive(n, integ.VALVES, dp_valves))),
     )
     print(f"4. one step's pieces, each alone in a compiled loop, best of 3 (us of CPU){mark()}")
     print(f"   whole step: tanh {step_tanh:.2f} us, valves {step_valves:.2f} us")
     for name, per_step, cost in pieces:
         print(f"   {name:48s} {cost:6.3f} us x {per_step} a step = {cost * per_step:6.2f} us")
-    # the valve run's Python between its compiled calls: the run minus its integrate calls
+    # the valve run's Python between its compiled calls: the run minus its compiled calls
     inside = [0.0]
-    compiled = integ.integrate
+    compiled = integ.integrate, integ.integrate_valve_pieces
 
-    def counted(*args: object) -> int:
-        cpu = time.process_time()
-        rows = compiled(*args)  # type: ignore[arg-type]
-        inside[0] += time.process_time() - cpu
-        return int(rows)
+    def counted(call: Callable[..., object]) -> Callable[..., object]:
+        def timed(*args: object) -> object:
+            cpu = time.process_time()
+            out = call(*args)
+            inside[0] += time.process_time() - cpu
+            return out
+        return timed
 
-    integ.integrate = counted  # type: ignore[assignment]
+    integ.integrate = counted(compiled[0])  # type: ignore[assignment]
+    integ.integrate_valve_pieces = counted(compiled[1])  # type: ignore[assignment]
     try:
         total = _timed(lambda: run_valves(PRESSURE_MPA, RATIO_S))[1]
     finally:
-        integ.integrate = compiled
+        integ.integrate, integ.integrate_valve_pieces = compiled
     print(f"   valve run, {RATIO_S:g} s: {total / RATIO_S * 1e3:.3f} ms CPU per simulated s, of "
           f"which {(total - inside[0]) / RATIO_S * 1e3:.3f} ms in Python between the compiled "
           f"calls{mark()}")
