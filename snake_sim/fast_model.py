@@ -232,7 +232,7 @@ def forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.ndarray
     cs, sn, fx, fy = work[0], work[1], work[2], work[3]
     gxx, gxy, gyy = work[4], work[5], work[6]
     # the friction's tangential and normal velocities, then their smooth signs in a loop of
-    # their own: independent calls the processor overlaps, a step 5-8 % faster than with the
+    # their own: independent calls the processor overlaps, a faster step than with the
     # calls in the chain's loop (docs/simulator-accuracy.md, Speed)
     vt, vn, st, snn = work[7], work[8], work[9], work[10]
     sincos_into(q[2:], cs, sn)
