@@ -20,7 +20,9 @@ factor that is a large and uneven delay in simulated time. The gait announces on
 - never runs more than half the watchdog's timeout ahead of the gait's last command, so a gait
   slowed down by a loaded machine slows the clock down instead of tripping the watchdog;
 - gives up waiting after `timeout_wall_s` wall seconds (the gait is gone): the clock runs on
-  and the watchdog vents as usual. Each give-up is reported through `warn`.
+  and the watchdog vents as usual. Each give-up is reported through `warn`. With
+  `timeout_wall_s` infinite it never gives up: the clock moves only with the gait (the campaign
+  runs it so; a give-up there would run a trial on without the gait's commands).
 """
 
 from __future__ import annotations

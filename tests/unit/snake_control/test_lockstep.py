@@ -24,11 +24,11 @@ B = Command((0, 1, 1, 0, 0, 0), (4e5, 4e5, 4e5))
 class Sim:
     """The node's side of the loop: a simulated time, the wall clock, /clock messages."""
 
-    def __init__(self) -> None:
+    def __init__(self, timeout_wall_s: float = TIMEOUT_WALL_S) -> None:
         self.warnings: list[str] = []
         self.t = 0.0
         self.command = LatestCommand(lambda: self.t, COMMAND_TIMEOUT_S)
-        self.clock = LockstepClock(TIMEOUT_WALL_S, self.command, self.warnings.append)
+        self.clock = LockstepClock(timeout_wall_s, self.command, self.warnings.append)
         self.wall = 0.0
         self.published: list[float] = []  # every /clock the gait could have acted on
 
@@ -65,9 +65,9 @@ class Sim:
         raise AssertionError(f"the clock never held; at t = {self.t}")
 
 
-def started(edge_s: float = 0.02) -> Sim:
+def started(edge_s: float = 0.02, timeout_wall_s: float = TIMEOUT_WALL_S) -> Sim:
     """A reset at t = 0, then the gait's start: command A sent, next edge at `edge_s`."""
-    sim = Sim()
+    sim = Sim(timeout_wall_s)
     sim.clock.reset(0.0, sim.wall)
     assert not sim.tick(), "a reset holds the clock until the gait starts"
     sim.send(A)
@@ -171,3 +171,28 @@ def test_a_silent_gait_stops_limiting_the_clock_after_the_wall_timeout() -> None
     assert "no command from the gait since" in sim.warnings[0], sim.warnings
     sim.send(A)  # the gait is back: the limit holds again
     assert math.isfinite(sim.clock.fresh_limit())
+
+
+def test_without_a_wall_limit_the_clock_moves_only_with_the_gait() -> None:
+    """timeout_wall_s infinite (snake-campaign's): however long the gait's answer takes, at the
+    reset, at an edge and at the freshness limit, the clock waits for it and never runs a trial
+    on without the gait's commands; each answer lets it go on at once."""
+    sim = Sim(math.inf)
+    sim.clock.reset(0.0, sim.wall)
+    sim.wall += 1e6  # the gait's start is late, by far more than any wall limit
+    assert not sim.tick() and sim.t == 0.0, "the clock ran on after a reset without the gait"
+    sim.send(A)
+    sim.clock.announced_edge(0.02, A)
+    sim.run_until_held()
+    assert sim.t == pytest.approx(0.02 + AFTER_S, abs=1e-12)
+    sim.wall += 1e6
+    assert not sim.tick(), "the clock left the edge without the gait's answer"
+    sim.send(B)
+    sim.clock.announced_edge(10.0, B)  # the next edge is far: only freshness limits
+    sim.run_until_held(steps=7)
+    assert sim.t == pytest.approx(0.02 + AFTER_S + 0.25, abs=1e-9)
+    sim.wall += 1e6
+    assert not sim.tick() and math.isfinite(sim.clock.fresh_limit())
+    sim.send(B)  # a repeat: on again
+    assert sim.tick()
+    assert sim.warnings == []
