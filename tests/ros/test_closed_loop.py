@@ -43,9 +43,14 @@ class Start:
     first_reset: float
     last_reset: float
 
-    def at_rest(self, t: np.ndarray) -> np.ndarray:
-        """Which of the stamps `t` fall where the robot must be at rest."""
-        return (t <= self.first_reset) | ((t >= self.last_reset) & (t <= self.anchor))
+    def since_reset(self, t: np.ndarray) -> np.ndarray:
+        """Which of the odometry stamps `t` (in arrival order) are the last reset's own state
+        or later: the newest one stamped at the reset or before it. The clock stood at the
+        reset's time before it too (held), so the state published there before the reset,
+        the robot as the missed start left it, carries the same stamp."""
+        since = np.zeros(len(t), dtype=bool)
+        since[np.flatnonzero(t <= self.last_reset + 5e-10)[-1]:] = True
+        return since
 
 
 def start_closed_loop(procs: rosproc.ProcessGroup, probe: rosproc.Probe,
@@ -158,13 +163,14 @@ def closed_loop_against_offline(procs: rosproc.ProcessGroup, probe: rosproc.Prob
     end = anchor + DURATION_S
     wait_for_odometry(rec, end + 0.1)
     t, xy = odom_track(rec)
+    since_reset = started.since_reset(t)
     # before the first reset (at least the odometry waited for) and from the last reset on
-    at_rest = xy[started.at_rest(t)]
+    at_rest = xy[(t <= started.first_reset) | (since_reset & (t <= anchor))]
     assert len(at_rest) and np.allclose(at_rest, at_rest[0]), "the robot moved before the gait"
     com_offline = expected.com - expected.com[0]
     # the offline run (sampled every 10 ms) at the closed loop's own odometry stamps: the
     # sparser of the two is not interpolated
-    during = (t >= anchor) & (t <= anchor + DURATION_S + 1e-5)
+    during = since_reset & (t >= anchor) & (t <= anchor + DURATION_S + 1e-5)
     com_loop = xy[during] - at_rest[0]
     com_offline_then = np.column_stack([np.interp(t[during] - anchor, expected.t,
                                                   com_offline[:, i]) for i in (0, 1)])
