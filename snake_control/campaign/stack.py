@@ -6,9 +6,9 @@ there, so the speed metric's window ends, edges of the leading segment, are samp
 with steps on the edges' grid and at most CLOCK_RATE_HZ ticks (/clock messages) a wall second.
 The clock waits for the gait without a wall-clock limit (`lockstep_timeout_s:=0`): one that ran
 on after 5 s without the gait's answer (a loaded machine's gait was seen 5 s silent at start-up)
-would run a trial on without its commands, and after a reset would let the gait start after it.
-A gait that is gone ends the campaign instead, by its process (StackLauncher.check) or the
-trial's wait for odometry.
+would run a trial on without its commands. A gait that is gone ends the campaign instead, by its
+process (StackLauncher.check) or the trial's wait for odometry. Between trials the clock stands
+at the stop (the lockstep rule), so the stopped gait does not flood the recorder.
 """
 
 from __future__ import annotations

@@ -35,9 +35,10 @@ every edge is applied at its own time whatever the factor or the machine's load.
 snake_control.sim.lockstep.LockstepClock's (plain Python, tested without ROS); this node feeds it
 what it receives and steps as far as it allows. If nothing comes within `lockstep_timeout_s`
 wall seconds (the gait is gone), the clock runs on and the watchdog vents as usual. After a
-reset the clock waits the same way for the gait to start. `lockstep_timeout_s:=0` waits however
-long: snake-campaign's choice, since a clock that runs on without the gait's commands would
-time a trial the gait did not drive (it notices a gait that is gone by its process instead).
+reset, and after the gait has stopped, the clock waits for the gait to start however long (the
+robot is in the safe state: nothing to vent). `lockstep_timeout_s:=0` waits however long at
+every edge too: snake-campaign's choice, since a clock that runs on without the gait's commands
+would time a trial the gait did not drive (it notices a gait that is gone by its process).
 
 The node does not follow /clock itself (it is the clock): with use_sim_time it drops rclpy's
 /clock subscription and stamps everything, /diagnostics included, from the simulation's time.

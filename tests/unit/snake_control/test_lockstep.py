@@ -129,13 +129,32 @@ def test_command_before_announcement_releases_once_both_are_in() -> None:
     assert sim.tick()
 
 
-def test_a_stop_announced_lets_the_clock_run_free() -> None:
+def test_a_stop_announced_holds_the_clock_until_the_next_start() -> None:
+    """A stopped gait (no next edge) has nothing to run for: once its safe state is in, the
+    clock waits where it is, however long, as after a reset (a clock running on would have the
+    stopped gait repeat its safe state at the factor's rate); a start lets it go on."""
     sim = started(0.02)
     sim.run_until_held()
-    sim.send(Command.safe())
+    held_at = sim.t
     sim.clock.announced_edge(math.inf, Command.safe())  # stopped: no next edge
-    assert sim.tick()
-    assert math.isinf(sim.clock.hold)
+    assert not sim.tick(), "released on the stop's announcement before its safe state"
+    sim.send(Command.safe())
+    sim.wall += 10 * TIMEOUT_WALL_S
+    assert not sim.tick() and sim.t == held_at and sim.warnings == []
+    sim.send(B)
+    sim.clock.announced_edge(held_at + 0.02, B)  # started again
+    assert sim.tick() and sim.t > held_at
+
+
+def test_a_stop_between_edges_holds_the_clock_where_it_is() -> None:
+    sim = started(1.0)
+    assert sim.tick() and sim.tick()
+    at = sim.t
+    sim.send(Command.safe())
+    sim.clock.announced_edge(math.inf, Command.safe())
+    assert not sim.tick() and sim.t == at
+    sim.wall += 10 * TIMEOUT_WALL_S
+    assert not sim.tick() and sim.t == at
 
 
 def test_a_gait_gone_at_the_hold_is_given_up_after_the_wall_timeout() -> None:
@@ -181,6 +200,7 @@ def test_without_a_wall_limit_the_clock_moves_only_with_the_gait() -> None:
     sim.clock.reset(0.0, sim.wall)
     sim.wall += 1e6  # the gait's start is late, by far more than any wall limit
     assert not sim.tick() and sim.t == 0.0, "the clock ran on after a reset without the gait"
+    # (a reset waits so with the default limit too: test_a_reset_waits_for_the_start_however_long)
     sim.send(A)
     sim.clock.announced_edge(0.02, A)
     sim.run_until_held()
@@ -196,3 +216,13 @@ def test_without_a_wall_limit_the_clock_moves_only_with_the_gait() -> None:
     sim.send(B)  # a repeat: on again
     assert sim.tick()
     assert sim.warnings == []
+
+
+def test_a_reset_waits_for_the_start_however_long() -> None:
+    """After a reset the robot is in the safe state: nothing for the watchdog to vent, so the
+    wall-clock limit does not apply; a clock that ran on would let a late start land after
+    the reset (a campaign then counts a missed start)."""
+    sim = Sim()
+    sim.clock.reset(0.0, sim.wall)
+    sim.wall += 10 * TIMEOUT_WALL_S
+    assert not sim.tick() and sim.t == 0.0 and sim.warnings == []
