@@ -3,8 +3,8 @@
 Each is imported only when it runs, so starting one node does not import the others. The
 console scripts (`snake-gait`, ...) call the functions below; the lib/snake_control launchers
 (scripts/ros2run/_shim) exec those console scripts; `python -m snake_control.executables NAME
-[args]` runs one from a source tree (the tests do), and bringup starts its children through
-snake_control.bringup.child, which ends in `run`.
+[args]` runs one from a source tree (the tests do), and bringup and the campaign start their
+children through snake_control.stack.child, which ends in `run`.
 """
 
 from __future__ import annotations

@@ -14,8 +14,8 @@ of the path. With `--hardware` it starts `bridge` instead of `sim`, in real time
 Ctrl-C (or SIGTERM) stops everything in order: the gait first (its safe state goes out), then
 the simulation or bridge, each by its own pid, SIGINT then SIGKILL; further SIGINT/SIGTERM are
 ignored until that is done, and each child's exit code is printed. The parts: the stack's
-launcher and client (snake_control.stack, shared with the campaign), processes.py (the
-children), recorder.py (bringup's node), report.py, plot.py and csv_file.py (the output).
+launcher, client and child processes (snake_control.stack, shared with the campaign),
+recorder.py (bringup's node), report.py, plot.py and csv_file.py (the output).
 """
 
 from __future__ import annotations
@@ -25,50 +25,26 @@ import math
 import os
 import sys
 import time
-from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from snake_control.bringup.processes import say
+from snake_control.cli_util import PARAMS_NAME, default_params_file, say, split_ros_args
 from snake_control.stack.launcher import StackLauncher
 
 if TYPE_CHECKING:
     from snake_control.bringup.recorder import Recorder
 
 PACKAGE = "snake_control"
-CONFIG_NAME = "bringup.yaml"
-
-
-def default_params_file() -> Path:
-    """config/bringup.yaml, found by snake_control.resources' one rule.
-
-    Found nowhere: one line naming every path tried and --params-file, then exit code 2.
-    """
-    from snake_control.resources import ResourceError, config_file
-
-    try:
-        return config_file(CONFIG_NAME, "--params-file FILE")
-    except ResourceError as exc:
-        say(f"snake-bringup: {exc}", err=True)
-        raise SystemExit(2) from None
-
-
-def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
-    """(own arguments, the --ros-args part to forward, including the flag itself)."""
-    args = list(argv)
-    if "--ros-args" in args:
-        i = args.index("--ros-args")
-        return args[:i], args[i:]
-    return args, []
+PROGRAM = "snake-bringup"
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="snake-bringup",
+        prog=PROGRAM,
         description="Start the gait with the simulation node (or the hardware bridge).",
         epilog="Arguments after --ros-args go to every node, e.g. --ros-args -p pressure:=0.55")
     p.add_argument("--params-file", type=Path, default=None,
-                   help=f"ROS parameter file for all nodes (default: config/{CONFIG_NAME})")
+                   help=f"ROS parameter file for all nodes (default: config/{PARAMS_NAME})")
     p.add_argument("--hardware", action="store_true",
                    help="start the hardware bridge instead of the simulation (real time)")
     p.add_argument("--duration", type=float, default=None,
@@ -109,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv if argv is None else argv)
     own, ros_args = split_ros_args(argv[1:])
     args = build_parser().parse_args(own)
-    params_file = args.params_file or default_params_file()
+    params_file = args.params_file or default_params_file(PROGRAM)
     if not params_file.exists():
         say(f"snake-bringup: parameter file {params_file} does not exist", err=True)
         return 2

@@ -14,7 +14,6 @@ from pathlib import Path
 
 import yaml
 
-from snake_control.bringup.processes import say
 from snake_control.campaign.config import CampaignConfig
 from snake_control.campaign.results import (
     ResultsError,
@@ -27,6 +26,7 @@ from snake_control.campaign.results import (
     write_summary,
     write_trials,
 )
+from snake_control.cli_util import say
 
 
 def prepare_out(config: CampaignConfig, out: Path, resume: bool) -> list[TrialRow] | str:

@@ -29,15 +29,15 @@ import sys
 import threading
 from pathlib import Path
 
-from snake_control.bringup.main import default_params_file, split_ros_args
-from snake_control.bringup.processes import say
 from snake_control.campaign.bookkeeping import Campaign, prepare_out
 from snake_control.campaign.config import ConfigError, load_config
 from snake_control.campaign.operator import OperatorGoneError
 from snake_control.campaign.pool import run_hardware, run_sim
 from snake_control.campaign.stack import Stack
+from snake_control.cli_util import default_params_file, say, split_ros_args
 
 PACKAGE = "snake_control"
+PROGRAM = "snake-campaign"
 DEFAULT_CONFIG = "campaign_paper.yaml"
 #: Exit code after Ctrl-C/SIGTERM (the shell's 128 + SIGINT).
 EXIT_INTERRUPTED = 130
@@ -45,7 +45,7 @@ EXIT_INTERRUPTED = 130
 
 def default_config_file() -> Path:
     """config/campaign_paper.yaml: the installed copy (share/snake_control), else the source's."""
-    for candidate in (default_params_file().with_name(DEFAULT_CONFIG),
+    for candidate in (default_params_file(PROGRAM).with_name(DEFAULT_CONFIG),
                       Path(sys.prefix) / "share" / PACKAGE / "config" / DEFAULT_CONFIG,
                       Path(__file__).resolve().parents[2] / "config" / DEFAULT_CONFIG):
         if candidate.exists():
@@ -55,7 +55,7 @@ def default_config_file() -> Path:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="snake-campaign",
+        prog=PROGRAM,
         description="Run the paper's experiment protocol (every direction x pressure x trial) on "
                     "the simulation or the robot; record every trial.",
         epilog="Arguments after --ros-args go to every node, e.g. --ros-args -p port:=/dev/ttyACM0")
@@ -120,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     domains = _domains(args)
     if isinstance(domains, str):
         return _refuse(domains)
-    params_file = args.params_file or default_params_file()
+    params_file = args.params_file or default_params_file(PROGRAM)
     if not params_file.is_file():
         return _refuse(f"--params-file {params_file}: no such file")
     prepared = prepare_out(config, args.out, args.resume)

@@ -13,12 +13,12 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from snake_control.bringup.processes import say
 from snake_control.campaign.config import CampaignConfig, sim_step_s
 from snake_control.campaign.operator import Operator
 from snake_control.campaign.recorder import TrialRecorder
 from snake_control.campaign.results import TrialKey, TrialRow
 from snake_control.campaign.trial import CALL_TIMEOUT_S, robot_trial, sim_trial
+from snake_control.cli_util import say
 from snake_control.stack.launcher import StackLauncher
 
 #: Most simulation ticks (and /clock messages, which the gait follows) per wall second.

@@ -17,13 +17,13 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from snake_control.bringup.processes import say
 from snake_control.campaign.bag import TrialBag
 from snake_control.campaign.config import CampaignConfig
 from snake_control.campaign.operator import Operator
 from snake_control.campaign.recorder import TrialRecorder
 from snake_control.campaign.results import INCOMPLETE, TrialKey, TrialRow
 from snake_control.campaign.speed import Pose2D, trial_speed
+from snake_control.cli_util import say
 from snake_control.stack.client import StopRequestedError
 
 #: Wall seconds to wait for a service answer or a condition during a trial.

@@ -34,7 +34,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from snake_control.bringup.processes import say
+from snake_control.cli_util import say
 from snake_control.hardware import profile as hardware_profile
 from snake_control.hardware.commissioning import (
     RefusedError,

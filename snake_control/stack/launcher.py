@@ -4,7 +4,7 @@ Both start from one parameter file with the arguments forwarded after `--ros-arg
 both follow the simulation's /clock. The gait never starts by itself (`autostart:=false`, last,
 so nothing forwarded overrides it): its caller starts it through `gait/enable`. They are stopped
 in reverse order, the gait first, so its safe state goes out while the actuators still listen.
-The children themselves are snake_control.bringup.processes.Child.
+The children themselves are snake_control.stack.processes.Child.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from snake_control.bringup.processes import Child
+from snake_control.stack.processes import Child
 
 GAIT = "gait"
 

@@ -12,7 +12,7 @@ from typing import Any
 
 import pytest
 
-from snake_control.bringup.child import ORPHANED
+from snake_control.stack.child import ORPHANED
 from snake_msgs_py.contract import TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES
 from snake_sim.simulate import run_valves
 from tests.support import rosproc
@@ -175,12 +175,12 @@ def test_sigkill_of_bringup_ends_its_children(procs, probe) -> None:
     _wait_for_safe_state_last(valves, pressures)
 
 
-def test_a_child_whose_bringup_is_gone_does_not_start() -> None:
+def test_a_child_whose_parent_is_gone_does_not_start() -> None:
     """The parent-death signal is armed after exec; a child that finds another parent by then
-    (bringup died before it was armed) exits at once instead of running unsupervised."""
+    (its program died before it was armed) exits at once instead of running unsupervised."""
     not_our_pid = 1 if os.getpid() != 1 else 2
-    done = subprocess.run([sys.executable, "-m", "snake_control.bringup.child",
+    done = subprocess.run([sys.executable, "-m", "snake_control.stack.child",
                            str(not_our_pid), "gait"], capture_output=True, text=True,
                           timeout=60, cwd=rosproc.SOURCE_ROOT, check=False)
     assert done.returncode == ORPHANED, done
-    assert f"bringup (pid {not_our_pid}) is gone" in done.stderr
+    assert f"its parent (pid {not_our_pid}) is gone" in done.stderr

@@ -1,7 +1,9 @@
 """The import graph points down: the contract's ROS-free modules at the bottom, the simulator
 above them, the ROS stack on top.
 
-    snake_control            (gait, nodes, hardware, bringup, campaign: may import any layer)
+    snake_control            (gait, nodes, hardware, bringup, campaign: may import any layer,
+                              but the shared stack code and the campaign never import
+                              bringup, a program beside them)
     snake_sim | messages     (the simulator; snake_msgs_py.messages, the one ROS adapter)
     snake_msgs_py            (robot, command, contract, waveform, directions: imports nothing
                               of the project outside itself)
@@ -26,6 +28,17 @@ ALLOWED = {
     "snake_sim": {"bottom", "snake_sim"},
     "snake_control": {"bottom", "adapter", "snake_sim", "snake_control"},
 }
+#: Inside a layer: (importer, imported) package pairs that may not meet. The stack's launcher
+#: and client serve both programs; the campaign is a program of its own.
+APART = (
+    ("snake_control.stack", "snake_control.bringup"),
+    ("snake_control.campaign", "snake_control.bringup"),
+)
+
+
+def within(module: str, package: str) -> bool:
+    """Whether `module` is `package` or inside it."""
+    return module == package or module.startswith(package + ".")
 
 
 def layer(module: str) -> str:
@@ -75,6 +88,9 @@ def upward_imports(root: Path) -> list[str]:
             if layer(target) not in ALLOWED[layer(module)]:
                 bad.append(f"{module} -> {target} ({layer(module)} may import only "
                            f"{', '.join(sorted(ALLOWED[layer(module)]))})")
+            bad.extend(f"{module} -> {target} ({importer} may not import {banned})"
+                       for importer, banned in APART
+                       if within(module, importer) and within(target, banned))
     return bad
 
 
@@ -108,6 +124,11 @@ CLEAN = {
     "snake_sim/params.py": "P = 1\n",
     "snake_control/nodes/sim.py": ("from snake_sim import model\n"
                                    "from snake_msgs_py import messages\n"),
+    "snake_control/cli_util.py": "def say(text): print(text)\n",
+    "snake_control/stack/launcher.py": "from snake_control.cli_util import say\n",
+    "snake_control/campaign/main.py": "from snake_control.stack import launcher\n",
+    "snake_control/bringup/main.py": ("from snake_control.stack.launcher import say\n"
+                                      "from snake_control.campaign import main\n"),
 }
 
 
@@ -134,3 +155,21 @@ def test_planted_upward_imports_are_caught(tmp_path: Path) -> None:
                       "snake_msgs_py.messages -> snake_sim.model",
                       "snake_msgs_py.robot -> snake_msgs_py.messages",
                       "snake_sim.model -> snake_control.nodes.sim"], found
+
+
+def test_planted_imports_of_bringup_are_caught(tmp_path: Path) -> None:
+    """The shared stack code and the campaign leaning on bringup, as they once did."""
+    planted = {
+        **CLEAN,
+        "snake_control/stack/launcher.py": "from snake_control.bringup.processes import Child\n",
+        "snake_control/bringup/processes.py": "class Child: ...\n",
+        # relative and function-local
+        "snake_control/campaign/main.py": "def f():\n    from ..bringup import main\n",
+        # bringup importing them stays allowed; so does a module merely named alike
+        "snake_control/bringup_notes.py": "X = 1\n",
+        "snake_control/stack/client.py": "from snake_control import bringup_notes\n",
+    }
+    found = upward_imports(_tree(tmp_path, planted))
+    arrows = sorted(line.split(" (")[0] for line in found)
+    assert arrows == ["snake_control.campaign.main -> snake_control.bringup.main",
+                      "snake_control.stack.launcher -> snake_control.bringup.processes"], found

@@ -1,10 +1,11 @@
-"""Process supervision: the stack's nodes as child processes of bringup, stopped by their pids.
+"""Process supervision: the stack's nodes as child processes of the program that launches them
+(bringup, the campaign), stopped by their pids.
 
-Each child runs in its own session (`start_new_session`: a terminal's Ctrl-C reaches bringup
-alone, which then stops the children in order) and gets SIGTERM if bringup dies
-(snake_control.bringup.child). Nothing runs in Python between fork and exec. The kernel ties
-the parent-death signal to the thread that forked, so children are started from bringup's main
-thread, which lives as long as bringup does.
+Each child runs in its own session (`start_new_session`: a terminal's Ctrl-C reaches the
+program alone, which then stops the children in order) and gets SIGTERM if the program dies
+(snake_control.stack.child). Nothing runs in Python between fork and exec. The kernel ties the
+parent-death signal to the thread that forked, so children are started from the program's main
+thread, which lives as long as the program does.
 """
 
 from __future__ import annotations
@@ -20,16 +21,9 @@ from collections import deque
 STDERR_TAIL_LINES = 20
 
 
-def say(text: str, err: bool = False) -> None:
-    """Print one line in a single write, so a Ctrl-C cannot split it from its newline."""
-    stream = sys.stderr if err else sys.stdout
-    stream.write(text + "\n")
-    stream.flush()
-
-
 def child_argv(name: str, args: list[str]) -> list[str]:
     """The command line of executable `name` as a supervised child of this process."""
-    return [sys.executable, "-m", "snake_control.bringup.child", str(os.getpid()), name, *args]
+    return [sys.executable, "-m", "snake_control.stack.child", str(os.getpid()), name, *args]
 
 
 class Child:
