@@ -16,13 +16,19 @@ def _stamp(msg) -> float:
 
 
 def test_reset_is_refused_while_driven_then_restores_the_start_state(procs, probe) -> None:
+    from builtin_interfaces.msg import Time
     from nav_msgs.msg import Odometry
     from std_msgs.msg import Float64MultiArray, UInt8MultiArray
     from std_srvs.srv import Trigger
 
-    from snake_msgs_py.contract import TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES
+    from snake_msgs_py.contract import (
+        TOPIC_PRESSURE_SETPOINTS,
+        TOPIC_SIM_RESET_AT,
+        TOPIC_VALVE_STATES,
+    )
     from snake_msgs_py.messages import (
         COMMAND_QOS,
+        LATCHED_QOS,
         STATE_QOS,
         pressures_to_msg,
         valves_to_msg,
@@ -32,6 +38,7 @@ def test_reset_is_refused_while_driven_then_restores_the_start_state(procs, prob
     procs.executable("sim", "-p", "use_sim_time:=true", "-p", "real_time_factor:=5.0",
                      "-p", "command_timeout_s:=10.0")
     odom = probe.record("odom", Odometry, STATE_QOS)
+    reset_at = probe.record(TOPIC_SIM_RESET_AT, Time, LATCHED_QOS)
     valves = probe.publisher(TOPIC_VALVE_STATES, UInt8MultiArray, COMMAND_QOS)
     pressures = probe.publisher(TOPIC_PRESSURE_SETPOINTS, Float64MultiArray, COMMAND_QOS)
     probe.wait_for_matched(valves)
@@ -60,17 +67,28 @@ def test_reset_is_refused_while_driven_then_restores_the_start_state(procs, prob
         answers.append(probe.call("sim/reset", Trigger))
         return bool(answers[-1].success)
 
+    driven_until = _stamp(odom.last())
     rosproc.wait_for(reset, 30, "the reset to be accepted", poll_s=0.05)
-    at = float(answers[-1].message.split("t = ")[1].split(" s")[0])
-    # at rest, vented, no pressure: it stays in the start state (straight along +x, tail
-    # centroid at the origin), and the clock ran on from where it was (no jump back)
+    # the answer as data: the refused call published nothing, so the first time on
+    # sim/reset_at is this reset's
+    at = rosproc.answer_s(reset_at, 0)
+    # the clock ran on from where it was (no jump back); odometry before that time is the bent
+    # robot, after it the start state (straight along +x, tail centroid at the origin). At the
+    # time itself come both: the last step before the reset and the reset's own state.
+    assert at >= driven_until
     rosproc.wait_for(lambda: _stamp(odom.last()) >= at + 0.5, 60, "odometry after the reset")
+    before = [m for m in odom.messages() if _stamp(m) < at][-1].pose.pose.position
+    assert math.hypot(before.x - start.x, before.y - start.y) > 1e-6
+    first = next(m for m in odom.messages() if _stamp(m) > at).pose.pose.position
+    assert (first.x, first.y) == pytest.approx((start.x, start.y), abs=1e-9)
+    # at rest, vented, no pressure: it stays there
     after = odom.last()
     p = after.pose.pose.position
     assert (p.x, p.y) == pytest.approx((start.x, start.y), abs=1e-9)
     assert after.twist.twist.linear.x == pytest.approx(0.0, abs=1e-9)
     stamps = [_stamp(m) for m in odom.messages()]
     assert stamps == sorted(stamps)
+    assert len(reset_at) == 1, [m.msg for m in reset_at.snapshot()]
 
 
 def test_lockstep_needs_sim_time(procs) -> None:
