@@ -26,7 +26,21 @@ import numpy as np
 from numba import njit
 
 from snake_sim.fast_model import fast_tanh
-from snake_sim.model import ETA_N, ETA_T, J_B, M_B, MU_N, MU_TB, MU_TF, V_S, A, B, C, G
+from snake_sim.model import (
+    ETA_N,
+    ETA_T,
+    J_B,
+    M_B,
+    MU_N,
+    MU_TB,
+    MU_TF,
+    V_S,
+    A,
+    B,
+    C,
+    G,
+    add_chain_joint_springs,
+)
 from snake_sim.params import RobotParams
 
 # Layout of `par` beyond the prb model's first twelve scalars (snake_sim.model's indices).
@@ -250,19 +264,11 @@ def friction_at(tx: float, ty: float, vx: float, vy: float,
 def add_springs(q: np.ndarray, v: np.ndarray, par: np.ndarray, want_damping: bool,
                 Q: np.ndarray, Dmp: np.ndarray) -> None:
     """Add the joint springs and dampers, -J_w^T (k_w phi + zeta_w phi_dot), and the axial
-    ones, -k_axial e - zeta_axial e_dot, to Q (and their slope in q_dot to Dmp)."""
+    ones, -k_axial e - zeta_axial e_dot, to Q (and their slope in q_dot to Dmp). The joints
+    are the paper's model's code (`model.add_chain_joint_springs`) on this chain's layout."""
     segs, n, nq = _sizes(par)
     kw, zw = C_K + 2 * segs, C_K + 2 * segs + n - 1
-    for j in range(n - 1):
-        zeta = par[zw + j]
-        fw = par[kw + j] * (q[3 + j] - q[2 + j]) + zeta * (v[3 + j] - v[2 + j])
-        Q[2 + j] += fw
-        Q[3 + j] -= fw
-        if want_damping:
-            Dmp[2 + j, 2 + j] -= zeta
-            Dmp[3 + j, 3 + j] -= zeta
-            Dmp[2 + j, 3 + j] += zeta
-            Dmp[3 + j, 2 + j] += zeta
+    add_chain_joint_springs(q, v, par, kw, zw, n - 1, want_damping, Q, Dmp)
     for col in range(2 + n, nq):
         Q[col] -= par[K_AX] * q[col] + par[ZETA_AX] * v[col]
         if want_damping:

@@ -171,16 +171,20 @@ def mass_matrix(par: np.ndarray, H: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def add_joint_springs(q: np.ndarray, v: np.ndarray, par: np.ndarray, want_damping: bool,
-                      Q: np.ndarray, Dmp: np.ndarray) -> None:
-    """Add the joint springs and dampers, -J_w^T (k phi + zeta phi_dot), to Q and (if
-    want_damping) their slope -J_w^T zeta J_w to Dmp.
+def add_chain_joint_springs(q: np.ndarray, v: np.ndarray, par: np.ndarray, k_w: int,
+                            zeta_w: int, joints: int, want_damping: bool, Q: np.ndarray,
+                            Dmp: np.ndarray) -> None:
+    """Add the springs and dampers of a chain's `joints` joints, -J_w^T (k phi + zeta phi_dot),
+    to Q and (if want_damping) their slope -J_w^T zeta J_w to Dmp.
 
-    Written once for both the readable model and `fast_model`, which take it as it is.
+    Joint j joins links j and j + 1 (angles q[2 + j], q[3 + j]); its stiffness is
+    par[k_w + j] and its damper par[zeta_w + j]. Written once for every model: the paper's
+    (`add_joint_springs`, which `fast_model` takes as it is) and the axial one, whose chain
+    length and parameter layout follow its segment count.
     """
-    for j in range(N_JOINTS):
-        zeta = par[ZETA_W + j]
-        fw = par[K_W + j] * (q[3 + j] - q[2 + j]) + zeta * (v[3 + j] - v[2 + j])
+    for j in range(joints):
+        zeta = par[zeta_w + j]
+        fw = par[k_w + j] * (q[3 + j] - q[2 + j]) + zeta * (v[3 + j] - v[2 + j])
         Q[2 + j] += fw
         Q[3 + j] -= fw
         if want_damping:
@@ -188,6 +192,14 @@ def add_joint_springs(q: np.ndarray, v: np.ndarray, par: np.ndarray, want_dampin
             Dmp[3 + j, 3 + j] -= zeta
             Dmp[2 + j, 3 + j] += zeta
             Dmp[3 + j, 2 + j] += zeta
+
+
+@njit(cache=True)
+def add_joint_springs(q: np.ndarray, v: np.ndarray, par: np.ndarray, want_damping: bool,
+                      Q: np.ndarray, Dmp: np.ndarray) -> None:
+    """The paper's robot's joint springs and dampers (its eight joints, `pack_params`'s
+    layout), added to Q and (if want_damping) Dmp by `add_chain_joint_springs`."""
+    add_chain_joint_springs(q, v, par, K_W, ZETA_W, N_JOINTS, want_damping, Q, Dmp)
 
 
 @njit(cache=True)
