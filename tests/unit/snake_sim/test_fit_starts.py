@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+from snake_msgs_py.summary import DURATION_COLUMN, REQUIRED_COLUMNS
 from snake_sim.fit_data import FitError
 from snake_sim.fit_solver import Scaled
 from snake_sim.fit_starts import sobol_starts
@@ -31,8 +32,7 @@ def test_fits_from_every_start_find_the_one_optimum(tmp_path):
             for d, s in (("forward", "forward"), ("reverse", "reverse-signals"))
             for p in (0.40, 0.60)]
     summary = write_summary(tmp_path / "summary.csv", rows,
-                            ["direction", "pressure_MPa", "n", "mean_speed_m_s",
-                             "std_speed_m_s", "duration_s"])
+                            [*REQUIRED_COLUMNS, DURATION_COLUMN])
     out = run("fit", str(summary), "--fit", "k_A", "--starts", "2", "--json", "--jobs", "2",
               "--quiet", cwd=tmp_path)
     assert out.returncode == 0, out.stderr

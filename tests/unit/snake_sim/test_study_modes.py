@@ -9,6 +9,7 @@ import json
 
 import pytest
 
+from snake_msgs_py.summary import DURATION_COLUMN, REQUIRED_COLUMNS
 from snake_sim.params import RobotParams, with_study_values
 from snake_sim.runs import RunSpec, run_speed
 from snake_sim.simulate import run_valves
@@ -57,8 +58,7 @@ def test_sensitivity_in_peristalsis(tmp_path):
 def test_fit_runs_every_condition_in_the_mode_asked(tmp_path):
     rows = [["forward", p, 3, 1e-4, 1e-5, 20] for p in (0.40, 0.65)]
     summary = write_summary(tmp_path / "summary.csv", rows,
-                            ["direction", "pressure_MPa", "n", "mean_speed_m_s",
-                             "std_speed_m_s", "duration_s"])
+                            [*REQUIRED_COLUMNS, DURATION_COLUMN])
     out = run("fit", str(summary), *AXIAL_ONE, "--mode", "peristaltic", "--fit",
               "k_A,k_axial", "--max-evaluations", "1", "--json", "--jobs", "1", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
