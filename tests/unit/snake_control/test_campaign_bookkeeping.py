@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
@@ -56,7 +57,7 @@ def test_resume_allows_another_real_time_factor(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("key, value", [("trials", 3), ("duration_s", 12.0),
                                         ("pressures_MPa", (0.4, 0.5)), ("mode", "peristaltic")])
-def test_resume_refuses_a_changed_protocol(tmp_path: Path, key: str, value: object) -> None:
+def test_resume_refuses_a_changed_protocol(tmp_path: Path, key: str, value: Any) -> None:
     assert prepare_out(SMALL, tmp_path, resume=False) == []
     saved = (tmp_path / "campaign.yaml").read_text()
     changed = replace(SMALL, **{key: value})
