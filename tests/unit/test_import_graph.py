@@ -136,10 +136,15 @@ def test_a_clean_tree_passes(tmp_path: Path) -> None:
     assert upward_imports(_tree(tmp_path, CLEAN)) == []
 
 
+def caught(tmp_path: Path, planted: dict[str, str]) -> list[str]:
+    """The arrows found in CLEAN with `planted` laid over it, as 'a -> b', sorted."""
+    found = upward_imports(_tree(tmp_path, {**CLEAN, **planted}))
+    return sorted(line.split(" (")[0] for line in found)
+
+
 def test_planted_upward_imports_are_caught(tmp_path: Path) -> None:
     """The arrows this layering forbids, each planted once (function-local and relative too)."""
     planted = {
-        **CLEAN,
         # the bottom leaning on the simulator: what contract.py once did
         "snake_msgs_py/contract.py": "from snake_sim.params import P\n",
         # the bottom leaning on the ROS adapter
@@ -149,18 +154,15 @@ def test_planted_upward_imports_are_caught(tmp_path: Path) -> None:
         # the simulator leaning on the stack, hidden in a function
         "snake_sim/model.py": "def f():\n    from snake_control.nodes import sim\n",
     }
-    found = upward_imports(_tree(tmp_path, planted))
-    arrows = sorted(line.split(" (")[0] for line in found)
-    assert arrows == ["snake_msgs_py.contract -> snake_sim.params",
-                      "snake_msgs_py.messages -> snake_sim.model",
-                      "snake_msgs_py.robot -> snake_msgs_py.messages",
-                      "snake_sim.model -> snake_control.nodes.sim"], found
+    assert caught(tmp_path, planted) == ["snake_msgs_py.contract -> snake_sim.params",
+                                         "snake_msgs_py.messages -> snake_sim.model",
+                                         "snake_msgs_py.robot -> snake_msgs_py.messages",
+                                         "snake_sim.model -> snake_control.nodes.sim"]
 
 
 def test_planted_imports_of_bringup_are_caught(tmp_path: Path) -> None:
     """The shared stack code and the campaign leaning on bringup, as they once did."""
     planted = {
-        **CLEAN,
         "snake_control/stack/launcher.py": "from snake_control.bringup.processes import Child\n",
         "snake_control/bringup/processes.py": "class Child: ...\n",
         # relative and function-local
@@ -169,7 +171,6 @@ def test_planted_imports_of_bringup_are_caught(tmp_path: Path) -> None:
         "snake_control/bringup_notes.py": "X = 1\n",
         "snake_control/stack/client.py": "from snake_control import bringup_notes\n",
     }
-    found = upward_imports(_tree(tmp_path, planted))
-    arrows = sorted(line.split(" (")[0] for line in found)
-    assert arrows == ["snake_control.campaign.main -> snake_control.bringup.main",
-                      "snake_control.stack.launcher -> snake_control.bringup.processes"], found
+    assert caught(tmp_path, planted) == [
+        "snake_control.campaign.main -> snake_control.bringup.main",
+        "snake_control.stack.launcher -> snake_control.bringup.processes"]
