@@ -275,7 +275,8 @@ def test_stop_and_start_by_service_and_safe_on_sigint(procs, probe) -> None:
     assert res.success, res.message
     # the answer as data: the new anchor on the gait's (stepped) clock, at the call
     anchor = rosproc.answer_s(started_at, seen)
-    assert before <= anchor < before + PERIOD, (before, anchor)
+    # at the same tick the two read differently by an ulp (ns * 1e-9 against sec + ns * 1e-9)
+    assert before - 1e-9 <= anchor < before + PERIOD, (before, anchor)
     seen = len(started_at)  # a start while running answers with the same anchor
     assert probe.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=True)).success
     assert rosproc.answer_s(started_at, seen) == anchor
