@@ -170,7 +170,7 @@ def mass_matrix(par: np.ndarray, H: np.ndarray) -> np.ndarray:
     return M
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined: the callers' constants unroll its loop
 def add_chain_joint_springs(q: np.ndarray, v: np.ndarray, par: np.ndarray, k_w: int,
                             zeta_w: int, joints: int, want_damping: bool, Q: np.ndarray,
                             Dmp: np.ndarray) -> None:
