@@ -5,6 +5,14 @@ angle of the mean body axis, tail to head) and as a tracker's PoseStamped or Odo
 are resampled at 100 Hz from the trial's start t0, and snake_sim.metrics.undulation_speed is
 applied with the axis taken from the heading: after two periods of warm-up, over whole periods,
 the displacement of the centre of mass projected on the window's mean body axis.
+
+Between poses the resampling interpolates linearly, which is right for a tracker's few missing
+frames but would silently invent a long loss: the body sways once per period, so a straight line
+across a gap of a quarter period already misses the sway's peak by about 30 % of its amplitude
+(1 - cos 45 deg), and across half a period by all of it. A trial whose poses leave a gap longer
+than MAX_GAP_PERIODS of a period anywhere from its start to its end has no speed from them (the
+campaign then asks the operator). At the tests' 2 s period that is 0.5 s: 15 frames in a row
+at 30 fps, longer than a hand or a glare hides a marker, shorter than a lost robot.
 """
 
 from __future__ import annotations
@@ -17,6 +25,9 @@ import numpy as np
 
 from snake_sim.metrics import MetricError, undulation_speed
 from snake_sim.simulate import SAMPLE_DT
+
+#: The longest gap between poses, as a fraction of the gait's period, a trial may have.
+MAX_GAP_PERIODS = 0.25
 
 
 @dataclass(frozen=True)
@@ -65,8 +76,26 @@ def trial_speed(poses: Sequence[Pose2D], t0: float, duration_s: float,
     distance = float(np.linalg.norm(com[-1] - com[0]))
     if t[-1] < end - slack:
         return TrackResult(None, distance, f"the poses end {end - t[-1]:.3f} s before the end")
+    gap, at = largest_gap(t, t0, end)
+    if gap > MAX_GAP_PERIODS * period + slack:
+        return TrackResult(None, distance, f"no pose for {gap:.3f} s from {at - t0:.3f} s into "
+                           f"the trial; allowed is a gap up to {MAX_GAP_PERIODS:g} of a period "
+                           f"({MAX_GAP_PERIODS * period:.3f} s)")
     try:
         speed = undulation_speed(grid, com, com, com + axis, period)
     except MetricError as exc:
         return TrackResult(None, distance, str(exc))
     return TrackResult(speed, distance)
+
+
+def largest_gap(t: np.ndarray, t0: float, end: float) -> tuple[float, float]:
+    """The longest time without a pose (s) over [t0, end] of sorted times t covering it, and
+    the time it starts."""
+    first = max(int(np.searchsorted(t, t0, side="right")) - 1, 0)
+    last = min(int(np.searchsorted(t, end, side="left")), len(t) - 1)
+    inside = t[first:last + 1]
+    if len(inside) < 2:
+        return 0.0, t0
+    gaps = np.diff(inside)
+    k = int(np.argmax(gaps))
+    return float(gaps[k]), float(inside[k])
