@@ -112,3 +112,32 @@ def test_what_cannot_be_measured_is_refused_in_one_line(valve_run_video: Any, tm
                     str(tmp_path), "--period", "-2")
     assert "--period = '-2': allowed is a number > 0 s" in line
     assert not (tmp_path / "track.csv").exists()  # nothing written for a refused run
+
+
+@pytest.mark.parametrize("rate", [0.0, float("nan")])
+def test_a_video_without_a_frame_rate_is_refused_in_one_line(
+        valve_run_video: Any, tmp_path: Path, capsys, monkeypatch, rate: float) -> None:
+    """A container that states no rate (FFmpeg's backend fills one in for AVI and MJPEG, so the
+    capture is made to read one as a backend without a rate would: 0 or NaN)."""
+    import cv2
+
+    real = cv2.VideoCapture
+
+    class NoRate:
+        """OpenCV's capture of the file, its frame rate read as `rate`."""
+
+        def __init__(self, *args: Any) -> None:
+            self.cap = real(*args)
+
+        def get(self, prop: int) -> float:
+            return rate if prop == cv2.CAP_PROP_FPS else float(self.cap.get(prop))
+
+        def __getattr__(self, name: str) -> Any:
+            return getattr(self.cap, name)
+
+    monkeypatch.setattr(cv2, "VideoCapture", NoRate)
+    line = _refused(capsys, str(valve_run_video.video), "--setup", str(valve_run_video.setup),
+                    "--out", str(tmp_path / "out"), "--quiet")
+    assert f"video = {str(valve_run_video.video)!r}: no frame rate in the file" in line
+    assert f"(got {rate!r}); allowed is a video that states one" in line
+    assert not (tmp_path / "out").exists()  # refused before anything is written
