@@ -20,6 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from benchmarks import described
 from benchmarks.load import load_reported
 from tests.support import firmware_harness as fh
 from tests.support import rosproc
@@ -34,7 +35,7 @@ def cpu_seconds(pid: int) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=described(__doc__))
     parser.add_argument("--count", type=int, default=500, help="commands to time")
     parser.add_argument("--interval", type=float, default=0.04,
                         help="mean seconds between commands (jittered +-25 %%)")

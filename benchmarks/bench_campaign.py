@@ -27,6 +27,7 @@ from pathlib import Path
 
 import yaml
 
+from benchmarks import described
 from benchmarks.load import load_reported
 from tests.support import rosproc
 
@@ -41,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     from snake_sim.params import RobotParams
     from snake_sim.simulate import run_valves
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=described(__doc__))
     parser.add_argument("--real-time-factor", type=float, default=100.0)
     parser.add_argument("--parallel", type=int, default=1)
     parser.add_argument("--trials", type=int, default=None, help="per condition (default 3)")

@@ -17,13 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks import described
 from benchmarks.load import load_reported
 from benchmarks.procstat import cpu_seconds
 from tests.support import rosproc
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=described(__doc__))
     parser.add_argument("--duration", type=float, default=60.0, help="wall seconds to record")
     parser.add_argument("--period", type=float, default=0.5, help="gait period, s")
     parser.add_argument("--shift", type=int, default=33, help="shift_percent")

@@ -25,6 +25,7 @@ import threading
 from collections.abc import Callable
 from pathlib import Path
 
+from benchmarks import described
 from benchmarks.load import load_reported
 from snake_control.hardware import profile as hardware_profile
 from snake_control.hardware import protocol as P  # noqa: N812 - short name for a codec used everywhere
@@ -60,7 +61,7 @@ def wait_status(client: fh.RawClient, predicate: Callable[[P.StatusFrame], bool]
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=described(__doc__))
     parser.add_argument("--profile", type=Path, default=None, help="hardware profile YAML")
     parser.add_argument("--hold", type=float, default=2.0, help="seconds per setpoint")
     args = parser.parse_args(argv)

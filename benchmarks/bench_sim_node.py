@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks import described
 from benchmarks.load import load_reported
 from benchmarks.procstat import cpu_seconds
 from tests.support import rosproc
@@ -138,7 +139,7 @@ def measure(env: rosproc.RosEnv, window: float, rtf: float | None) -> Figures:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=described(__doc__))
     parser.add_argument("--window", type=float, default=10.0, help="wall seconds per figure")
     parser.add_argument("--factors", type=float, nargs="+",
                         default=[1.0, 5.0, 10.0, 20.0, 30.0, 40.0, 60.0])

@@ -33,6 +33,7 @@ from collections.abc import Callable
 import numpy as np
 from numba import njit
 
+from benchmarks import described
 from benchmarks.load import load_reported, mark
 from snake_msgs_py.directions import SIM_DIRECTIONS
 from snake_msgs_py.waveform import actuator_phases
@@ -323,7 +324,7 @@ def _timed(call: Callable[[], object]) -> tuple[float, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    parser = argparse.ArgumentParser(description=described(__doc__))
     parser.add_argument("--quick", action="store_true", help="skip the 20 s references")
     args = parser.parse_args()
 

@@ -22,6 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from benchmarks import described
 from benchmarks.load import load_reported
 from tests.support import firmware_harness as fh
 from tests.support import rosproc
@@ -31,7 +32,7 @@ SETPOINT_PA = 0.55e6
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=described(__doc__))
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--loss-at", type=float, default=8.0,
                         help="simulated seconds after the virtual Uno starts")

@@ -25,9 +25,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from benchmarks import described
+
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(description=described(__doc__))
     p.add_argument("--seconds", type=float, default=10.0)
     p.add_argument("--fps", type=float, default=30.0)
     p.add_argument("--width", type=int, default=1280)

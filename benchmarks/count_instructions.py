@@ -18,6 +18,7 @@ import argparse
 import os
 import subprocess
 
+from benchmarks import described
 from snake_sim.params import RobotParams
 from snake_sim.simulate import run_tanh, run_valves
 
@@ -31,7 +32,7 @@ def instrumentation(state: str) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    parser = argparse.ArgumentParser(description=described(__doc__))
     parser.add_argument("drive", choices=sorted(LEVELS))
     parser.add_argument("seconds", type=float, help="simulated seconds (a multiple of 0.01)")
     parser.add_argument("--model", choices=("prb", "axial"), default="prb")
