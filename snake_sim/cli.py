@@ -267,7 +267,7 @@ def _fit(args: argparse.Namespace, params: RobotParams) -> int:
                                 args.max_evaluations, progress=not args.quiet)
             optima = distinct_optima(result, others)
             result = best_of(result, others, time.perf_counter() - started)
-        predictions = predict(result, held, conditions, executor, args.dt) if held else []
+        predictions = predict(result, held, executor, args.dt) if held else []
     if args.out:
         write_params(result.params, load_ranges(args.params), args.out,
                      fit_header(result, args.measured, str(args.params or "Table 1")))

@@ -2,12 +2,16 @@
 
 `--holdout 0.45,0.55,0.65` sets aside every condition (both directions) at those pressures,
 fits on the others, and runs the fitted model at the held-out ones. Each prediction is compared
-with the measured mean in units of the condition's std (fit_data.sigmas over the whole file: a
-condition without a spread gets the median of the others).
+with the measured mean in two units. The trial std as the fit weighs a condition (fit_data.sigmas:
+its own std; with n = 1 or std 0, the median std of the fitted conditions, the fill the fit gave
+its own): the issue's test, "within 3 stds", reads in this one. And the standard error of the
+measured mean, that std / sqrt(n): how far the mean itself may be from the truth, so an error
+of a few of these says the model, not the trials' noise, is off.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -58,27 +62,51 @@ class Prediction:
     """The fitted model at one held-out condition, against its measurement."""
 
     condition: Condition
-    sigma_m_s: float
+    sigma_m_s: float   # the trial std as the fit weighs it; NaN when no condition has one
     model_m_s: float
 
     @property
+    def sem_m_s(self) -> float:
+        """The standard error of the measured mean: sigma / sqrt(n)."""
+        return self.sigma_m_s / math.sqrt(self.condition.n)
+
+    @property
+    def error_m_s(self) -> float:
+        return self.model_m_s - self.condition.mean_speed_m_s
+
+    @property
     def error_stds(self) -> float:
-        """(model - measured mean) / std."""
-        return (self.model_m_s - self.condition.mean_speed_m_s) / self.sigma_m_s
+        """(model - measured mean) / trial std."""
+        return self.error_m_s / self.sigma_m_s
+
+    @property
+    def error_sems(self) -> float:
+        """(model - measured mean) / standard error of the mean."""
+        return self.error_m_s / self.sem_m_s
 
     def to_json(self) -> dict[str, Any]:
         c = self.condition
+
+        def finite(x: float) -> float | None:
+            return x if math.isfinite(x) else None
+
         return {"direction": c.direction, "pressure_MPa": c.pressure_MPa,
-                "duration_s": c.duration_s, "measured_m_s": c.mean_speed_m_s,
-                "sigma_m_s": self.sigma_m_s, "model_m_s": self.model_m_s,
-                "error_stds": self.error_stds}
+                "duration_s": c.duration_s, "n": c.n, "measured_m_s": c.mean_speed_m_s,
+                "sigma_m_s": finite(self.sigma_m_s), "sem_m_s": finite(self.sem_m_s),
+                "model_m_s": self.model_m_s, "error_stds": finite(self.error_stds),
+                "error_sems": finite(self.error_sems)}
 
 
-def predict(result: FitResult, held: Sequence[Condition], everything: Sequence[Condition],
-            executor: Executor, dt: float | None = None) -> list[Prediction]:
+def held_sigma(condition: Condition, fitted: Sequence[Condition]) -> float:
+    """The trial std the fit would give `condition` beside its own: its std, or (n = 1, std 0)
+    the median of the fitted conditions' stds; NaN if none of them has one (unweighted fit)."""
+    sigma, weighted = sigmas([*fitted, condition])
+    return float(sigma[-1]) if weighted else math.nan
+
+
+def predict(result: FitResult, held: Sequence[Condition], executor: Executor,
+            dt: float | None = None) -> list[Prediction]:
     """The fitted model at each held-out condition, all runs in one batch."""
-    sigma, _ = sigmas(list(everything))
-    by_condition = {id(c): float(s) for c, s in zip(everything, sigma, strict=True)}
     speeds = executor.map(run_speed, condition_specs(held, result.params, dt))
-    return [Prediction(c, by_condition[id(c)], float(v))
+    return [Prediction(c, held_sigma(c, result.conditions), float(v))
             for c, v in zip(held, speeds, strict=True)]

@@ -69,18 +69,21 @@ def format_optima(optima: Sequence[Optimum], starts: int) -> str:
 
 
 def format_predictions(predictions: Sequence[Prediction]) -> str:
-    """Per held-out condition: the model's prediction, the measured mean ± std, the error."""
+    """Per held-out condition: the model's prediction, the measured mean ± trial std, and the
+    error in trial stds and in standard errors of the mean (std / sqrt(n))."""
     lines = [f"held out, predicted by the fit ({len(predictions)} conditions):",
-             f"  {'condition':<28} {'model':>9} {'measured':>9} {'± std':>7} {'error':>8}"
-             "  (mm/s; error in stds)"]
+             f"  {'condition':<28} {'model':>9} {'measured':>9} {'± std':>7} {'n':>3} "
+             f"{'error':>8} {'':>8}  (mm/s; error in trial stds, in std/sqrt(n))"]
     for p in predictions:
         c = p.condition
         lines.append(f"  {c.label():<28} {p.model_m_s * 1e3:+9.3f} "
-                     f"{c.mean_speed_m_s * 1e3:+9.3f} {p.sigma_m_s * 1e3:7.3f} "
-                     f"{p.error_stds:+8.2f}")
+                     f"{c.mean_speed_m_s * 1e3:+9.3f} {p.sigma_m_s * 1e3:7.3f} {c.n:3d} "
+                     f"{p.error_stds:+8.2f} {p.error_sems:+8.2f}")
     if predictions:
         worst = max(abs(p.error_stds) for p in predictions)
-        lines.append(f"  largest error: {worst:.2f} stds")
+        worst_sem = max(abs(p.error_sems) for p in predictions)
+        lines.append(f"  largest error: {worst:.2f} trial stds, {worst_sem:.2f} standard "
+                     "errors of the mean")
     return "\n".join(lines)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -17,6 +18,40 @@ from snake_sim.fit_solver import FitResult
 from snake_sim.sensitivity import SensitivityResult
 
 
+@dataclass(frozen=True)
+class FitSeries:
+    """One direction of the fit's figure, as drawn (m/s; std NaN where n = 1).
+
+    fitted: (pressure, measured mean, std, model before, model after) of each fitted condition;
+    held: (pressure, measured mean, std, model's prediction) of each held-out one; line: the
+    fitted model through both, by pressure.
+    """
+
+    direction: str
+    fitted: list[tuple[float, float, float, float, float]]
+    held: list[tuple[float, float, float, float]]
+    line: list[tuple[float, float]]
+
+
+def fit_series(result: FitResult, predictions: Sequence[Prediction] = ()) -> list[FitSeries]:
+    """What plot_fit draws, per direction: the fitted and held-out conditions apart."""
+    directions = list(dict.fromkeys([*(c.direction for c in result.conditions),
+                                     *(p.condition.direction for p in predictions)]))
+    out = []
+    for d in directions:
+        fitted = sorted((c.pressure_MPa, c.mean_speed_m_s, float(s) if c.n > 1 else math.nan,
+                         float(b), float(a))
+                        for c, s, b, a in zip(result.conditions, result.sigma,
+                                              result.model_before, result.model_after,
+                                              strict=True) if c.direction == d)
+        held = sorted((p.condition.pressure_MPa, p.condition.mean_speed_m_s,
+                       p.sigma_m_s if p.condition.n > 1 else math.nan, p.model_m_s)
+                      for p in predictions if p.condition.direction == d)
+        line = sorted([(r[0], r[4]) for r in fitted] + [(h[0], h[3]) for h in held])
+        out.append(FitSeries(d, fitted, held, line))
+    return out
+
+
 def plot_fit(result: FitResult, path: str | Path,
              predictions: Sequence[Prediction] = ()) -> None:
     """Measured speeds (± std) against pressure per direction, with the model before and after.
@@ -25,31 +60,22 @@ def plot_fit(result: FitResult, path: str | Path,
     crosses for the fitted model's predictions; the fitted line runs through both.
     """
     fig, ax = plt.subplots(figsize=(6.8, 4.4))
-    directions = list(dict.fromkeys([*(c.direction for c in result.conditions),
-                                     *(p.condition.direction for p in predictions)]))
-    for k, d in enumerate(directions):
+    for k, series in enumerate(fit_series(result, predictions)):
         colour = f"C{k}"
-        rows = sorted((c.pressure_MPa, c.mean_speed_m_s, s if c.n > 1 else math.nan, b, a)
-                      for c, s, b, a in zip(result.conditions, result.sigma,
-                                            result.model_before, result.model_after,
-                                            strict=True) if c.direction == d)
-        if rows:
-            P, mean, std, before, _ = (np.array(col) for col in zip(*rows, strict=True))
+        d = series.direction
+        if series.fitted:
+            P, mean, std, before, _ = (np.array(col) for col in zip(*series.fitted, strict=True))
             ax.errorbar(P, mean * 100, yerr=np.nan_to_num(std) * 100, fmt="o", color=colour,
                         capsize=3, label=f"{d}: measured, fitted")
             ax.plot(P, before * 100, "--", color=colour, alpha=0.6, label=f"{d}: model before")
-        held = sorted((p.condition.pressure_MPa, p.condition.mean_speed_m_s,
-                       p.sigma_m_s if p.condition.n > 1 else math.nan, p.model_m_s)
-                      for p in predictions if p.condition.direction == d)
-        if held:
-            hP, hmean, hstd, hmodel = (np.array(col) for col in zip(*held, strict=True))
+        if series.held:
+            hP, hmean, hstd, hmodel = (np.array(col) for col in zip(*series.held, strict=True))
             ax.errorbar(hP, hmean * 100, yerr=np.nan_to_num(hstd) * 100, fmt="s",
                         mfc="none", color=colour, capsize=3, label=f"{d}: measured, held out")
             ax.plot(hP, hmodel * 100, "x", color=colour, ms=8, mew=2,
                     label=f"{d}: model's prediction")
-        line = sorted([(r[0], r[4]) for r in rows] + [(h[0], h[3]) for h in held])
-        ax.plot([x for x, _ in line], [y * 100 for _, y in line], "-", color=colour,
-                label=f"{d}: model fitted")
+        ax.plot([x for x, _ in series.line], [y * 100 for _, y in series.line], "-",
+                color=colour, label=f"{d}: model fitted")
     ax.axhline(0.0, color="grey", lw=0.8)
     ax.set_xlabel("regulator pressure (MPa)")
     ax.set_ylabel("undulation speed (cm/s; + head first, − tail first)")

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from snake_msgs_py.summary import REQUIRED_COLUMNS
 from snake_sim.executor import LocalExecutor
 from snake_sim.fit_data import Condition, FitError
-from snake_sim.fit_holdout import parse_pressures, predict, split
+from snake_sim.fit_holdout import Prediction, held_sigma, parse_pressures, predict, split
 from snake_sim.fit_solver import fit
 from snake_sim.params import DEFAULT_RANGES
-from snake_sim.study_plots import plot_fit
+from snake_sim.study_plots import fit_series, plot_fit
 from tests.support.figures import assert_drawn_figure
 from tests.support.snake_sim_cli import refusal, run
 from tests.support.summary_csv import write_summary
@@ -19,25 +21,56 @@ from tests.support.synthetic_speeds import NOISE_M_S, TAIL_FIRST, noisy_conditio
 COLUMNS = [*REQUIRED_COLUMNS, "duration_s"]
 
 
-def test_held_out_conditions_are_predicted_within_three_stds(tmp_path):
-    """Noisy speeds from parameters the fit is not told; fitted on 0.40 and 0.65 MPa, the model
-    predicts 0.50 MPa in both directions."""
+@pytest.mark.parametrize("held_out", [0.50, 0.65], ids=["interior", "end"])
+def test_held_out_conditions_are_predicted_within_three_stds(tmp_path, held_out):
+    """Noisy speeds from parameters the fit is not told; fitted on the other pressures, the model
+    predicts the held-out one in both directions: an interior pressure (interpolation) and the
+    highest (extrapolation, 0.15 MPa beyond the fitted). Judged in trial stds (the issue's 3) and
+    in standard errors of the measured mean (std / sqrt(3)): the model is off by less than 3 of
+    what the mean's own noise allows."""
     conditions = noisy_conditions((0.40, 0.50, 0.65))
-    fitted, held = split(conditions, [0.50], 2)
+    fitted, held = split(conditions, [held_out], 2)
     with LocalExecutor(2) as executor:
         result = fit(fitted, ["k_A", "k_w_scale"], TAIL_FIRST, dict(DEFAULT_RANGES), executor,
                      progress=False)
-        predictions = predict(result, held, conditions, executor)
-    assert sorted(c.pressure_MPa for c in result.conditions) == [0.40, 0.40, 0.65, 0.65]
+        predictions = predict(result, held, executor)
+    others = sorted({0.40, 0.50, 0.65} - {held_out})
+    assert sorted(c.pressure_MPa for c in result.conditions) == sorted(others * 2)
     assert [(p.condition.direction, p.condition.pressure_MPa) for p in predictions] == [
-        ("forward", 0.50), ("reverse", 0.50)]
+        ("forward", held_out), ("reverse", held_out)]
     for p in predictions:
-        assert abs(p.error_stds) < 3.0, (p, result.values)
         assert p.sigma_m_s == NOISE_M_S
+        assert p.sem_m_s == pytest.approx(NOISE_M_S / math.sqrt(3))
+        assert abs(p.error_stds) < 3.0, (p, result.values)
+        assert abs(p.error_sems) < 3.0, (p, result.values)
     # the prediction is the fitted model's speed there, not the measurement's
     assert all(p.model_m_s != p.condition.mean_speed_m_s for p in predictions)
+    # the figure's data: the held-out points apart from the fitted, the line through both
+    series = fit_series(result, predictions)
+    assert [s.direction for s in series] == ["forward", "reverse"]
+    for line, prediction in zip(series, predictions, strict=True):  # both forward, reverse
+        assert [h[0] for h in line.held] == [held_out]
+        assert line.held[0][1:] == (prediction.condition.mean_speed_m_s, NOISE_M_S,
+                                    prediction.model_m_s)
+        assert [f[0] for f in line.fitted] == others
+        assert [x for x, _ in line.line] == sorted([*others, held_out])
+        assert dict(line.line)[held_out] == prediction.model_m_s
     plot_fit(result, tmp_path / "fit.png", predictions)
     assert_drawn_figure(tmp_path / "fit.png")
+
+
+def test_a_held_out_row_without_a_spread_gets_the_fits_fill():
+    """n = 1 (or std 0): the median std of the fitted conditions, as the fit weighs its own; not
+    of the whole file (the other held-out rows are no part of the fit)."""
+    fitted = [Condition("forward", p, 3, 0.01, s) for p, s in ((0.4, 1e-4), (0.5, 2e-4),
+                                                               (0.6, 3e-4))]
+    alone = Condition("reverse", 0.7, 1, -0.01, math.nan)
+    assert held_sigma(alone, fitted) == 2e-4
+    assert held_sigma(Condition("reverse", 0.7, 3, -0.01, 9e-4), fitted) == 9e-4
+    assert math.isnan(held_sigma(alone, [Condition("forward", 0.4, 1, 0.01, math.nan)] * 2))
+    prediction = Prediction(alone, 2e-4, -0.0104)
+    assert prediction.sem_m_s == 2e-4 and prediction.error_sems == pytest.approx(-2.0)
+    assert prediction.to_json()["error_stds"] == pytest.approx(-2.0)
 
 
 def test_the_printed_report_lists_each_held_out_condition(tmp_path):
