@@ -22,7 +22,7 @@ import numpy as np
 
 from snake_control.tracking.calibrate import CalibrationError, calibrate_charuco
 from snake_control.tracking.calibration import load_calibration, write_calibration
-from snake_control.tracking.figures import plot_motion_diagram, plot_track
+from snake_control.tracking.figures import plot_motion_diagram, plot_track, snapshot_indices
 from snake_control.tracking.measure import MeasureError, measure
 from snake_control.tracking.setup_file import SetupError, TrackingSetup, load_setup
 from snake_control.tracking.track import FrameTrack, RobotTracker
@@ -126,13 +126,7 @@ def track_video(video: Path, setup: TrackingSetup,
 def _snapshots(video: Path, tracks: Sequence[FrameTrack], start: float,
                every: float) -> list[tuple[float, np.ndarray, FrameTrack]]:
     """The frames nearest start, start + every, ... (read again: decoding only)."""
-    times = np.array([f.t for f in tracks])
-    wanted = {}
-    k = 0
-    while start + k * every <= times[-1] + 1e-9:
-        i = int(np.argmin(np.abs(times - (start + k * every))))
-        wanted[i] = start + k * every
-        k += 1
+    wanted = set(snapshot_indices([f.t for f in tracks], start, every))
     out = []
     source = VideoFile(video)
     try:
