@@ -15,10 +15,14 @@ size, and the wall time of a fit; prints figures (the simulator-studies issue's 
    take on quiet processes), the values against the truth, the correlated pairs and the
    largest residual in stds. `--no-search` fits with 60 s runs throughout (the fit before the
    short-run search), for a before-and-after in one window.
+3. The same fit with `--starts 4` (issue 17: is the optimum unique?): the fit from Table 1, then
+   4 local fits from a scrambled Sobol design over the ranges (seed 1) in one batch; prints the
+   wall time, the runs, and the distinct optima with their chi-square, and whether the fit from
+   Table 1 ended in a worse optimum than a start. `--skip-starts` leaves it out.
 
 Run from the repository root: python -m benchmarks.bench_studies [--runs 1000] [--jobs 2]
-[--skip-dask] [--skip-throughput] [--skip-fit] [--no-search]; the fit alone: --skip-dask
---skip-throughput.
+[--skip-dask] [--skip-throughput] [--skip-fit] [--skip-starts] [--no-search]; the fit alone:
+--skip-dask --skip-throughput --skip-starts; the starts alone: --skip-throughput --skip-fit.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks import described
 from benchmarks.load import load_reported
 from snake_sim.executor import DaskExecutor, Executor, LocalExecutor
 from snake_sim.params import DEFAULT_RANGES, RobotParams
@@ -152,25 +157,37 @@ FIT_TRUTH = {"mu_n": 0.95, "mu_tf": 0.46, "k_w_scale": 1.8, "k_A": 46.0}
 FIT_NOISE_M_S = 5e-4
 
 
-def bench_fit(jobs: int, search: bool = True) -> None:
+def fit_measurements(executor: Executor) -> list[Any]:
+    """The 12 conditions made by the model at FIT_TRUTH, three noisy trials each (seeded)."""
     from snake_msgs_py.summary import SIMULATOR_DIRECTION
     from snake_sim.fit_data import Condition
-    from snake_sim.fit_report import correlation_line
-    from snake_sim.fit_solver import fit
     from snake_sim.params import with_study_values
 
     true = with_study_values(RobotParams(), FIT_TRUTH)
     cells = [(d, s, p) for d, s in SIMULATOR_DIRECTION.items() for p in PRESSURES]
     rng = np.random.default_rng(17)
+    t0 = time.perf_counter()
+    measured = executor.map(run_speed, [RunSpec("valves", p, s, 60.0, true) for _, s, p in cells])
+    print(f"measurements: {len(cells)} runs x 60 s in {time.perf_counter() - t0:.1f} s")
+    conditions = []
+    for (d, _, p), v in zip(cells, measured, strict=True):
+        trials = v + rng.normal(0.0, FIT_NOISE_M_S, 3)
+        conditions.append(Condition(d, p, 3, float(trials.mean()),
+                                    float(trials.std(ddof=1)), 60.0))
+    return conditions
+
+
+def _loaded(load: float) -> str:
+    # the fit's own workers fill both cores, so only the load at its start tells of other work
+    return ": LOADED" if load > (os.cpu_count() or 1) / 2 else ""
+
+
+def bench_fit(jobs: int, search: bool = True) -> None:
+    from snake_sim.fit_report import correlation_line
+    from snake_sim.fit_solver import fit
+
     with LocalExecutor(jobs) as local:
-        t0 = time.perf_counter()
-        measured = local.map(run_speed, [RunSpec("valves", p, s, 60.0, true) for _, s, p in cells])
-        print(f"measurements: {len(cells)} runs x 60 s in {time.perf_counter() - t0:.1f} s")
-        conditions = []
-        for (d, _, p), v in zip(cells, measured, strict=True):
-            trials = v + rng.normal(0.0, FIT_NOISE_M_S, 3)
-            conditions.append(Condition(d, p, 3, float(trials.mean()),
-                                        float(trials.std(ddof=1)), 60.0))
+        conditions = fit_measurements(local)
         names = list(FIT_TRUTH)
         load = os.getloadavg()[0]
         t0 = time.perf_counter()
@@ -179,13 +196,11 @@ def bench_fit(jobs: int, search: bool = True) -> None:
                      progress=False, search=search)
         wall = time.perf_counter() - t0
     end = os.getloadavg()[0]
-    # the fit's own workers fill both cores, so only the load at its start tells of other work
-    loaded = ": LOADED" if load > (os.cpu_count() or 1) / 2 else ""
     how = "searched with short runs" if search else "60 s runs throughout (--no-search)"
     print(f"fit {', '.join(names)} to {len(conditions)} conditions x 60 s ({how}) on {jobs} "
           f"processes: "
           f"{wall:.1f} s wall (load average {load:.1f} -> {end:.1f} on {os.cpu_count()} "
-          f"cores{loaded}), {result.runs} runs ({result.message})")
+          f"cores{_loaded(load)}), {result.runs} runs ({result.message})")
     print(metered.report(wall))
     for n in names:
         err = (result.values[n] - FIT_TRUTH[n]) / result.ci95[n]
@@ -196,14 +211,45 @@ def bench_fit(jobs: int, search: bool = True) -> None:
           f"trial-stds; {correlation_line(result)}")
 
 
+def bench_starts(jobs: int, starts: int = 4, seed: int = 1) -> None:
+    """The fit from Table 1 and `starts` Sobol starts, as `snake-sim fit --starts` runs them."""
+    from snake_sim.fit_report import format_optima
+    from snake_sim.fit_solver import fit
+    from snake_sim.fit_starts import distinct_optima, fit_starts, sobol_starts
+
+    names = list(FIT_TRUTH)
+    ranges = dict(DEFAULT_RANGES)
+    with LocalExecutor(jobs) as local:
+        conditions = fit_measurements(local)
+        load = os.getloadavg()[0]
+        t0 = time.perf_counter()
+        main = fit(conditions, names, RobotParams(), ranges, local, progress=False)
+        t_main = time.perf_counter() - t0
+        others = fit_starts(conditions, names, RobotParams(), ranges, local,
+                            sobol_starts(names, ranges, starts, seed), progress=False)
+        wall = time.perf_counter() - t0
+    end = os.getloadavg()[0]
+    runs = main.runs + sum(r.runs for r in others)
+    print(f"fit {', '.join(names)} to {len(conditions)} conditions x 60 s with --starts "
+          f"{starts} (seed {seed}) on {jobs} processes: {wall:.1f} s wall, of which the fit "
+          f"from Table 1 {t_main:.1f} s (load average {load:.1f} -> {end:.1f} on "
+          f"{os.cpu_count()} cores{_loaded(load)}); {runs} runs ({main.runs} from Table 1, "
+          f"{', '.join(str(r.runs) for r in others)} from the starts)")
+    print(format_optima(distinct_optima(main, others), starts))
+    for k, r in enumerate(others, 1):
+        print(f"  start {k}: chi2 {r.chi2:.4g} ({r.message})")
+
+
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=described(__doc__))
     parser.add_argument("--runs", type=int, default=1000)
     parser.add_argument("--duration", type=float, default=20.0)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--skip-dask", action="store_true")
     parser.add_argument("--skip-throughput", action="store_true")
     parser.add_argument("--skip-fit", action="store_true")
+    parser.add_argument("--skip-starts", action="store_true",
+                        help="leave out the fit with --starts 4")
     parser.add_argument("--no-search", action="store_true",
                         help="fit with 60 s runs throughout, as before the short-run search")
     parser.add_argument("--blocks", type=int, default=10,
@@ -216,6 +262,8 @@ def main() -> None:
         bench_throughput(args.runs, args.duration, args.jobs, not args.skip_dask, args.blocks)
     if not args.skip_fit:
         bench_fit(args.jobs, search=not args.no_search)
+    if not args.skip_starts:
+        bench_starts(args.jobs)
     print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} at the end")
 
 
