@@ -6,13 +6,15 @@ import json
 
 import pytest
 
+from snake_msgs_py.summary import REQUIRED_COLUMNS
 from snake_sim.fit_data import FitError
 from snake_sim.fit_solver import Scaled
 from snake_sim.fit_starts import sobol_starts
-from snake_sim.params import DEFAULT_RANGES, RobotParams
+from snake_sim.params import DEFAULT_RANGES, RobotParams, write_params
 from snake_sim.runs import RunSpec, run_speed
 from tests.support.snake_sim_cli import refusal, run
 from tests.support.summary_csv import write_summary
+from tests.support.synthetic_speeds import TAIL_FIRST, TRUE, noisy_conditions, summary_rows
 
 
 def test_the_starts_spread_over_the_ranges_in_the_scaled_variables():
@@ -45,6 +47,26 @@ def test_fits_from_every_start_find_the_one_optimum(tmp_path):
                "--jobs", "1", "--quiet", cwd=tmp_path)
     assert text.returncode == 0, text.stderr
     assert "distinct optima of 2 local fits (the file's values and 1 Sobol starts)" in text.stdout
+
+
+def test_a_start_finds_the_optimum_the_fit_from_a_far_file_misses(tmp_path):
+    """Found by looking (docs/studies.md): from a parameter file with k_A at the top of its range
+    (120 N/MPa), the fit of k_A and k_w_scale to the tests' synthetic tail-first speeds stops
+    where it started, chi^2 in the thousands; the first Sobol start (seed 1) ends at the truth,
+    and the result is that optimum, the file's listed as the worse."""
+    summary = write_summary(tmp_path / "summary.csv", summary_rows(noisy_conditions((0.40, 0.65))),
+                            [*REQUIRED_COLUMNS, "duration_s"])
+    write_params(TAIL_FIRST.replace(k_A=120.0), DEFAULT_RANGES, tmp_path / "far.yaml")
+    out = run("fit", str(summary), "--fit", "k_A,k_w_scale", "--params", "far.yaml",
+              "--starts", "1", "--json", "--jobs", "2", "--quiet", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    best, worse = result["optima"]
+    assert worse["from_file"] and not best["from_file"]
+    assert worse["params"]["k_A"] > 100.0 and worse["chi2"] > 100 * best["chi2"]
+    assert result["params"] == best["params"]
+    assert best["params"]["k_A"] == pytest.approx(TRUE["k_A"], rel=0.05)
+    assert best["params"]["k_w_scale"] == pytest.approx(TRUE["k_w_scale"], rel=0.05)
 
 
 @pytest.mark.parametrize("starts", ["0", "-3"])
