@@ -1,10 +1,14 @@
 """`snake-campaign --hardware` measured by the camera: the tracker node fed a synthetic video,
 the bridge on snake-virtual-uno (the firmware in simavr), the operator's Enter from the test.
 
-The video is a clip the tracker loops: the robot moves straight at a known speed for 16 s, then
-stands with its head marker hidden (the tracker has lost it) for 8 s. The test presses Enter
-for trial 1 early in a moving part (its truth: that speed) and for trial 2 early in a hidden
-part (no speed from the tracker: the campaign asks for the distance, the fallback).
+The video is a clip the tracker loops (tests/support/synthetic_video.loop_clip): the robot moves
+along the bed at a known speed for 28 s, its centre surging and swaying at the gait's period as
+a gait's does, with the synthetic video's blur, noise, a lighting change and a frame with the
+head hidden; then it stands with its head marker hidden (the tracker has lost it) for 20 s. The
+test presses Enter for trial 1 early in a moving part (its truth: that speed, exact: over whole
+periods the surge and the sway leave the displacement along the axis speed x time) and for
+trial 2 early in a hidden part (no speed from the tracker: the campaign asks for the distance,
+the fallback).
 """
 
 from __future__ import annotations
@@ -29,8 +33,18 @@ pytest.importorskip("cv2", reason="the tracker needs OpenCV ('.[vision]')")
 from tests.support import rosproc
 from tests.support import synthetic_video as sv
 
-PROTOCOL = {"pressures_MPa": [0.5], "directions": ["forward"], "trials": 2, "duration_s": 5.0,
-            "period": 1.0, "tracker_topic": "tracker/pose"}
+# Why 14 s trials at T = 2 s and not 5 s at 1 s: the metric is the centre's displacement over
+# the whole periods after two of warm-up, here 10 s, 0.30 m at the clip's 3 cm/s. The tracked
+# centre is off by 0.6 mm RMS (1.4 mm at most) on this clip, so the two ends' errors make
+# 0.85 mm RMS, 0.28 % of 0.30 m; over 5 s at 1 s (3 s, 0.12 m at 4 cm/s) the same errors would
+# be 0.7 % RMS, so that 1 % was only 1.5 of those. A frame the tracker drops at a window's end
+# leaves its neighbours 0.2 s apart: the straight line between them misses the 4 mm surge by at
+# most 4 mm x (1 - cos(2 pi 0.1 s / 2 s)) = 0.2 mm, 0.07 %. Measured offline on this clip at 102
+# start phases: at most 0.48 %, 0.47 % with a frame dropped at either end of the window. And a
+# gap of up to a quarter period (0.5 s) is allowed (campaign/speed.py): a loaded machine's
+# dropped frames do not cost the trial its speed.
+PROTOCOL = {"pressures_MPa": [0.5], "directions": ["forward"], "trials": 2, "duration_s": 14.0,
+            "period": 2.0, "tracker_topic": "tracker/pose"}
 READY_PROMPT = "press Enter to start"
 DISTANCE_PROMPT = "distance travelled in cm"
 
@@ -85,9 +99,12 @@ def test_hardware_campaign_measures_each_trial_from_the_camera(tmp_path: Path, p
     from tests.support import firmware_harness as fh
 
     fh.skip_without_toolchain("the --hardware campaign with the tracker")
-    # 16 s of motion, then 20 s with the head hidden: a trial entered early in either part ends
-    # in it even when the robot trial waits seconds for the bridge's link report to start
-    clip = sv.loop_clip(tmp_path / "video", clip_s=36.0)
+    # 28 s of motion, then 20 s with the head hidden: a 14 s trial entered early in the motion
+    # ends in it even when the robot trial waits up to 12 s for the bridge's link report to
+    # start; one entered early in the hidden part gets no speed however it ends (a pose gap of
+    # 20 s, or none at all)
+    clip = sv.loop_clip(tmp_path / "video")
+    assert clip.period_s == PROTOCOL["period"]
     _, pty = _start_virtual_uno(procs)
     poses = probe.record("tracker/pose", PoseStamped)
     procs.executable("tracker", "-p", f"setup:={clip.setup}", "-p", f"device:={clip.video}",
@@ -135,7 +152,7 @@ def test_hardware_campaign_measures_each_trial_from_the_camera(tmp_path: Path, p
             campaign.stdin.write(b"\n")  # type: ignore[union-attr]
             campaign.stdin.flush()  # type: ignore[union-attr]
 
-        enter_at(1, 0.5, 2.0)  # trial 1: 5 s within the 16 s of motion
+        enter_at(1, 0.5, 2.0)  # trial 1: 14 s within the 28 s of motion
         enter_at(2, clip.moving_s + 0.5, clip.moving_s + 2.0)  # trial 2: the robot lost
         wait(lambda: stdout.count(DISTANCE_PROMPT) >= 1 or campaign.poll() is not None, 120.0,
              "the distance prompt")

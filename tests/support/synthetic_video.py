@@ -279,14 +279,18 @@ def frames_at(link_poses: np.ndarray, sample_dt: float, fps: float, lead_s: floa
 
 
 def straight_run(speed_m_s: float, duration_s: float, fps: float, x0: float = 0.3,
-                 y0: float = 0.3, link_m: float = 0.05) -> np.ndarray:
-    """A rigid straight robot of 9 links along +x moving at `speed_m_s`: (n, 9, 3)."""
+                 y0: float = 0.3, link_m: float = 0.05, period_s: float = 1.0,
+                 surge_m: float = 0.0, sway_m: float = 0.0) -> np.ndarray:
+    """A rigid straight robot of 9 links along +x moving at `speed_m_s`: (n, 9, 3). With a surge
+    (along x) and a sway (along y) of those amplitudes at `period_s`, as a gait's centre has:
+    over whole periods both leave the displacement along the axis speed x time, exactly."""
     n = round(duration_s * fps)
     offsets = (np.arange(9) - 4) * link_m
     out = np.zeros((n, 9, 3))
     for k in range(n):
-        out[k, :, 0] = x0 + speed_m_s * k / fps + offsets
-        out[k, :, 1] = y0
+        phase = 2 * np.pi * k / fps / period_s
+        out[k, :, 0] = x0 + speed_m_s * k / fps + surge_m * np.sin(phase) + offsets
+        out[k, :, 1] = y0 + sway_m * np.sin(phase + 1.0)
     return out
 
 
@@ -377,8 +381,9 @@ def charuco_views(directory: Path, camera: Camera, board: tuple[int, int], squar
 
 @dataclass(frozen=True)
 class LoopClip:
-    """A clip for the tracker node to loop: the robot moves straight along x at `speed_m_s`
-    for `moving_s`, then stands with its head marker hidden (lost) until `clip_s`."""
+    """A clip for the tracker node to loop: the robot moves along x at `speed_m_s` (with a surge
+    and a sway at `period_s`) for `moving_s`, then stands with its head marker hidden (lost)
+    until `clip_s`. Blur, noise, a lighting change and one hidden frame while it moves."""
 
     video: Path
     setup: Path
@@ -386,22 +391,33 @@ class LoopClip:
     x0: float
     moving_s: float
     clip_s: float
+    period_s: float
+    truth: Truth
 
     def clip_start(self, stamps: np.ndarray, x: np.ndarray) -> float:
-        """When a play of the clip began (system clock), from moving poses (stamp, centre x)."""
+        """When a play of the clip began (system clock), from moving poses (stamp, centre x);
+        the surge makes each estimate off by up to its amplitude / speed, the median less."""
         return float(np.median(stamps - (x - self.x0) / self.speed_m_s))
 
 
-def loop_clip(directory: Path, speed_m_s: float = 0.04, moving_s: float = 16.0,
-              clip_s: float = 24.0, fps: float = 10.0) -> LoopClip:
+def loop_clip(directory: Path, speed_m_s: float = 0.03, moving_s: float = 28.0,
+              clip_s: float = 48.0, fps: float = 10.0, period_s: float = 2.0,
+              surge_m: float = 0.004, sway_m: float = 0.006) -> LoopClip:
     directory.mkdir(parents=True, exist_ok=True)
-    x0 = 0.25
+    x0 = 0.14  # the tail marker at -0.06 m, the head's at 1.18 m at the end: both in view
     n_moving, n = round(moving_s * fps), round(clip_s * fps)
-    run = straight_run(speed_m_s, moving_s, fps, x0=x0, y0=0.25)
+    run = straight_run(speed_m_s, moving_s, fps, x0=x0, y0=0.25, period_s=period_s,
+                       surge_m=surge_m, sway_m=sway_m)
     still = np.repeat(run[-1:], n - n_moving, axis=0)
-    effects = Effects(hide_head=set(range(n_moving, n)))
+
+    def lighting(i: int) -> float:  # a cloud over a second, a third into the motion
+        return float(np.interp(i, [n_moving / 3, n_moving / 3 + fps], [1.0, 0.6]))
+
+    hidden = {round(n_moving * 0.6)} | set(range(n_moving, n))  # one frame, then lost
+    effects = Effects(lighting=lighting, hide_head=hidden)
     scene = BedScene(oblique_camera())
-    write_video(directory / "loop.avi", scene, np.concatenate([run, still]), fps, effects)
+    truth = write_video(directory / "loop.avi", scene, np.concatenate([run, still]), fps,
+                        effects)
     write_setup(directory / "tracking.yaml")
     return LoopClip(directory / "loop.avi", directory / "tracking.yaml", speed_m_s, x0,
-                    moving_s, clip_s)
+                    moving_s, clip_s, period_s, truth)
