@@ -37,6 +37,7 @@ from snake_sim.axial_reference import reference_tanh, reference_valves
 from snake_sim.axial_snake import AXIAL_DEFAULT_DT, AxialValveSnake
 from snake_sim.params import RobotParams
 from snake_sim.simulate import Result, run_tanh, run_valves
+from snake_sim.tableaus import Tableau
 
 PRESSURE_MPA, AMPLITUDE_N, COST_S, ACCURACY_S = 0.55, 20.0, 20.0, 20.0
 PRB = RobotParams()
@@ -82,10 +83,10 @@ def _time_evaluations(n: int, q: np.ndarray, v: np.ndarray, F: np.ndarray, par: 
 
 @njit
 def _time_steps(n: int, q: np.ndarray, v: np.ndarray, dp: np.ndarray, par: np.ndarray,
-                h: float) -> float:
+                h: float, tab: Tableau) -> float:
     buf = ax_integ.step_buffer(q.shape[0])
     for k in range(n):
-        ax_integ.rosenbrock_w_step(q, v, k * h, h, ax_integ.VALVES, dp, par, True, buf)
+        ax_integ.rosenbrock_w_step(q, v, k * h, h, ax_integ.VALVES, dp, par, True, buf, tab)
     return float(q[0])
 
 
@@ -127,7 +128,7 @@ def step_profile(calls: int = 50_000) -> None:
 
     nq = q.shape[0]
     h = AXIAL_DEFAULT_DT
-    step = us(lambda n: _time_steps(n, q.copy(), v.copy(), dp, par, h), calls // 10)
+    step = us(lambda n: _time_steps(n, q.copy(), v.copy(), dp, par, h, integ.TABLEAU), calls // 10)
     W = W + (integ.GAMMA_DIAG * h) ** 2 * par[K_AX] * np.diag(
         (np.arange(nq) >= nq - 6).astype(float))
     _, Qs, _ = af.mass_and_forces(q, v, F, par, True, False)

@@ -43,6 +43,7 @@ from snake_sim.reference import DEFAULT_RTOL, reference_tanh, reference_valves
 from snake_sim.simulate import Result, run_tanh, run_valves
 from snake_sim.snake import DEFAULT_DT, TanhSnake, ValveSnake
 from snake_sim.sweep import sweep
+from snake_sim.tableaus import Tableau
 
 AMPLITUDE_N, PRESSURE_MPA = 20.0, 0.55
 ACCURACY_S, TIMING_S, RATIO_S = 20.0, 60.0, 20.0
@@ -242,13 +243,13 @@ def _time_drive(n: int, mode: int, dp: np.ndarray) -> float:
 
 @njit
 def _time_steps(n: int, q: np.ndarray, v: np.ndarray, mode: int, dp: np.ndarray,
-                par: np.ndarray, coef: np.ndarray) -> float:
+                par: np.ndarray, coef: np.ndarray, tab: Tableau) -> float:
     K, C2 = fast_model.mass_coefficients(coef)
     S2 = fast_model.schur_coefficients(par, K, C2)
     buf = integ.step_buffer()
     for k in range(n):
         integ.rosenbrock_w_step(q, v, k * 1e-3, 1e-3, mode, dp, par, coef, K, C2, S2, True,
-                                buf)
+                                buf, tab)
     return float(q[0])
 
 
@@ -275,10 +276,11 @@ def step_profile(calls: int = 100_000) -> None:
             best = min(best, time.process_time() - cpu)
         return best / n * 1e6
 
-    step_tanh = us(lambda n: _time_steps(n, q.copy(), v.copy(), integ.TANH, snake._dp, par, coef),
-                   calls // 10)
+    tab = integ.TABLEAU
+    step_tanh = us(lambda n: _time_steps(n, q.copy(), v.copy(), integ.TANH, snake._dp, par, coef,
+                                         tab), calls // 10)
     step_valves = us(lambda n: _time_steps(n, q.copy(), v.copy(), integ.VALVES, dp_valves, par,
-                                           coef), calls // 10)
+                                           coef, tab), calls // 10)
     pieces = (
         ("model: M, Q and Dmp (stage 1)", 1, us(lambda n: _time_evaluations(n, q.copy(), v, F,
                                                                            par, coef, True))),

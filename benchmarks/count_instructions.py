@@ -9,7 +9,8 @@ switched on only around the run (after imports and a warm-up that loads numba's 
 
 prints "I refs" on exit: divide by the simulated seconds (here 1). Run the same command once
 without valgrind first, so that numba compiles outside it (under valgrind that takes very long).
-`--model axial` counts the axial model's run (three segments, its default step unless `--dt`).
+`--model axial` counts the axial model's run (three segments, its default step unless `--dt`);
+`--tableau` another integration method.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import subprocess
 
 from snake_sim.params import RobotParams
 from snake_sim.simulate import run_tanh, run_valves
+from snake_sim.tableaus import TABLEAUS
 
 LEVELS = {"tanh": 20.0, "valves": 0.55}
 
@@ -36,12 +38,15 @@ def main() -> None:
     parser.add_argument("seconds", type=float, help="simulated seconds (a multiple of 0.01)")
     parser.add_argument("--model", choices=("prb", "axial"), default="prb")
     parser.add_argument("--dt", type=float, default=None, help="step in s (the model's default)")
+    parser.add_argument("--tableau", choices=sorted(TABLEAUS), default=None,
+                        help="the integrator's method (snake_sim.tableaus; default ROS34PW2)")
     args = parser.parse_args()
     run = run_tanh if args.drive == "tanh" else run_valves
     params = RobotParams(model=args.model)
-    run(LEVELS[args.drive], 0.1, params=params, dt=args.dt)  # load numba's cache, warm up
+    # load numba's cache, warm up
+    run(LEVELS[args.drive], 0.1, params=params, dt=args.dt, tableau=args.tableau)
     instrumentation("on")
-    run(LEVELS[args.drive], args.seconds, params=params, dt=args.dt)
+    run(LEVELS[args.drive], args.seconds, params=params, dt=args.dt, tableau=args.tableau)
     instrumentation("off")
 
 

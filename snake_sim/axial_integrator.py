@@ -24,11 +24,8 @@ from snake_sim.axial_fast import WORK_ROWS, mass_and_forces_into
 from snake_sim.axial_model import K_AX, SEGMENTS
 from snake_sim.fast_model import fast_tanh
 from snake_sim.integrator import (
-    C_NODES,
-    GAMMA,
-    GAMMA_DIAG,
     NONE,
-    STAGES,
+    TABLEAU,
     TANH,
     VALVES,
     _backward,
@@ -39,8 +36,9 @@ from snake_sim.integrator import (
     stage_point,
     stage_position_increment,
 )
+from snake_sim.tableaus import MAX_STAGES, Tableau
 
-__all__ = ["NONE", "TANH", "VALVES", "chamber_state", "drive_forces", "integrate"]
+__all__ = ["NONE", "TABLEAU", "TANH", "VALVES", "chamber_state", "drive_forces", "integrate"]
 
 V_T0, V_TAU, V_TAU_R, V_KA, V_TARGET = 0, 1, 2, 3, 4
 
@@ -96,7 +94,7 @@ def drive_forces(t: float, mode: int, dp: np.ndarray, segments: int) -> np.ndarr
 @njit(cache=True)
 def step_buffer(nq: int) -> np.ndarray:
     """Scratch for `rosenbrock_w_step`, allocated once per `integrate` call, not per step."""
-    return np.empty((4 * nq + 2 * STAGES + 8 + WORK_ROWS, nq))
+    return np.empty((4 * nq + 2 * MAX_STAGES + 8 + WORK_ROWS, nq))
 
 
 @njit(inline="always", error_model="numpy")
@@ -130,8 +128,9 @@ def _accelerations(M: np.ndarray, Q: np.ndarray, S: np.ndarray, nq: int) -> None
 @njit(cache=True, error_model="numpy")
 def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: int,
                       dp: np.ndarray, par: np.ndarray, friction_on: bool,
-                      buf: np.ndarray) -> None:
-    """Advance (q, v) in place from t to t + h by one ROS34PW2 step (module docstring).
+                      buf: np.ndarray, tab: Tableau) -> None:
+    """Advance (q, v) in place from t to t + h by one step of the method `tab` (ROS34PW2 by
+    default; module docstring).
 
     As in snake_sim.integrator: M0 = W + gamma h Dmp - gamma^2 h^2 k_axial I_e, so stage i's
     kv_i = h a_i + h W^-1 [Dmp (gamma h a_i + sv_i) - k_axial I_e (gamma^2 h^2 a_i + sq_i
@@ -141,14 +140,15 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
     segs = int(par[SEGMENTS])
     nq = q.shape[0]
     first_e = nq - 2 * segs
-    gh = GAMMA_DIAG * h
+    gh = tab.gamma * h
+    stages = tab.b.shape[0]
     kax = par[K_AX]
     # every array of the step in `buf`: W, Dmp, M_i, Schur complement; k_i; Q, stage point,
     # sums, drive, a product; the model's scratch
     LW, Dmp, Ms, S = buf[:nq], buf[nq:2 * nq], buf[2 * nq:3 * nq], buf[3 * nq:4 * nq]
     row = 4 * nq
-    kq, kv = buf[row:row + STAGES], buf[row + STAGES:row + 2 * STAGES]
-    row += 2 * STAGES
+    kq, kv = buf[row:row + stages], buf[row + MAX_STAGES:row + MAX_STAGES + stages]
+    row += 2 * MAX_STAGES
     Q, qs, vs, sq, sv, F = buf[row], buf[row + 1], buf[row + 2], buf[row + 3], buf[row + 4], \
         buf[row + 5]
     y, u = buf[row + 6], buf[row + 7]
@@ -161,12 +161,12 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
     for col in range(first_e, nq):
         LW[col, col] += gh * gh * kax
     _cholesky(LW, nq)
-    for i in range(STAGES):
-        stage_point(i, q, v, kq, kv, qs, vs, sv, nq)
+    for i in range(stages):
+        stage_point(tab, i, q, v, kq, kv, qs, vs, sv, nq)
         for col in range(first_e, nq):  # sq_i, needed on the stretches only
             sq[col] = 0.0
             for j in range(i):
-                sq[col] += GAMMA[i, j] * kq[j, col]
+                sq[col] += tab.gammas[i, j] * kq[j, col]
         kvi = kv[i]
         if i == 0:  # a_1 = M0^-1 Q_1, sv_1 = sq_1 = 0: kv_1 = W^-1 h (Q_1 - k gamma h v_e)
             for n in range(nq):
@@ -176,7 +176,7 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
             _forward(LW, kvi, nq)
             _backward(LW, kvi, nq)
         else:
-            drive_forces_into(t + C_NODES[i] * h, mode, dp, segs, F)
+            drive_forces_into(t + tab.c[i] * h, mode, dp, segs, F)
             mass_and_forces_into(qs, vs, F, par, friction_on, False, Ms, Q, Dmp, work)
             _accelerations(Ms, Q, S, nq)  # Q := M_i^-1 Q_i
             damping_product(gh, Q, sv, Dmp, y, u, nq)
@@ -187,20 +187,20 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
             for n in range(nq):
                 kvi[n] = h * (Q[n] + u[n])
         stage_position_increment(h, gh, vs, sv, kvi, kq[i], nq)
-    combine_stages(q, v, kq, kv, nq)
+    combine_stages(tab, q, v, kq, kv, nq)
 
 
 @njit(cache=True)
 def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, mode: int,
               dp: np.ndarray, par: np.ndarray, friction_on: bool, sample_every: int,
-              out_q: np.ndarray, out_v: np.ndarray) -> int:
-    """Take n_steps steps of h from t0, updating (q, v) in place; every `sample_every` steps
-    the state goes to the next row of out_q / out_v (as snake_sim.integrator.integrate).
-    Returns the rows written."""
+              out_q: np.ndarray, out_v: np.ndarray, tab: Tableau) -> int:
+    """Take n_steps steps of h from t0 by the method `tab`, updating (q, v) in place; every
+    `sample_every` steps the state goes to the next row of out_q / out_v (as
+    snake_sim.integrator.integrate). Returns the rows written."""
     buf = step_buffer(q.shape[0])
     rows = 0
     for n in range(n_steps):
-        rosenbrock_w_step(q, v, t0 + n * h, h, mode, dp, par, friction_on, buf)
+        rosenbrock_w_step(q, v, t0 + n * h, h, mode, dp, par, friction_on, buf, tab)
         if sample_every > 0 and (n + 1) % sample_every == 0 and rows < out_q.shape[0]:
             out_q[rows, :] = q
             out_v[rows, :] = v

@@ -47,11 +47,12 @@ class AxialSnake(Snake):
                              f"segment(s) has {am.n_coordinates(self.segments)} coordinates")
         self.v = np.zeros_like(self.q)
         self.time = 0.0
+        self.tableau = ax_integ.TABLEAU
 
     def _steps(self, t0: float, h: float, n_steps: int, mode: int, dp: np.ndarray,
                sample_every: int, out_q: np.ndarray, out_v: np.ndarray) -> None:
         ax_integ.integrate(self.q, self.v, t0, h, n_steps, mode, dp, self._par, self.friction,
-                           sample_every, out_q, out_v)
+                           sample_every, out_q, out_v, self.tableau)
 
     @property
     def n_links(self) -> int:

@@ -45,22 +45,13 @@ from snake_sim.fast_model import (
 )
 from snake_sim.model import M_B, NQ, A, B, lever_arms
 from snake_sim.params import N_ACTUATORS, N_LINKS, N_SEGMENTS
+from snake_sim.tableaus import MAX_STAGES, ROS34PW2, Tableau
 
-# ROS34PW2: W k_i = h f(t + c_i h, y + sum_j ALPHA_ij k_j) + h T sum_j GAMMA_ij k_j,
-# W = I - GAMMA_DIAG h T, y_new = y + sum_i B_i k_i (Rang & Angermann 2005, table 4).
-GAMMA_DIAG = 0.435866521508459
-STAGES = 4
-ALPHA = np.array([[0.0, 0.0, 0.0],
-                  [0.87173304301691801, 0.0, 0.0],
-                  [0.84457060015369423, -0.11299064236484185, 0.0],
-                  [0.0, 0.0, 1.0]])
-GAMMA = np.array([[0.0, 0.0, 0.0],
-                  [-0.87173304301691801, 0.0, 0.0],
-                  [-0.90338057013044082, 0.054180672388095326, 0.0],
-                  [0.24212380706095346, -1.2232505839045147, 0.54526025533510214]])
-B_WEIGHTS = np.array([0.24212380706095346, -1.2232505839045147, 1.5452602553351020,
-                      0.435866521508459])
-C_NODES = np.array([0.0, 0.87173304301691801, 0.73157995778885238, 1.0])
+# The method's coefficients: a tableau of snake_sim.tableaus, passed to every step (`tab`);
+# ROS34PW2 is the default. W k_i = h f(t + c_i h, y + sum_j alpha_ij k_j) + h T sum_j
+# gamma_ij k_j, W = I - gamma h T, y_new = y + sum_i b_i k_i.
+TABLEAU = ROS34PW2
+GAMMA_DIAG = TABLEAU.gamma
 
 TANH = 0
 VALVES = 1
@@ -223,18 +214,18 @@ def _accelerations(cs: np.ndarray, sn: np.ndarray, par: np.ndarray, K: np.ndarra
 
 
 @njit(inline="always")
-def stage_point(i: int, q: np.ndarray, v: np.ndarray, kq: np.ndarray, kv: np.ndarray,
-                qs: np.ndarray, vs: np.ndarray, sv: np.ndarray, n: int) -> None:
-    """Stage i's point (qs, vs) = y + sum_j ALPHA_ij k_j and sv = sum_j GAMMA_ij kv_j over the
+def stage_point(tab: Tableau, i: int, q: np.ndarray, v: np.ndarray, kq: np.ndarray,
+                kv: np.ndarray, qs: np.ndarray, vs: np.ndarray, sv: np.ndarray, n: int) -> None:
+    """Stage i's point (qs, vs) = y + sum_j alpha_ij k_j and sv = sum_j gamma_ij kv_j over the
     first n coordinates; shared with snake_sim.axial_integrator, inlined."""
     for c in range(n):
         qs[c] = q[c]
         vs[c] = v[c]
         sv[c] = 0.0
         for j in range(i):
-            qs[c] += ALPHA[i, j] * kq[j, c]
-            vs[c] += ALPHA[i, j] * kv[j, c]
-            sv[c] += GAMMA[i, j] * kv[j, c]
+            qs[c] += tab.alpha[i, j] * kq[j, c]
+            vs[c] += tab.alpha[i, j] * kv[j, c]
+            sv[c] += tab.gammas[i, j] * kv[j, c]
 
 
 @njit(inline="always")
@@ -261,17 +252,17 @@ def stage_position_increment(h: float, gh: float, vs: np.ndarray, sv: np.ndarray
 
 
 @njit(inline="always")
-def combine_stages(q: np.ndarray, v: np.ndarray, kq: np.ndarray, kv: np.ndarray,
-                   n: int) -> None:
-    """The step's result y += sum_i B_i k_i over the first n coordinates, in place."""
-    for i in range(STAGES):
+def combine_stages(tab: Tableau, q: np.ndarray, v: np.ndarray, kq: np.ndarray,
+                   kv: np.ndarray, n: int) -> None:
+    """The step's result y += sum_i b_i k_i over the first n coordinates, in place."""
+    for i in range(tab.b.shape[0]):
         for c in range(n):
-            q[c] += B_WEIGHTS[i] * kq[i, c]
-            v[c] += B_WEIGHTS[i] * kv[i, c]
+            q[c] += tab.b[i] * kq[i, c]
+            v[c] += tab.b[i] * kv[i, c]
 
 
 #: Rows of the scratch array a step works in (`step_buffer`).
-BUFFER_ROWS = 3 * NQ + 2 * STAGES + 7 + WORK_ROWS
+BUFFER_ROWS = 3 * NQ + 2 * MAX_STAGES + 7 + WORK_ROWS
 
 
 @njit(cache=True)
@@ -284,8 +275,9 @@ def step_buffer() -> np.ndarray:
 def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: int,
                       dp: np.ndarray, par: np.ndarray, coef: np.ndarray, K: np.ndarray,
                       C2: np.ndarray, S2: np.ndarray, friction_on: bool,
-                      buf: np.ndarray) -> None:
-    """Advance (q, v) in place from t to t + h by one ROS34PW2 step.
+                      buf: np.ndarray, tab: Tableau) -> None:
+    """Advance (q, v) in place from t to t + h by one step of the method `tab` (ROS34PW2 by
+    default).
 
     With y = (q, q_dot) and the Jacobian approximated by T = [[0, I], [0, M0^-1 Dmp]] (M0, Dmp
     at the step's start), each stage's 22 x 22 system reduces to one 11 x 11 system:
@@ -296,13 +288,14 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
     W^-1 Q_1). a_i comes from `_accelerations` (9 x 9 Schur complement; S2 from
     `fast_model.schur_coefficients`).
     """
-    gh = GAMMA_DIAG * h
+    gh = tab.gamma * h
+    stages = tab.b.shape[0]
     # every array of the step in `buf`: W, Dmp, Schur complement; k_i; Q, stage point, sums,
     # drive, a product; the model's scratch
     LW, Dmp, S = buf[:NQ], buf[NQ:2 * NQ], buf[2 * NQ:3 * NQ]
     row = 3 * NQ
-    kq, kv = buf[row:row + STAGES], buf[row + STAGES:row + 2 * STAGES]
-    row += 2 * STAGES
+    kq, kv = buf[row:row + stages], buf[row + MAX_STAGES:row + MAX_STAGES + stages]
+    row += 2 * MAX_STAGES
     Q, qs, vs, sv, F = buf[row], buf[row + 1], buf[row + 2], buf[row + 3], buf[row + 4]
     y, u = buf[row + 5], buf[row + 6]
     work = buf[row + 7:]
@@ -312,8 +305,8 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
         for col in range(NQ):
             LW[r, col] -= gh * Dmp[r, col]
     _cholesky(LW, NQ)
-    for i in range(STAGES):
-        stage_point(i, q, v, kq, kv, qs, vs, sv, NQ)
+    for i in range(stages):
+        stage_point(tab, i, q, v, kq, kv, qs, vs, sv, NQ)
         kvi = kv[i]
         if i == 0:
             for n in range(NQ):
@@ -321,7 +314,7 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
             _forward(LW, kvi, NQ)
             _backward(LW, kvi, NQ)
         else:
-            drive_forces_into(t + C_NODES[i] * h, mode, dp, F)
+            drive_forces_into(t + tab.c[i] * h, mode, dp, F)
             forces_into(qs, vs, F, par, coef, friction_on, False, Q, Dmp, work)
             _accelerations(work[0], work[1], par, K, S2, Q, S)  # Q := M_i^-1 Q_i
             damping_product(gh, Q, sv, Dmp, y, u, NQ)
@@ -330,14 +323,14 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
             for n in range(NQ):
                 kvi[n] = h * (Q[n] + u[n])
         stage_position_increment(h, gh, vs, sv, kvi, kq[i], NQ)
-    combine_stages(q, v, kq, kv, NQ)
+    combine_stages(tab, q, v, kq, kv, NQ)
 
 
 @njit(cache=True)
 def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, mode: int,
               dp: np.ndarray, par: np.ndarray, friction_on: bool, sample_every: int,
-              out_q: np.ndarray, out_v: np.ndarray) -> int:
-    """Take n_steps steps of h from t0, updating (q, v) in place.
+              out_q: np.ndarray, out_v: np.ndarray, tab: Tableau) -> int:
+    """Take n_steps steps of h from t0 by the method `tab`, updating (q, v) in place.
 
     Every `sample_every` steps the state is written to the next row of out_q / out_v (which
     must have n_steps // sample_every rows, or zero rows to record nothing). Returns the rows
@@ -350,7 +343,7 @@ def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, m
     rows = 0
     for n in range(n_steps):
         rosenbrock_w_step(q, v, t0 + n * h, h, mode, dp, par, coef, K, C2, S2, friction_on,
-                          buf)
+                          buf, tab)
         if sample_every > 0 and (n + 1) % sample_every == 0 and rows < out_q.shape[0]:
             out_q[rows, :] = q
             out_v[rows, :] = v

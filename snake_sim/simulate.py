@@ -22,7 +22,7 @@ from snake_msgs_py.directions import (
     gait_direction_of,
 )
 from snake_msgs_py.waveform import MODES, actuator_phases, edge_times, valve_pattern
-from snake_sim import axial_model, model
+from snake_sim import axial_model, model, tableaus
 from snake_sim.axial_snake import default_dt, tanh_snake, valve_snake
 from snake_sim.metrics import undulation_speed
 from snake_sim.params import RobotParams
@@ -104,8 +104,11 @@ def check_mode(mode: str) -> None:
 
 
 def run_tanh(amplitude: float, duration: float, direction: str = "forward",
-             params: RobotParams | None = None, dt: float | None = None) -> Result:
-    """The paper's simulation: tanh drive of amplitude A (N) for `duration` seconds."""
+             params: RobotParams | None = None, dt: float | None = None,
+             tableau: str | None = None) -> Result:
+    """The paper's simulation: tanh drive of amplitude A (N) for `duration` seconds.
+
+    `tableau` names another integration method (snake_sim.tableaus) than the default."""
     check_direction(direction, SIM_DIRECTIONS)
     _check_duration(duration)
     p = _params_for(params or RobotParams(), direction)
@@ -113,6 +116,8 @@ def run_tanh(amplitude: float, duration: float, direction: str = "forward",
     every = _sample_every(dt)
     phases = actuator_phases(p.shift_percent, gait_direction_of(direction), p.segments)
     snake = tanh_snake(amplitude, phases, p, dt)
+    if tableau is not None:
+        snake.tableau = tableaus.tableau(tableau)
     n = _samples(duration)
     q = np.empty((n + 1, snake.q.shape[0]))
     q[0] = snake.q
@@ -124,12 +129,12 @@ def run_tanh(amplitude: float, duration: float, direction: str = "forward",
 
 def run_valves(pressure_mpa: float, duration: float, direction: str = "forward",
                params: RobotParams | None = None, dt: float | None = None,
-               mode: str = "undulation") -> Result:
+               mode: str = "undulation", tableau: str | None = None) -> Result:
     """The valve drive: the gait's square waves, every regulator set to `pressure_mpa`.
 
     The valves switch exactly at the gait's edges; regulators start at zero and chambers vented.
     `mode` is the gait's: `undulation` (a segment's chambers in antiphase) or `peristaltic`
-    (both together, the paper's section 3.2).
+    (both together, the paper's section 3.2). `tableau` as for `run_tanh`.
     """
     check_direction(direction, SIM_DIRECTIONS)
     check_mode(mode)
@@ -137,6 +142,8 @@ def run_valves(pressure_mpa: float, duration: float, direction: str = "forward",
     p = _params_for(params or RobotParams(), direction)
     dt = default_dt(p) if dt is None else dt
     snake = valve_snake(p, dt)
+    if tableau is not None:
+        snake.tableau = tableaus.tableau(tableau)
     if not (isinstance(pressure_mpa, (int, float)) and pressure_mpa >= 0.0
             and pressure_mpa * PA_PER_MPA <= snake.max_pressure_pa):
         raise ValueError(f"pressure = {pressure_mpa!r} MPa: allowed is 0 to "

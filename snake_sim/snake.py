@@ -37,6 +37,8 @@ class Snake:
         self.q = model.straight_state() if q0 is None else np.array(q0, dtype=float)
         self.v = np.zeros(model.NQ)
         self.time = 0.0
+        #: The integrator's method (snake_sim.tableaus); another for a comparison of methods.
+        self.tableau = integ.TABLEAU
 
     # --- integration -----------------------------------------------------------------------
     def _integrate(self, duration: float, mode: int, dp: np.ndarray,
@@ -63,7 +65,7 @@ class Snake:
                sample_every: int, out_q: np.ndarray, out_v: np.ndarray) -> None:
         """n_steps integrator steps of h from t0 (the model's integrator: snake_sim.integrator)."""
         integ.integrate(self.q, self.v, t0, h, n_steps, mode, dp, self._par, self.friction,
-                        sample_every, out_q, out_v)
+                        sample_every, out_q, out_v, self.tableau)
 
     # --- what can be read off --------------------------------------------------------------
     def link_positions(self) -> np.ndarray:
