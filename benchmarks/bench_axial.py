@@ -1,13 +1,14 @@
 """The axial model's cost and step accuracy next to the prb model's; prints figures.
 
 1. Cost: CPU seconds per simulated second of the valve drive (0.55 MPa, 20 s runs) under the
-   prb model (1 ms) and the axial model (three segments) at the prb step and at its own
-   default (snake_sim.axial_snake.AXIAL_DEFAULT_DT), interleaved in one process, and the
-   ratios. Target (issue 19): at most 1.5.
-2. Where an axial step's time goes: each piece of one ROS34PW2 step timed alone in a compiled
-   loop (as benchmarks/bench_simulator.py section 4 does for the prb model), at a state of a
-   running gait.
-3. Accuracy: the speed at 1 ms and at 0.5 ms (the axial default) against a tight-tolerance
+   prb model (1 ms) and the axial model (three segments) at the prb step, at its own default
+   (snake_sim.axial_snake.AXIAL_DEFAULT_DT, method axial_integrator.TABLEAU) and at the
+   default before it (ROS34PW2 at 0.5 ms), interleaved in one process, and the ratios.
+   Target (issue 19): at most 1.5.
+2. Where an axial step's time goes: each piece of one step of the default method timed alone
+   in a compiled loop (as benchmarks/bench_simulator.py section 4 does for the prb model), at
+   a state of a running gait.
+3. Accuracy: the speed at 1 ms and at the axial default step against a tight-tolerance
    solve of the term-by-term equations (snake_sim.axial_reference, LSODA at rtol 1e-8), 20 s:
    the tanh drive (20 N) and the valve drive (0.55 MPa) in every direction, and peristalsis
    (one actuator, T = 4 s, both scales' directions; the three-segment robot, T = 2 s). Target:
@@ -31,7 +32,6 @@ from benchmarks.load import load_reported, mark
 from snake_msgs_py.directions import SIM_DIRECTIONS
 from snake_sim import axial_fast as af
 from snake_sim import axial_integrator as ax_integ
-from snake_sim import integrator as integ
 from snake_sim.axial_model import K_AX
 from snake_sim.axial_reference import reference_tanh, reference_valves
 from snake_sim.axial_snake import AXIAL_DEFAULT_DT, AxialValveSnake
@@ -45,25 +45,27 @@ AXIAL = RobotParams(model="axial")
 ONE_ACTUATOR = AXIAL.with_segments(1).replace(period=4.0)
 
 
-def cpu_per_sim_s(params: RobotParams, dt: float | None = None) -> float:
+def cpu_per_sim_s(params: RobotParams, dt: float | None = None,
+                  tableau: str | None = None) -> float:
     start = time.process_time()
-    run_valves(PRESSURE_MPA, COST_S, params=params, dt=dt)
+    run_valves(PRESSURE_MPA, COST_S, params=params, dt=dt, tableau=tableau)
     return (time.process_time() - start) / COST_S
 
 
 def cost(repeats: int) -> None:
-    cases = (("prb 1 ms", PRB, None), ("axial 1 ms", AXIAL, 1e-3),
-             (f"axial {AXIAL_DEFAULT_DT * 1000:g} ms (default)", AXIAL, None))
-    for _, params, dt in cases:  # compile and warm up
-        cpu_per_sim_s(params, dt)
+    cases = (("prb 1 ms", PRB, None, None), ("axial 1 ms", AXIAL, 1e-3, None),
+             (f"axial {AXIAL_DEFAULT_DT * 1000:g} ms (default)", AXIAL, None, None),
+             ("axial 0.5 ms ROS34PW2 (before)", AXIAL, 5e-4, "ROS34PW2"))
+    for _, params, dt, tab in cases:  # compile and warm up
+        cpu_per_sim_s(params, dt, tab)
     times: list[list[float]] = [[] for _ in cases]
     for _ in range(repeats):
-        for runs, (_, params, dt) in zip(times, cases, strict=True):
-            runs.append(cpu_per_sim_s(params, dt))
+        for runs, (_, params, dt, tab) in zip(times, cases, strict=True):
+            runs.append(cpu_per_sim_s(params, dt, tab))
     med = [statistics.median(runs) for runs in times]
     print(f"1. cost (CPU s per simulated s, median of {repeats}, interleaved){mark()}")
-    for (name, _, _), m in zip(cases, med, strict=True):
-        print(f"   {name:24s} {m:.4f}  ratio to prb {m / med[0]:.2f} (target <= 1.5)",
+    for (name, _, _, _), m in zip(cases, med, strict=True):
+        print(f"   {name:30s} {m:.4f}  ratio to prb {m / med[0]:.2f} (target <= 1.5)",
               flush=True)
 
 
@@ -83,7 +85,7 @@ def _time_evaluations(n: int, q: np.ndarray, v: np.ndarray, F: np.ndarray, par: 
 
 @njit
 def _time_steps(n: int, q: np.ndarray, v: np.ndarray, dp: np.ndarray, par: np.ndarray,
-                h: float, tab: Tableau) -> float:
+                h: float, tab: Tableau | None) -> float:
     buf = ax_integ.step_buffer(q.shape[0])
     for k in range(n):
         ax_integ.rosenbrock_w_step(q, v, k * h, h, ax_integ.VALVES, dp, par, True, buf, tab)
@@ -120,7 +122,8 @@ def step_profile(calls: int = 50_000) -> None:
     dp = snake._drive_params()
     F = ax_integ.drive_forces(snake.time, ax_integ.VALVES, dp, 3)
     M, _, Dmp = af.mass_and_forces(q, v, F, par, True, True)
-    W = M - integ.GAMMA_DIAG * AXIAL_DEFAULT_DT * Dmp
+    gamma = ax_integ.TABLEAU.gamma
+    W = M - gamma * AXIAL_DEFAULT_DT * Dmp
 
     def us(call: Callable[[int], object], n: int = calls) -> float:
         call(10)  # compile
@@ -128,8 +131,9 @@ def step_profile(calls: int = 50_000) -> None:
 
     nq = q.shape[0]
     h = AXIAL_DEFAULT_DT
-    step = us(lambda n: _time_steps(n, q.copy(), v.copy(), dp, par, h, integ.TABLEAU), calls // 10)
-    W = W + (integ.GAMMA_DIAG * h) ** 2 * par[K_AX] * np.diag(
+    step = us(lambda n: _time_steps(n, q.copy(), v.copy(), dp, par, h, None),
+              calls // 10)
+    W = W + (gamma * h) ** 2 * par[K_AX] * np.diag(
         (np.arange(nq) >= nq - 6).astype(float))
     _, Qs, _ = af.mass_and_forces(q, v, F, par, True, False)
     pieces = (
@@ -171,7 +175,7 @@ def accuracy() -> None:
         r = ref.speed_m_s
         line = (f"   {drive:6s} {direction:16s} {mode:11s} S={params.segments} "
                 f"T={params.period:g} s: reference {r * 1000:+.4f} mm/s")
-        for dt in (1e-3, 5e-4):
+        for dt in (1e-3, AXIAL_DEFAULT_DT):
             got = _ours(drive, direction, mode, params, dt).speed_m_s
             line += (f"; {dt * 1000:g} ms {got * 1000:+.4f} ({(got / r - 1) * 100:+.3f} %, "
                      f"{(got - r) * 1000:+.4f} mm/s)")

@@ -243,7 +243,7 @@ def _time_drive(n: int, mode: int, dp: np.ndarray) -> float:
 
 @njit
 def _time_steps(n: int, q: np.ndarray, v: np.ndarray, mode: int, dp: np.ndarray,
-                par: np.ndarray, coef: np.ndarray, tab: Tableau) -> float:
+                par: np.ndarray, coef: np.ndarray, tab: Tableau | None) -> float:
     K, C2 = fast_model.mass_coefficients(coef)
     S2 = fast_model.schur_coefficients(par, K, C2)
     buf = integ.step_buffer()
@@ -276,7 +276,7 @@ def step_profile(calls: int = 100_000) -> None:
             best = min(best, time.process_time() - cpu)
         return best / n * 1e6
 
-    tab = integ.TABLEAU
+    tab = None  # the default method
     step_tanh = us(lambda n: _time_steps(n, q.copy(), v.copy(), integ.TANH, snake._dp, par, coef,
                                          tab), calls // 10)
     step_valves = us(lambda n: _time_steps(n, q.copy(), v.copy(), integ.VALVES, dp_valves, par,

@@ -1,6 +1,7 @@
-"""Fixed-step integration of the axial model (snake_sim.axial_model) by the same ROS34PW2
-Rosenbrock-W method as the prb model (snake_sim.integrator, whose tableau and Cholesky
-helpers this module imports), for a chain of any number of segments.
+"""Fixed-step integration of the axial model (snake_sim.axial_model) by the same four-stage
+Rosenbrock-W steps as the prb model (snake_sim.integrator, whose stage and Cholesky helpers
+this module imports), with another tableau by default (ROS34PW3, `TABLEAU`), for a chain of
+any number of segments.
 
 What differs from snake_sim.integrator, and why: the axial springs are stiff (a stretch
 oscillates at sqrt(k_axial / m_b) ~ 10^3 rad/s, faster than the 1 ms step can follow), so the
@@ -25,7 +26,6 @@ from snake_sim.axial_model import K_AX, SEGMENTS
 from snake_sim.fast_model import fast_tanh
 from snake_sim.integrator import (
     NONE,
-    TABLEAU,
     TANH,
     VALVES,
     _backward,
@@ -36,11 +36,21 @@ from snake_sim.integrator import (
     stage_point,
     stage_position_increment,
 )
-from snake_sim.tableaus import MAX_STAGES, Tableau
+from snake_sim.tableaus import MAX_STAGES, ROS34PW3, Tableau
 
 __all__ = ["NONE", "TABLEAU", "TANH", "VALVES", "chamber_state", "drive_forces", "integrate"]
 
 V_T0, V_TAU, V_TAU_R, V_KA, V_TARGET = 0, 1, 2, 3, 4
+
+#: The axial model's default method: ROS34PW3 (Rang & Angermann 2005, order 3 as a W-method,
+#: A-stable), not the prb model's ROS34PW2: at its default step (snake_sim.axial_snake) it is
+#: within 0.12 % of a tight solve where ROS34PW2 at 0.5 ms was 0.42 % off, with 20 % fewer
+#: steps (docs/simulator-accuracy.md, "Other methods"). A step takes it when its `tab` is None,
+#: as compile-time constants (snake_sim.integrator).
+TABLEAU = ROS34PW3
+STAGES = len(TABLEAU.b)
+ALPHA, GAMMA, B_WEIGHTS, C_NODES = TABLEAU.alpha, TABLEAU.gammas, TABLEAU.b, TABLEAU.c
+GAMMA_DIAG = TABLEAU.gamma
 
 
 @njit(cache=True)
@@ -128,9 +138,9 @@ def _accelerations(M: np.ndarray, Q: np.ndarray, S: np.ndarray, nq: int) -> None
 @njit(cache=True, error_model="numpy")
 def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: int,
                       dp: np.ndarray, par: np.ndarray, friction_on: bool,
-                      buf: np.ndarray, tab: Tableau) -> None:
-    """Advance (q, v) in place from t to t + h by one step of the method `tab` (ROS34PW2 by
-    default; module docstring).
+                      buf: np.ndarray, tab: Tableau | None) -> None:
+    """Advance (q, v) in place from t to t + h by one step of the method `tab` (None: the
+    default, `TABLEAU`; module docstring).
 
     As in snake_sim.integrator: M0 = W + gamma h Dmp - gamma^2 h^2 k_axial I_e, so stage i's
     kv_i = h a_i + h W^-1 [Dmp (gamma h a_i + sv_i) - k_axial I_e (gamma^2 h^2 a_i + sq_i
@@ -140,9 +150,13 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
     segs = int(par[SEGMENTS])
     nq = q.shape[0]
     first_e = nq - 2 * segs
-    gh = tab.gamma * h
-    stages = tab.b.shape[0]
+    if tab is None:  # numba prunes the branch not taken: the default's are constants
+        alpha, gammas, b, c, gamma, stages = ALPHA, GAMMA, B_WEIGHTS, C_NODES, GAMMA_DIAG, STAGES
+    else:
+        alpha, gammas, b, c, gamma, stages = tab.alpha, tab.gammas, tab.b, tab.c, tab.gamma, \
+            tab.b.shape[0]
     kax = par[K_AX]
+    gh = gamma * h
     # every array of the step in `buf`: W, Dmp, M_i, Schur complement; k_i; Q, stage point,
     # sums, drive, a product; the model's scratch
     LW, Dmp, Ms, S = buf[:nq], buf[nq:2 * nq], buf[2 * nq:3 * nq], buf[3 * nq:4 * nq]
@@ -162,11 +176,11 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
         LW[col, col] += gh * gh * kax
     _cholesky(LW, nq)
     for i in range(stages):
-        stage_point(tab, i, q, v, kq, kv, qs, vs, sv, nq)
+        stage_point(alpha, gammas, i, q, v, kq, kv, qs, vs, sv, nq)
         for col in range(first_e, nq):  # sq_i, needed on the stretches only
             sq[col] = 0.0
             for j in range(i):
-                sq[col] += tab.gammas[i, j] * kq[j, col]
+                sq[col] += gammas[i, j] * kq[j, col]
         kvi = kv[i]
         if i == 0:  # a_1 = M0^-1 Q_1, sv_1 = sq_1 = 0: kv_1 = W^-1 h (Q_1 - k gamma h v_e)
             for n in range(nq):
@@ -176,7 +190,7 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
             _forward(LW, kvi, nq)
             _backward(LW, kvi, nq)
         else:
-            drive_forces_into(t + tab.c[i] * h, mode, dp, segs, F)
+            drive_forces_into(t + c[i] * h, mode, dp, segs, F)
             mass_and_forces_into(qs, vs, F, par, friction_on, False, Ms, Q, Dmp, work)
             _accelerations(Ms, Q, S, nq)  # Q := M_i^-1 Q_i
             damping_product(gh, Q, sv, Dmp, y, u, nq)
@@ -187,14 +201,15 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
             for n in range(nq):
                 kvi[n] = h * (Q[n] + u[n])
         stage_position_increment(h, gh, vs, sv, kvi, kq[i], nq)
-    combine_stages(tab, q, v, kq, kv, nq)
+    combine_stages(b, stages, q, v, kq, kv, nq)
 
 
 @njit(cache=True)
 def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, mode: int,
               dp: np.ndarray, par: np.ndarray, friction_on: bool, sample_every: int,
-              out_q: np.ndarray, out_v: np.ndarray, tab: Tableau) -> int:
-    """Take n_steps steps of h from t0 by the method `tab`, updating (q, v) in place; every
+              out_q: np.ndarray, out_v: np.ndarray, tab: Tableau | None) -> int:
+    """Take n_steps steps of h from t0 by the method `tab` (None: `TABLEAU`), updating (q, v)
+    in place; every
     `sample_every` steps the state goes to the next row of out_q / out_v (as
     snake_sim.integrator.integrate). Returns the rows written."""
     buf = step_buffer(q.shape[0])

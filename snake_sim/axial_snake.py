@@ -15,11 +15,12 @@ from snake_sim import axial_integrator as ax_integ
 from snake_sim import axial_model as am
 from snake_sim.params import RobotParams
 from snake_sim.snake import DEFAULT_DT, DEFAULT_MAX_PRESSURE_PA, Snake, TanhSnake, ValveSnake
+from snake_sim.tableaus import Tableau
 
-#: The axial model's integrator step (s): at the prb model's 1 ms the stiff stretch mode puts
-#: peristalsis 4 to 12 % off a tight solve; at 0.5 ms every measured case is within 0.5 %
-#: (docs/simulator-accuracy.md, "The axial model").
-AXIAL_DEFAULT_DT = 5e-4
+#: The axial model's integrator step (s), with its method `axial_integrator.TABLEAU`: at the prb
+#: model's 1 ms the stiff stretch mode puts peristalsis 4 to 35 % off a tight solve; at
+#: 0.625 ms every measured case is within 0.12 % (docs/simulator-accuracy.md, "Other methods").
+AXIAL_DEFAULT_DT = 6.25e-4
 
 
 def default_dt(params: RobotParams) -> float:
@@ -47,7 +48,7 @@ class AxialSnake(Snake):
                              f"segment(s) has {am.n_coordinates(self.segments)} coordinates")
         self.v = np.zeros_like(self.q)
         self.time = 0.0
-        self.tableau = ax_integ.TABLEAU
+        self.tableau: Tableau | None = None
 
     def _steps(self, t0: float, h: float, n_steps: int, mode: int, dp: np.ndarray,
                sample_every: int, out_q: np.ndarray, out_v: np.ndarray) -> None:

@@ -47,11 +47,15 @@ from snake_sim.model import M_B, NQ, A, B, lever_arms
 from snake_sim.params import N_ACTUATORS, N_LINKS, N_SEGMENTS
 from snake_sim.tableaus import MAX_STAGES, ROS34PW2, Tableau
 
-# The method's coefficients: a tableau of snake_sim.tableaus, passed to every step (`tab`);
-# ROS34PW2 is the default. W k_i = h f(t + c_i h, y + sum_j alpha_ij k_j) + h T sum_j
-# gamma_ij k_j, W = I - gamma h T, y_new = y + sum_i b_i k_i.
+# The method: W k_i = h f(t + c_i h, y + sum_j alpha_ij k_j) + h T sum_j gamma_ij k_j,
+# W = I - gamma h T, y_new = y + sum_i b_i k_i. A step takes a tableau of snake_sim.tableaus
+# (`tab`), or None for the default, ROS34PW2, whose coefficients are then these module
+# constants: numba compiles them into the code (an argument's coefficients cost 2.5 % more
+# instructions a step, callgrind).
 TABLEAU = ROS34PW2
 GAMMA_DIAG = TABLEAU.gamma
+STAGES = len(TABLEAU.b)
+ALPHA, GAMMA, B_WEIGHTS, C_NODES = TABLEAU.alpha, TABLEAU.gammas, TABLEAU.b, TABLEAU.c
 
 TANH = 0
 VALVES = 1
@@ -214,8 +218,9 @@ def _accelerations(cs: np.ndarray, sn: np.ndarray, par: np.ndarray, K: np.ndarra
 
 
 @njit(inline="always")
-def stage_point(tab: Tableau, i: int, q: np.ndarray, v: np.ndarray, kq: np.ndarray,
-                kv: np.ndarray, qs: np.ndarray, vs: np.ndarray, sv: np.ndarray, n: int) -> None:
+def stage_point(alpha: np.ndarray, gammas: np.ndarray, i: int, q: np.ndarray, v: np.ndarray,
+                kq: np.ndarray, kv: np.ndarray, qs: np.ndarray, vs: np.ndarray, sv: np.ndarray,
+                n: int) -> None:
     """Stage i's point (qs, vs) = y + sum_j alpha_ij k_j and sv = sum_j gamma_ij kv_j over the
     first n coordinates; shared with snake_sim.axial_integrator, inlined."""
     for c in range(n):
@@ -223,9 +228,9 @@ def stage_point(tab: Tableau, i: int, q: np.ndarray, v: np.ndarray, kq: np.ndarr
         vs[c] = v[c]
         sv[c] = 0.0
         for j in range(i):
-            qs[c] += tab.alpha[i, j] * kq[j, c]
-            vs[c] += tab.alpha[i, j] * kv[j, c]
-            sv[c] += tab.gammas[i, j] * kv[j, c]
+            qs[c] += alpha[i, j] * kq[j, c]
+            vs[c] += alpha[i, j] * kv[j, c]
+            sv[c] += gammas[i, j] * kv[j, c]
 
 
 @njit(inline="always")
@@ -252,13 +257,13 @@ def stage_position_increment(h: float, gh: float, vs: np.ndarray, sv: np.ndarray
 
 
 @njit(inline="always")
-def combine_stages(tab: Tableau, q: np.ndarray, v: np.ndarray, kq: np.ndarray,
+def combine_stages(b: np.ndarray, stages: int, q: np.ndarray, v: np.ndarray, kq: np.ndarray,
                    kv: np.ndarray, n: int) -> None:
     """The step's result y += sum_i b_i k_i over the first n coordinates, in place."""
-    for i in range(tab.b.shape[0]):
+    for i in range(stages):
         for c in range(n):
-            q[c] += tab.b[i] * kq[i, c]
-            v[c] += tab.b[i] * kv[i, c]
+            q[c] += b[i] * kq[i, c]
+            v[c] += b[i] * kv[i, c]
 
 
 #: Rows of the scratch array a step works in (`step_buffer`).
@@ -275,9 +280,9 @@ def step_buffer() -> np.ndarray:
 def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: int,
                       dp: np.ndarray, par: np.ndarray, coef: np.ndarray, K: np.ndarray,
                       C2: np.ndarray, S2: np.ndarray, friction_on: bool,
-                      buf: np.ndarray, tab: Tableau) -> None:
-    """Advance (q, v) in place from t to t + h by one step of the method `tab` (ROS34PW2 by
-    default).
+                      buf: np.ndarray, tab: Tableau | None) -> None:
+    """Advance (q, v) in place from t to t + h by one step of the method `tab` (None:
+    ROS34PW2, the module's constants).
 
     With y = (q, q_dot) and the Jacobian approximated by T = [[0, I], [0, M0^-1 Dmp]] (M0, Dmp
     at the step's start), each stage's 22 x 22 system reduces to one 11 x 11 system:
@@ -288,8 +293,12 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
     W^-1 Q_1). a_i comes from `_accelerations` (9 x 9 Schur complement; S2 from
     `fast_model.schur_coefficients`).
     """
-    gh = tab.gamma * h
-    stages = tab.b.shape[0]
+    if tab is None:  # numba prunes the branch not taken: the default's are constants
+        alpha, gammas, b, c, gamma, stages = ALPHA, GAMMA, B_WEIGHTS, C_NODES, GAMMA_DIAG, STAGES
+    else:
+        alpha, gammas, b, c, gamma, stages = tab.alpha, tab.gammas, tab.b, tab.c, tab.gamma, \
+            tab.b.shape[0]
+    gh = gamma * h
     # every array of the step in `buf`: W, Dmp, Schur complement; k_i; Q, stage point, sums,
     # drive, a product; the model's scratch
     LW, Dmp, S = buf[:NQ], buf[NQ:2 * NQ], buf[2 * NQ:3 * NQ]
@@ -306,7 +315,7 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
             LW[r, col] -= gh * Dmp[r, col]
     _cholesky(LW, NQ)
     for i in range(stages):
-        stage_point(tab, i, q, v, kq, kv, qs, vs, sv, NQ)
+        stage_point(alpha, gammas, i, q, v, kq, kv, qs, vs, sv, NQ)
         kvi = kv[i]
         if i == 0:
             for n in range(NQ):
@@ -314,7 +323,7 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
             _forward(LW, kvi, NQ)
             _backward(LW, kvi, NQ)
         else:
-            drive_forces_into(t + tab.c[i] * h, mode, dp, F)
+            drive_forces_into(t + c[i] * h, mode, dp, F)
             forces_into(qs, vs, F, par, coef, friction_on, False, Q, Dmp, work)
             _accelerations(work[0], work[1], par, K, S2, Q, S)  # Q := M_i^-1 Q_i
             damping_product(gh, Q, sv, Dmp, y, u, NQ)
@@ -323,14 +332,15 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
             for n in range(NQ):
                 kvi[n] = h * (Q[n] + u[n])
         stage_position_increment(h, gh, vs, sv, kvi, kq[i], NQ)
-    combine_stages(tab, q, v, kq, kv, NQ)
+    combine_stages(b, stages, q, v, kq, kv, NQ)
 
 
 @njit(cache=True)
 def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, mode: int,
               dp: np.ndarray, par: np.ndarray, friction_on: bool, sample_every: int,
-              out_q: np.ndarray, out_v: np.ndarray, tab: Tableau) -> int:
-    """Take n_steps steps of h from t0 by the method `tab`, updating (q, v) in place.
+              out_q: np.ndarray, out_v: np.ndarray, tab: Tableau | None) -> int:
+    """Take n_steps steps of h from t0 by the method `tab` (None: ROS34PW2), updating (q, v)
+    in place.
 
     Every `sample_every` steps the state is written to the next row of out_q / out_v (which
     must have n_steps // sample_every rows, or zero rows to record nothing). Returns the rows

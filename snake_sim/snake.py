@@ -16,6 +16,7 @@ from snake_msgs_py.contract import PA_PER_MPA, check_pressures, check_valves
 from snake_sim import integrator as integ
 from snake_sim import model
 from snake_sim.params import N_ACTUATORS, N_SEGMENTS, RobotParams
+from snake_sim.tableaus import Tableau
 
 #: Integrator step (s). docs/simulator-accuracy.md gives its measured accuracy and cost.
 DEFAULT_DT = 1e-3
@@ -37,8 +38,8 @@ class Snake:
         self.q = model.straight_state() if q0 is None else np.array(q0, dtype=float)
         self.v = np.zeros(model.NQ)
         self.time = 0.0
-        #: The integrator's method (snake_sim.tableaus); another for a comparison of methods.
-        self.tableau = integ.TABLEAU
+        #: The integrator's method (snake_sim.tableaus), None for the model's default.
+        self.tableau: Tableau | None = None
 
     # --- integration -----------------------------------------------------------------------
     def _integrate(self, duration: float, mode: int, dp: np.ndarray,

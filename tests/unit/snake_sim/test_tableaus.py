@@ -104,11 +104,12 @@ def test_an_unknown_name_is_refused_with_the_allowed_ones():
 
 
 def test_naming_the_default_changes_nothing_and_another_method_changes_little():
+    """Each model's default (prb ROS34PW2, axial ROS34PW3) named or not: the same bits."""
     default = run_tanh(20.0, 1.0)
     np.testing.assert_array_equal(run_tanh(20.0, 1.0, tableau="ROS34PW2").q, default.q)
     other = run_tanh(20.0, 1.0, tableau="ROS34PRw").q
     assert 0.0 < np.abs(other - default.q).max() < 1e-3
     axial = RobotParams(model="axial")
     a = run_tanh(20.0, 0.5, params=axial)
-    np.testing.assert_array_equal(run_tanh(20.0, 0.5, params=axial, tableau="ROS34PW2").q, a.q)
+    np.testing.assert_array_equal(run_tanh(20.0, 0.5, params=axial, tableau="ROS34PW3").q, a.q)
     assert np.abs(run_tanh(20.0, 0.5, params=axial, tableau="ROSW6S4OS").q - a.q).max() > 0.0
