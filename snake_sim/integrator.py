@@ -45,22 +45,17 @@ from snake_sim.fast_model import (
 )
 from snake_sim.model import M_B, NQ, A, B, lever_arms
 from snake_sim.params import N_ACTUATORS, N_LINKS, N_SEGMENTS
+from snake_sim.tableaus import MAX_STAGES, ROS34PW2, Tableau
 
-# ROS34PW2: W k_i = h f(t + c_i h, y + sum_j ALPHA_ij k_j) + h T sum_j GAMMA_ij k_j,
-# W = I - GAMMA_DIAG h T, y_new = y + sum_i B_i k_i (Rang & Angermann 2005, table 4).
-GAMMA_DIAG = 0.435866521508459
-STAGES = 4
-ALPHA = np.array([[0.0, 0.0, 0.0],
-                  [0.87173304301691801, 0.0, 0.0],
-                  [0.84457060015369423, -0.11299064236484185, 0.0],
-                  [0.0, 0.0, 1.0]])
-GAMMA = np.array([[0.0, 0.0, 0.0],
-                  [-0.87173304301691801, 0.0, 0.0],
-                  [-0.90338057013044082, 0.054180672388095326, 0.0],
-                  [0.24212380706095346, -1.2232505839045147, 0.54526025533510214]])
-B_WEIGHTS = np.array([0.24212380706095346, -1.2232505839045147, 1.5452602553351020,
-                      0.435866521508459])
-C_NODES = np.array([0.0, 0.87173304301691801, 0.73157995778885238, 1.0])
+# The method: W k_i = h f(t + c_i h, y + sum_j alpha_ij k_j) + h T sum_j gamma_ij k_j,
+# W = I - gamma h T, y_new = y + sum_i b_i k_i. A step takes a tableau of snake_sim.tableaus
+# (`tab`), or None for the default, ROS34PW2, whose coefficients are then these module
+# constants: numba compiles them into the code (an argument's coefficients cost 2.5 % more
+# instructions a step, callgrind).
+TABLEAU = ROS34PW2
+GAMMA_DIAG = TABLEAU.gamma
+STAGES = len(TABLEAU.b)
+ALPHA, GAMMA, B_WEIGHTS, C_NODES = TABLEAU.alpha, TABLEAU.gammas, TABLEAU.b, TABLEAU.c
 
 TANH = 0
 VALVES = 1
@@ -223,18 +218,19 @@ def _accelerations(cs: np.ndarray, sn: np.ndarray, par: np.ndarray, K: np.ndarra
 
 
 @njit(inline="always")
-def stage_point(i: int, q: np.ndarray, v: np.ndarray, kq: np.ndarray, kv: np.ndarray,
-                qs: np.ndarray, vs: np.ndarray, sv: np.ndarray, n: int) -> None:
-    """Stage i's point (qs, vs) = y + sum_j ALPHA_ij k_j and sv = sum_j GAMMA_ij kv_j over the
+def stage_point(alpha: np.ndarray, gammas: np.ndarray, i: int, q: np.ndarray, v: np.ndarray,
+                kq: np.ndarray, kv: np.ndarray, qs: np.ndarray, vs: np.ndarray, sv: np.ndarray,
+                n: int) -> None:
+    """Stage i's point (qs, vs) = y + sum_j alpha_ij k_j and sv = sum_j gamma_ij kv_j over the
     first n coordinates; shared with snake_sim.axial_integrator, inlined."""
     for c in range(n):
         qs[c] = q[c]
         vs[c] = v[c]
         sv[c] = 0.0
         for j in range(i):
-            qs[c] += ALPHA[i, j] * kq[j, c]
-            vs[c] += ALPHA[i, j] * kv[j, c]
-            sv[c] += GAMMA[i, j] * kv[j, c]
+            qs[c] += alpha[i, j] * kq[j, c]
+            vs[c] += alpha[i, j] * kv[j, c]
+            sv[c] += gammas[i, j] * kv[j, c]
 
 
 @njit(inline="always")
@@ -261,17 +257,17 @@ def stage_position_increment(h: float, gh: float, vs: np.ndarray, sv: np.ndarray
 
 
 @njit(inline="always")
-def combine_stages(q: np.ndarray, v: np.ndarray, kq: np.ndarray, kv: np.ndarray,
-                   n: int) -> None:
-    """The step's result y += sum_i B_i k_i over the first n coordinates, in place."""
-    for i in range(STAGES):
+def combine_stages(b: np.ndarray, stages: int, q: np.ndarray, v: np.ndarray, kq: np.ndarray,
+                   kv: np.ndarray, n: int) -> None:
+    """The step's result y += sum_i b_i k_i over the first n coordinates, in place."""
+    for i in range(stages):
         for c in range(n):
-            q[c] += B_WEIGHTS[i] * kq[i, c]
-            v[c] += B_WEIGHTS[i] * kv[i, c]
+            q[c] += b[i] * kq[i, c]
+            v[c] += b[i] * kv[i, c]
 
 
 #: Rows of the scratch array a step works in (`step_buffer`).
-BUFFER_ROWS = 3 * NQ + 2 * STAGES + 7 + WORK_ROWS
+BUFFER_ROWS = 3 * NQ + 2 * MAX_STAGES + 7 + WORK_ROWS
 
 
 @njit(cache=True)
@@ -284,13 +280,14 @@ def step_buffer() -> np.ndarray:
 def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: int,
                       dp: np.ndarray, par: np.ndarray, coef: np.ndarray, K: np.ndarray,
                       C2: np.ndarray, S2: np.ndarray, friction_on: bool, buf: np.ndarray,
-                      t_end: float, drive_ready: bool) -> None:
+                      t_end: float, drive_ready: bool, tab: Tableau | None) -> None:
     """Advance (q, v) in place from t to t_end = t + h (t_end as the caller computes it, up to
-    rounding) by one ROS34PW2 step.
+    rounding) by one step of the method `tab` (None: ROS34PW2, the module's constants).
 
-    Stage 4 is at t_end, and its drive stays in `buf`: a caller whose next step starts at this
-    t_end, bitwise, passes drive_ready there and the step skips its stage 1 drive (one of four
-    evaluations of the tanh drive).
+    A method whose last stage is at the step's end (c = 1: ROS34PW2's is) evaluates it at
+    t_end, and its drive stays in `buf`: a caller whose next step starts at this t_end,
+    bitwise, passes drive_ready there and the step skips its stage 1 drive (one of four
+    evaluations of the tanh drive). For other methods drive_ready is ignored.
 
     With y = (q, q_dot) and the Jacobian approximated by T = [[0, I], [0, M0^-1 Dmp]] (M0, Dmp
     at the step's start), each stage's 22 x 22 system reduces to one 11 x 11 system:
@@ -301,25 +298,31 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
     W^-1 Q_1). a_i comes from `_accelerations` (9 x 9 Schur complement; S2 from
     `fast_model.schur_coefficients`).
     """
-    gh = GAMMA_DIAG * h
+    if tab is None:  # numba prunes the branch not taken: the default's are constants
+        alpha, gammas, b, c, gamma, stages = ALPHA, GAMMA, B_WEIGHTS, C_NODES, GAMMA_DIAG, STAGES
+    else:
+        alpha, gammas, b, c, gamma, stages = tab.alpha, tab.gammas, tab.b, tab.c, tab.gamma, \
+            tab.b.shape[0]
+    gh = gamma * h
     # every array of the step in `buf`: W, Dmp, Schur complement; k_i; Q, stage point, sums,
     # drive, a product; the model's scratch
     LW, Dmp, S = buf[:NQ], buf[NQ:2 * NQ], buf[2 * NQ:3 * NQ]
     row = 3 * NQ
-    kq, kv = buf[row:row + STAGES], buf[row + STAGES:row + 2 * STAGES]
-    row += 2 * STAGES
+    kq, kv = buf[row:row + stages], buf[row + MAX_STAGES:row + MAX_STAGES + stages]
+    row += 2 * MAX_STAGES
     Q, qs, vs, sv, F = buf[row], buf[row + 1], buf[row + 2], buf[row + 3], buf[row + 4]
     y, u = buf[row + 5], buf[row + 6]
     work = buf[row + 7:]
-    if not drive_ready:
+    last_at_end = c[stages - 1] == 1.0
+    if not (drive_ready and last_at_end):
         drive_forces_into(t, mode, dp, F)
     mass_and_forces_into(q, v, F, par, coef, K, C2, friction_on, True, LW, Q, Dmp, work)
     for r in range(NQ):
         for col in range(NQ):
             LW[r, col] -= gh * Dmp[r, col]
     _cholesky(LW, NQ)
-    for i in range(STAGES):
-        stage_point(i, q, v, kq, kv, qs, vs, sv, NQ)
+    for i in range(stages):
+        stage_point(alpha, gammas, i, q, v, kq, kv, qs, vs, sv, NQ)
         kvi = kv[i]
         if i == 0:
             for n in range(NQ):
@@ -327,7 +330,8 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
             _forward(LW, kvi, NQ)
             _backward(LW, kvi, NQ)
         else:
-            drive_forces_into(t_end if i == STAGES - 1 else t + C_NODES[i] * h, mode, dp, F)
+            drive_forces_into(t_end if i == stages - 1 and last_at_end else t + c[i] * h, mode,
+                              dp, F)
             forces_into(qs, vs, F, par, coef, friction_on, False, Q, Dmp, work)
             _accelerations(work[0], work[1], par, K, S2, Q, S)  # Q := M_i^-1 Q_i
             damping_product(gh, Q, sv, Dmp, y, u, NQ)
@@ -336,14 +340,15 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
             for n in range(NQ):
                 kvi[n] = h * (Q[n] + u[n])
         stage_position_increment(h, gh, vs, sv, kvi, kq[i], NQ)
-    combine_stages(q, v, kq, kv, NQ)
+    combine_stages(b, stages, q, v, kq, kv, NQ)
 
 
 @njit(cache=True)
 def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, mode: int,
               dp: np.ndarray, par: np.ndarray, friction_on: bool, sample_every: int,
-              out_q: np.ndarray, out_v: np.ndarray) -> int:
-    """Take n_steps steps of h from t0, updating (q, v) in place.
+              out_q: np.ndarray, out_v: np.ndarray, tab: Tableau | None) -> int:
+    """Take n_steps steps of h from t0 by the method `tab` (None: ROS34PW2), updating (q, v)
+    in place.
 
     Every `sample_every` steps the state is written to the next row of out_q / out_v (which
     must have n_steps // sample_every rows, or zero rows to record nothing). Returns the rows
@@ -357,7 +362,7 @@ def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, m
     for n in range(n_steps):
         # each step ends where the next starts, bitwise: the next reuses its last drive
         rosenbrock_w_step(q, v, t0 + n * h, h, mode, dp, par, coef, K, C2, S2, friction_on,
-                          buf, t0 + (n + 1) * h, n > 0)
+                          buf, t0 + (n + 1) * h, n > 0, tab)
         if sample_every > 0 and (n + 1) % sample_every == 0 and rows < out_q.shape[0]:
             out_q[rows, :] = q
             out_v[rows, :] = v
@@ -397,10 +402,10 @@ def integrate_valve_pieces(q: np.ndarray, v: np.ndarray, h: float, bounds: np.nd
         r0 = first_rows[j]
         r1 = r0 + n_full // sample_every
         integrate(q, v, t0, h, n_full, VALVES, dp, par, friction_on, sample_every,
-                  out_q[r0:r1], out_v[r0:r1])
+                  out_q[r0:r1], out_v[r0:r1], None)
         if rest > 1e-9:
             integrate(q, v, t0 + n_full * h, rest, 1, VALVES, dp, par, friction_on, 0,
-                      out_q[:0], out_v[:0])
+                      out_q[:0], out_v[:0], None)
         w_end, P_end = chamber_state(t0 + duration, dp)
         w[:] = w_end
         P[:] = P_end
