@@ -34,7 +34,6 @@ from snake_control.stack.launcher import StackLauncher
 if TYPE_CHECKING:
     from snake_control.bringup.recorder import Recorder
 
-PACKAGE = "snake_control"
 PROGRAM = "snake-bringup"
 
 

@@ -21,8 +21,8 @@ DURATION_S = 20.0
 PRESSURE_MPA = 0.55
 #: Simulated seconds per wall second in these tests. In lockstep (the sim holds its clock at
 #: each edge the gait announces until the gait has answered) the factor and the machine's load
-#: cannot move the result; without it the commands arrive one wall latency late (13 % off at 4x
-#: on a loaded machine, docs/testing.md).
+#: cannot move the result; without it the commands arrive one wall latency late (docs/testing.md
+#: gives the offset at 5x, 10x and 20x).
 RTF = 20.0
 #: How far the closed loop may be from the offline run, the whole way, as a fraction of the
 #: distance travelled (the stamps are exact in lockstep; the rest is the offline samples' 10 ms).
