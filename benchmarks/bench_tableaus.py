@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks import described
 from benchmarks.load import load_reported, mark
 from snake_msgs_py.directions import SIM_DIRECTIONS
 from snake_sim import axial_reference, reference
@@ -98,7 +99,7 @@ def within(speed_err: float, ref_speed: float, model: str) -> bool:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    parser = argparse.ArgumentParser(description=described(__doc__))
     parser.add_argument("--model", choices=("prb", "axial"), default="prb")
     parser.add_argument("--tableaus", default=",".join(TABLEAUS))
     parser.add_argument("--steps-ms", default=None,
