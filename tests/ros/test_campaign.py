@@ -226,6 +226,12 @@ ROBOT_PROTOCOL = {"pressures_MPa": [0.5], "directions": ["forward"], "trials": 2
                   "duration_s": 1.5, "period": 0.5}
 
 
+#: The tracker test's trials: three periods of the robot's 2 s (the speed's metric needs two
+#: of warm-up and a whole one after them).
+TRACKER_PERIOD_S = 2.0
+TRACKER_TRIAL_S = 6.0
+
+
 @pytest.mark.firmware
 def test_hardware_campaign_with_the_firmware_in_simavr(ros_env: rosproc.RosEnv,
                                                        tmp_path: Path) -> None:
@@ -309,8 +315,14 @@ def test_hardware_campaign_measures_from_a_tracker(ros_env: rosproc.RosEnv,
     thread.start()
     try:
         out = tmp_path / "tracked"
-        proc = campaign(ros_env, tmp_path, {**ROBOT_PROTOCOL, "tracker_topic": "tracker"}, out,
-                        *_hardware_args(uno), stdin=subprocess.PIPE)
+        # The robot's own period (2 s): the speed rule allows a gap of poses up to a quarter of
+        # it (campaign.speed.MAX_GAP_PERIODS), 0.5 s, which a loaded test process publishing at
+        # 50 Hz stays inside; at the other tests' 0.5 s period the 0.125 s allowed was once
+        # exceeded under load (no tracker speed for trial 2).
+        protocol = {**ROBOT_PROTOCOL, "tracker_topic": "tracker", "period": TRACKER_PERIOD_S,
+                    "duration_s": TRACKER_TRIAL_S}
+        proc = campaign(ros_env, tmp_path, protocol, out, *_hardware_args(uno),
+                        stdin=subprocess.PIPE)
         # Enter for each trial; no distance asked: the tracker measured both
         code, stdout, stderr = finish(proc, stdin="\n\n")
     finally:
@@ -326,8 +338,8 @@ def test_hardware_campaign_measures_from_a_tracker(ros_env: rosproc.RosEnv,
         assert float(r["speed_m_s"]) == pytest.approx(0.02, rel=0.02), r
         assert "tracker" in read_bag(out / r["bag"])
     assert "distance travelled in cm" not in stdout, stdout  # the prompt is only a fallback
-    for r in trials:
-        assert float(r["distance_m"]) == pytest.approx(0.03, rel=0.05)  # the tracker's
+    for r in trials:  # the tracker's
+        assert float(r["distance_m"]) == pytest.approx(0.02 * TRACKER_TRIAL_S, rel=0.05)
 
 
 @pytest.mark.firmware
