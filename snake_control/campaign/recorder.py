@@ -4,12 +4,7 @@ that also records every trial.
 Raw subscriptions (no deserialising on the way in) write each message into the running trial's
 bag (snake_control.campaign.bag); the poses for the speed are kept too: `odom` on the
 simulation, `tracker_topic` on the robot. A stop returns only once the recording has taken the
-end of the running gait (a command that is not the safe state, then the safe state) on both
-command topics as often as the campaign has stopped a running gait, so a busy campaign's bag
-ends with the whole trial: a busy campaign takes messages late, and the safe repeats of the
-stopped gait between trials (a thousand a second at a factor of 50) can still be queued when
-the next trial starts, even with a whole trial behind them, so a safe message alone does not
-say that the stop's has been taken.
+gait's safe state on both command topics, so a busy campaign's bag ends with the whole trial.
 """
 
 from __future__ import annotations
@@ -61,13 +56,9 @@ class TrialRecorder(StackClient):
         self.poses: list[Pose2D] | None = None
         self.latest_pose_t = -math.inf
         self.last_pose: Pose2D | None = None
-        # the ends of a running gait taken on each command topic, and how many stops of a
-        # running gait the campaign has made (a topic's messages are taken in order, so once it
-        # has taken as many, everything before the last stop's safe state is recorded)
-        self.ends_taken = dict.fromkeys((TOPIC_VALVE_STATES, TOPIC_PRESSURE_SETPOINTS), 0)
-        self._last_safe = dict.fromkeys(self.ends_taken, True)
-        self.ends_sent = 0
-        self._gait_running = False
+        # after a stop: the command topics whose safe state has not been taken yet (a topic's
+        # messages are taken in order, so once it has, everything before it is recorded)
+        self.awaiting_safe: set[str] = set()
         # The stack's reliable QoS with a deep reader queue: a busy campaign process (many
         # messages a second at a high factor) takes them late but loses none; the tracker's
         # subscription is best effort, which matches a camera's publisher of either kind.
@@ -108,11 +99,8 @@ class TrialRecorder(StackClient):
     def _on_raw(self, topic: str, data: bytes) -> None:
         t_ns = int(self.node.get_clock().now().nanoseconds)
         pose = self._pose(data) if topic == self.pose_topic else None
-        if topic in self.ends_taken:
-            safe = self._is_safe(topic, data)
-            if safe and not self._last_safe[topic]:
-                self.ends_taken[topic] += 1
-            self._last_safe[topic] = safe
+        if topic in self.awaiting_safe and self._is_safe(topic, data):
+            self.awaiting_safe.discard(topic)
         with self.lock:
             bag = self.bag
             if pose is not None:
@@ -169,19 +157,10 @@ class TrialRecorder(StackClient):
                 return self.latest_pose_t
         return time.time()
 
-    def start_gait(self, timeout: float, stop: threading.Event | None = None) -> float:
-        t0 = super().start_gait(timeout, stop)
-        self._gait_running = True
-        return t0
-
     def stop_gait(self, timeout: float, stop: threading.Event | None = None) -> None:
-        """Stop the gait; once it was running, return once the recording has taken its end on
-        both command topics (a busy campaign takes messages late: the trial's are all in
-        before its end)."""
-        if self._gait_running:
-            self.ends_sent += 1
-            self._gait_running = False
+        """Stop the gait; return once the recording has taken its safe state on both command
+        topics (a busy campaign takes messages late: the trial's are all in before its end)."""
+        self.awaiting_safe = {TOPIC_VALVE_STATES, TOPIC_PRESSURE_SETPOINTS}
         super().stop_gait(timeout, stop)
-        sent = self.ends_sent
-        self.wait_for(lambda: all(n >= sent for n in self.ends_taken.values()), timeout,
-                      "the gait's safe state after its running pattern in the recording", stop)
+        self.wait_for(lambda: not self.awaiting_safe, timeout,
+                      "the gait's safe state in the recording", stop)

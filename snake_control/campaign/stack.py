@@ -4,11 +4,6 @@ snake_control.stack.launcher starts them, and the campaign's recorder node in th
 On the simulation it runs in lockstep (every edge applied at its own time, and odom published
 there, so the speed metric's window ends, edges of the leading segment, are sampled exactly),
 with steps on the edges' grid and at most CLOCK_RATE_HZ ticks (/clock messages) a wall second.
-The clock waits for the gait without a wall-clock limit (`lockstep_timeout_s:=0`): one that ran
-on after 5 s without the gait's answer (a loaded machine's gait was seen 5 s silent at start-up)
-would run a trial on without its commands. A gait that is gone ends the campaign instead, by its
-process (StackLauncher.check) or the trial's wait for odometry. Between trials the clock stands
-at the stop (the lockstep rule), so the stopped gait does not flood the recorder.
 """
 
 from __future__ import annotations
@@ -55,7 +50,7 @@ def node_args(config: CampaignConfig, hardware: bool) -> tuple[list[str], list[s
     if not hardware:
         step = sim_step_s(c.period, c.shift_percent)
         ticks_hz = min(CLOCK_RATE_HZ, c.real_time_factor / step)
-        actuator += ["-p", "lockstep:=true", "-p", "lockstep_timeout_s:=0.0",
+        actuator += ["-p", "lockstep:=true",
                      "-p", f"real_time_factor:={c.real_time_factor!r}",
                      "-p", f"step_s:={step!r}",
                      "-p", f"clock_rate_hz:={max(10.0, ticks_hz)!r}",

@@ -35,10 +35,7 @@ every edge is applied at its own time whatever the factor or the machine's load.
 snake_control.sim.lockstep.LockstepClock's (plain Python, tested without ROS); this node feeds it
 what it receives and steps as far as it allows. If nothing comes within `lockstep_timeout_s`
 wall seconds (the gait is gone), the clock runs on and the watchdog vents as usual. After a
-reset, and after the gait has stopped, the clock waits for the gait to start however long (the
-robot is in the safe state: nothing to vent). `lockstep_timeout_s:=0` waits however long at
-every edge too: snake-campaign's choice, since a clock that runs on without the gait's commands
-would time a trial the gait did not drive (it notices a gait that is gone by its process).
+reset the clock waits the same way for the gait to start.
 
 The node does not follow /clock itself (it is the clock): with use_sim_time it drops rclpy's
 /clock subscription and stamps everything, /diagnostics included, from the simulation's time.
@@ -149,9 +146,8 @@ publishes `/clock` and does not subscribe to it.""",
                   "hold the clock at each edge the gait announces on gait/next_event until its "
                   "command for that time has arrived (needs `use_sim_time`)", read_only=True),
         ParamSpec("lockstep_timeout_s", 5.0,
-                  "in lockstep, wall seconds to wait for the gait at an edge before running on; "
-                  "0: no limit (the clock waits for the gait however long)",
-                  unit="s", low=0.0, high=600.0, read_only=True),
+                  "in lockstep, wall seconds to wait for the gait at an edge before running on",
+                  unit="s", low=0.01, high=600.0, read_only=True),
     ),
 )
 
@@ -237,7 +233,7 @@ class SimNode(StackNode):
         # command has arrived (after a reset: until the gait starts)
         self._lockstep: LockstepClock | None = None
         if self.lockstep:
-            self._lockstep = LockstepClock(self.lockstep_timeout_s or math.inf, self._command,
+            self._lockstep = LockstepClock(self.lockstep_timeout_s, self._command,
                                            warn=logger(self).warn)
             self.create_subscription(Float64MultiArray, TOPIC_GAIT_NEXT_EVENT,
                                      self._on_next_event, NEXT_EVENT_QOS)

@@ -16,19 +16,11 @@ factor that is a large and uneven delay in simulated time. The gait announces on
   announcement, the valve states and the setpoints are three topics, and older repeats of the
   last command may still be queued behind the announcement (the second fault found: release on
   the announcement while the edge's command was still queued);
-- after a reset waits at the reset's time for the gait to start (an announcement with an edge),
-  and after the gait has announced a stop (no next edge) and its safe state is in, waits where
-  it is the same way: there is nothing to run for, and a clock that ran on would have the
-  stopped gait repeat its safe state at the factor's rate (a thousand messages a second at 50x
-  in a campaign, which its recorder then takes seconds late);
+- after a reset waits at the reset's time for the gait to start (an announcement with an edge);
 - never runs more than half the watchdog's timeout ahead of the gait's last command, so a gait
   slowed down by a loaded machine slows the clock down instead of tripping the watchdog;
-- gives up waiting at an edge or at the freshness limit after `timeout_wall_s` wall seconds
-  (the gait is gone): the clock runs on and the watchdog vents as usual. It does not give up
-  waiting for a start, after a reset or a stop: the robot is in the safe state there. Each
-  give-up is reported through `warn`. With `timeout_wall_s` infinite it never gives up: the
-  clock moves only with the gait (the campaign runs it so; a give-up there would run a trial
-  on without the gait's commands).
+- gives up waiting after `timeout_wall_s` wall seconds (the gait is gone): the clock runs on
+  and the watchdog vents as usual. Each give-up is reported through `warn`.
 """
 
 from __future__ import annotations
@@ -59,7 +51,6 @@ class LockstepClock:
         self.pending = math.inf      # the newest announced edge + AFTER_S
         self.at_hold = False         # the clock stands at `hold`, waiting for the gait
         self.wait_for_start = False  # after a reset: until the gait announces its first edge
-        self.stopped = False  # the gait's newest announcement was a stop (no next edge)
         self.hold_wall = 0.0         # wall time the clock arrived at the hold
         self.announced = Command.safe()  # what the gait says it sent for the held edge
         self.stale_since: float | None = None  # wall time the clock began waiting for a repeat
@@ -75,7 +66,6 @@ class LockstepClock:
         """gait/next_event: its next edge (inf when stopped) and the command it just sent."""
         self.announced = sent
         self.pending = next_edge_s + AFTER_S
-        self.stopped = math.isinf(next_edge_s)
         if not self.at_hold:
             self.hold = self.pending
 
@@ -108,12 +98,6 @@ class LockstepClock:
     def held(self, t: float, step_s: float, wall: float) -> bool:
         """Whether the clock, at simulated `t`, must wait now; releases it once the gait has
         answered, or after `timeout_wall_s` of waiting."""
-        if self.stopped and self.command.newest() == self.announced \
-                and not (self.at_hold and self.wait_for_start):
-            # the gait stopped and its safe state is in: wait here for its next start
-            self.arrive(t, wall)
-            self.wait_for_start = True
-            return True
         if not self.at_hold:
             if t + step_s <= self.fresh_limit() + EPS_S:  # room for a step
                 self.stale_since = None
@@ -130,9 +114,7 @@ class LockstepClock:
         if self.answered(t):
             self.hold, self.at_hold, self.wait_for_start = self.pending, False, False
             return False
-        # after a reset or a stop the robot is in the safe state: nothing for a watchdog to
-        # vent, so no wall-clock limit; the clock waits for the gait's start however long
-        if not self.wait_for_start and wall - self.hold_wall > self.timeout_wall_s:
+        if wall - self.hold_wall > self.timeout_wall_s:
             self.warn(f"lockstep: no command from the gait for t = {t:.6f} s within "
                       f"{self.timeout_wall_s:g} s; the clock runs on")
             self.hold = self.pending = math.inf

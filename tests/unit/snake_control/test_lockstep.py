@@ -24,11 +24,11 @@ B = Command((0, 1, 1, 0, 0, 0), (4e5, 4e5, 4e5))
 class Sim:
     """The node's side of the loop: a simulated time, the wall clock, /clock messages."""
 
-    def __init__(self, timeout_wall_s: float = TIMEOUT_WALL_S) -> None:
+    def __init__(self) -> None:
         self.warnings: list[str] = []
         self.t = 0.0
         self.command = LatestCommand(lambda: self.t, COMMAND_TIMEOUT_S)
-        self.clock = LockstepClock(timeout_wall_s, self.command, self.warnings.append)
+        self.clock = LockstepClock(TIMEOUT_WALL_S, self.command, self.warnings.append)
         self.wall = 0.0
         self.published: list[float] = []  # every /clock the gait could have acted on
 
@@ -65,9 +65,9 @@ class Sim:
         raise AssertionError(f"the clock never held; at t = {self.t}")
 
 
-def started(edge_s: float = 0.02, timeout_wall_s: float = TIMEOUT_WALL_S) -> Sim:
+def started(edge_s: float = 0.02) -> Sim:
     """A reset at t = 0, then the gait's start: command A sent, next edge at `edge_s`."""
-    sim = Sim(timeout_wall_s)
+    sim = Sim()
     sim.clock.reset(0.0, sim.wall)
     assert not sim.tick(), "a reset holds the clock until the gait starts"
     sim.send(A)
@@ -129,32 +129,13 @@ def test_command_before_announcement_releases_once_both_are_in() -> None:
     assert sim.tick()
 
 
-def test_a_stop_announced_holds_the_clock_until_the_next_start() -> None:
-    """A stopped gait (no next edge) has nothing to run for: once its safe state is in, the
-    clock waits where it is, however long, as after a reset (a clock running on would have the
-    stopped gait repeat its safe state at the factor's rate); a start lets it go on."""
+def test_a_stop_announced_lets_the_clock_run_free() -> None:
     sim = started(0.02)
     sim.run_until_held()
-    held_at = sim.t
+    sim.send(Command.safe())
     sim.clock.announced_edge(math.inf, Command.safe())  # stopped: no next edge
-    assert not sim.tick(), "released on the stop's announcement before its safe state"
-    sim.send(Command.safe())
-    sim.wall += 10 * TIMEOUT_WALL_S
-    assert not sim.tick() and sim.t == held_at and sim.warnings == []
-    sim.send(B)
-    sim.clock.announced_edge(held_at + 0.02, B)  # started again
-    assert sim.tick() and sim.t > held_at
-
-
-def test_a_stop_between_edges_holds_the_clock_where_it_is() -> None:
-    sim = started(1.0)
-    assert sim.tick() and sim.tick()
-    at = sim.t
-    sim.send(Command.safe())
-    sim.clock.announced_edge(math.inf, Command.safe())
-    assert not sim.tick() and sim.t == at
-    sim.wall += 10 * TIMEOUT_WALL_S
-    assert not sim.tick() and sim.t == at
+    assert sim.tick()
+    assert math.isinf(sim.clock.hold)
 
 
 def test_a_gait_gone_at_the_hold_is_given_up_after_the_wall_timeout() -> None:
@@ -190,39 +171,3 @@ def test_a_silent_gait_stops_limiting_the_clock_after_the_wall_timeout() -> None
     assert "no command from the gait since" in sim.warnings[0], sim.warnings
     sim.send(A)  # the gait is back: the limit holds again
     assert math.isfinite(sim.clock.fresh_limit())
-
-
-def test_without_a_wall_limit_the_clock_moves_only_with_the_gait() -> None:
-    """timeout_wall_s infinite (snake-campaign's): however long the gait's answer takes, at the
-    reset, at an edge and at the freshness limit, the clock waits for it and never runs a trial
-    on without the gait's commands; each answer lets it go on at once."""
-    sim = Sim(math.inf)
-    sim.clock.reset(0.0, sim.wall)
-    sim.wall += 1e6  # the gait's start is late, by far more than any wall limit
-    assert not sim.tick() and sim.t == 0.0, "the clock ran on after a reset without the gait"
-    # (a reset waits so with the default limit too: test_a_reset_waits_for_the_start_however_long)
-    sim.send(A)
-    sim.clock.announced_edge(0.02, A)
-    sim.run_until_held()
-    assert sim.t == pytest.approx(0.02 + AFTER_S, abs=1e-12)
-    sim.wall += 1e6
-    assert not sim.tick(), "the clock left the edge without the gait's answer"
-    sim.send(B)
-    sim.clock.announced_edge(10.0, B)  # the next edge is far: only freshness limits
-    sim.run_until_held(steps=7)
-    assert sim.t == pytest.approx(0.02 + AFTER_S + 0.25, abs=1e-9)
-    sim.wall += 1e6
-    assert not sim.tick() and math.isfinite(sim.clock.fresh_limit())
-    sim.send(B)  # a repeat: on again
-    assert sim.tick()
-    assert sim.warnings == []
-
-
-def test_a_reset_waits_for_the_start_however_long() -> None:
-    """After a reset the robot is in the safe state: nothing for the watchdog to vent, so the
-    wall-clock limit does not apply; a clock that ran on would let a late start land after
-    the reset (a campaign then counts a missed start)."""
-    sim = Sim()
-    sim.clock.reset(0.0, sim.wall)
-    sim.wall += 10 * TIMEOUT_WALL_S
-    assert not sim.tick() and sim.t == 0.0 and sim.warnings == []
