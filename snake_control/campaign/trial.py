@@ -30,6 +30,11 @@ from snake_control.stack.client import StopRequestedError
 CALL_TIMEOUT_S = 20.0
 #: How often a trial on the simulation tries to start the gait exactly at the reset.
 START_ATTEMPTS = 10
+
+
+class NotStartedError(RuntimeError):
+    """A simulated trial whose gait never started at the reset: it did not run, and nothing
+    is measured (its gait is stopped, so the robot would rest there: a speed of 0.0)."""
 #: Wall seconds to wait, after a trial on the robot, for the tracker's pose of its end.
 TRACKER_WAIT_S = 2.0
 #: Simulated seconds of odometry past a trial's end to wait for (its last sample included).
@@ -77,9 +82,11 @@ def sim_trial(rec: TrialRecorder, config: CampaignConfig, key: TrialKey, out: Pa
             if abs(t0 - reset_at) <= 1e-6:
                 break
             rec.stop_gait(CALL_TIMEOUT_S)
-        else:
-            say(f"snake-campaign: {key.describe()}: the gait started at t = {t0:.6f} s, the "
-                f"simulation was reset at t = {reset_at:.6f} s", err=True)
+        else:  # the gait is stopped: measuring now would time a robot at rest
+            raise NotStartedError(
+                f"{key.describe()}: the gait did not start at the simulation's reset in "
+                f"{START_ATTEMPTS} attempts (the last reset at t = {reset_at:.6f} s, the gait "
+                f"started at t = {t0:.6f} s): the trial did not run; --resume runs it again")
         started.append(t0)
         end = t0 + c.duration_s
         # sim time runs at real_time_factor; a slow machine runs it slower

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -30,10 +33,31 @@ ROBOT = RobotParams()
 AXIAL_PARAMS = str(Path(__file__).resolve().parents[2] / "config" / "robot_axial.yaml")
 
 
+@dataclass(frozen=True)
+class Start:
+    """The gait's anchor (s, sim time) and the resets before it: the robot is at rest up to
+    the first reset (nothing has driven it yet) and from the last reset to the anchor. In
+    between, a start that missed its reset (the gait's clock behind) drove it, rightly."""
+
+    anchor: float
+    first_reset: float
+    last_reset: float
+
+    def since_reset(self, t: np.ndarray) -> np.ndarray:
+        """Which of the odometry stamps `t` (in arrival order) are the last reset's own state
+        or later: the newest one stamped at the reset or before it. The clock stood at the
+        reset's time before it too (held), so the state published there before the reset,
+        the robot as the missed start left it, carries the same stamp."""
+        since = np.zeros(len(t), dtype=bool)
+        since[np.flatnonzero(t <= self.last_reset + 5e-10)[-1]:] = True
+        return since
+
+
 def start_closed_loop(procs: rosproc.ProcessGroup, probe: rosproc.Probe,
                       *gait_args: str, lockstep: bool = True, rtf: float = RTF,
-                      sim_args: tuple[str, ...] = ()) -> float:
-    """Sim (the clock) and a stopped gait, both discovered; start the gait; its anchor time.
+                      sim_args: tuple[str, ...] = ()) -> Start:
+    """Sim (the clock) and a stopped gait, both discovered; start the gait (in lockstep at a
+    reset); its anchor and the resets. Without lockstep there is no reset: the anchor is all.
 
     The gait runs the offline run's period and shift (RobotParams), passed explicitly.
     """
@@ -59,7 +83,8 @@ def start_closed_loop(procs: rosproc.ProcessGroup, probe: rosproc.Probe,
     probe.wait_for_subscribers(TOPIC_VALVE_STATES, 1)
     probe.wait_for_subscribers(TOPIC_PRESSURE_SETPOINTS, 1)
     probe.wait_for_publishers(TOPIC_VALVE_STATES, 1)
-    probe.wait_for_messages(probe.odom, 1)  # type: ignore[attr-defined]
+    # a first start may compile the model (numba; the axial one took over 15 s, loaded)
+    probe.wait_for_messages(probe.odom, 1, 120)  # type: ignore[attr-defined]
     # the sim is discovered (it subscribes to the commands): it is the clock, not a follower
     assert "/sim" not in probe.subscriber_nodes("/clock"), "the sim follows its own /clock"
     answers = []
@@ -74,17 +99,24 @@ def start_closed_loop(procs: rosproc.ProcessGroup, probe: rosproc.Probe,
         return rosproc.answer_s(started_at, seen)
 
     if not lockstep:
-        return start()
-    # lockstep: the sim's clock waits at a reset for the gait's start, which is anchored at
-    # the reset unless the gait's clock (a /clock behind) is not there yet: then again
-    for _ in range(5):
+        anchor = start()
+        return Start(anchor, anchor, anchor)
+    resets: list[float] = []
+
+    def reset() -> float:  # refused while the stopped gait's last command is still fresh
         seen = len(reset_at)
-        reset = probe.call("sim/reset", Trigger, Trigger.Request())
-        assert reset.success, reset.message
-        reset_s = rosproc.answer_s(reset_at, seen)
+        rosproc.wait_for(lambda: probe.call("sim/reset", Trigger, Trigger.Request()).success,
+                         30, "the sim to accept a reset", poll_s=0.05)
+        resets.append(rosproc.answer_s(reset_at, seen))
+        return resets[-1]
+
+    # lockstep: the sim's clock waits at a reset for the gait's start, which is anchored at
+    # the reset unless the gait's clock (a /clock behind) is not there yet: then stop, again
+    for _ in range(5):
+        reset_s = reset()
         anchor = start()
         if abs(anchor - reset_s) <= 1e-6:
-            return anchor
+            return Start(anchor, resets[0], reset_s)
         assert probe.call(SERVICE_GAIT_ENABLE, SetBool, SetBool.Request(data=False)).success
     raise AssertionError(f"the gait never started at the reset: reset at {reset_s} s, "
                          f"started at {anchor} s")
@@ -98,6 +130,25 @@ def odom_track(rec: rosproc.Recorder) -> tuple[np.ndarray, np.ndarray]:
     return t, xy
 
 
+def wait_for_odometry(rec: rosproc.Recorder, until_s: float, stall_s: float = 30.0) -> None:
+    """Until the odometry's stamps reach `until_s`, however slowly a loaded machine runs the
+    loop (lockstep waits a round trip at every edge); TimeoutError once they have not advanced
+    for `stall_s` wall seconds, a loop that has stopped."""
+    newest = [-math.inf, time.monotonic()]
+
+    def reached() -> bool:
+        last = rec.last()
+        t = -math.inf if last is None else last.header.stamp.sec + 1e-9 * last.header.stamp.nanosec
+        if t > newest[0]:
+            newest[:] = [t, time.monotonic()]
+        if time.monotonic() - newest[1] > stall_s:
+            raise TimeoutError(f"odometry stopped at t = {newest[0]:g} s for {stall_s:g} s, "
+                               f"short of t = {until_s:g} s")
+        return t >= until_s
+
+    rosproc.wait_for(reached, math.inf, f"odometry up to t = {until_s:g} s")
+
+
 def closed_loop_against_offline(procs: rosproc.ProcessGroup, probe: rosproc.Probe,
                                 gait_args: tuple[str, ...], expected: Result,
                                 sim_args: tuple[str, ...] = (),
@@ -105,18 +156,20 @@ def closed_loop_against_offline(procs: rosproc.ProcessGroup, probe: rosproc.Prob
     """Run the closed loop for DURATION_S from the gait's start; the centre of mass's distance
     from the offline run `expected` at every odometry stamp, and the offline distance
     travelled."""
-    anchor = start_closed_loop(procs, probe, *gait_args, sim_args=sim_args)
+    started = start_closed_loop(procs, probe, *gait_args, sim_args=sim_args)
+    anchor = started.anchor
     rec = probe.odom  # type: ignore[attr-defined]
     end = anchor + DURATION_S
-    rosproc.wait_for(lambda: len(rec) > 0 and odom_track(rec)[0][-1] >= end + 0.1,
-                     timeout=DURATION_S / RTF * 4 + 30, what=f"odometry up to t = {end:g} s")
+    wait_for_odometry(rec, end + 0.1)
     t, xy = odom_track(rec)
-    at_rest = xy[t <= anchor]
+    since_reset = started.since_reset(t)
+    # before the first reset (at least the odometry waited for) and from the last reset on
+    at_rest = xy[(t <= started.first_reset) | (since_reset & (t <= anchor))]
     assert len(at_rest) and np.allclose(at_rest, at_rest[0]), "the robot moved before the gait"
     com_offline = expected.com - expected.com[0]
     # the offline run (sampled every 10 ms) at the closed loop's own odometry stamps: the
     # sparser of the two is not interpolated
-    during = (t >= anchor) & (t <= anchor + DURATION_S + 1e-5)
+    during = since_reset & (t >= anchor) & (t <= anchor + DURATION_S + 1e-5)
     com_loop = xy[during] - at_rest[0]
     com_offline_then = np.column_stack([np.interp(t[during] - anchor, expected.t,
                                                   com_offline[:, i]) for i in (0, 1)])
@@ -184,7 +237,7 @@ def test_sigkill_of_the_gait_vents_within_the_watchdog_in_sim_time(procs, probe)
         last = clock.last()
         return -1.0 if last is None else last.clock.sec + 1e-9 * last.clock.nanosec
 
-    anchor = start_closed_loop(procs, probe, lockstep=False, rtf=2.0)
+    anchor = start_closed_loop(procs, probe, lockstep=False, rtf=2.0).anchor
     rosproc.wait_for(lambda: now() >= anchor + 1.0 and any(bytes(applied.last().data)), 60,
                      "the gait driving the sim")
     sim = next(p for p in procs.procs if p.label == "sim")
