@@ -17,6 +17,10 @@ factor that is a large and uneven delay in simulated time. The gait announces on
   last command may still be queued behind the announcement (the second fault found: release on
   the announcement while the edge's command was still queued);
 - after a reset waits at the reset's time for the gait to start (an announcement with an edge);
+  a second reset at that same time (the clock has not moved: a client's request sent again,
+  as `ThreadedNode.call` does after 2 s without an answer) keeps a start announced in between,
+  which would otherwise be forgotten and the clock held until `timeout_wall_s` (the fault
+  found: a resent reset landing after the gait's start);
 - never runs more than half the watchdog's timeout ahead of the gait's last command, so a gait
   slowed down by a loaded machine slows the clock down instead of tripping the watchdog;
 - gives up waiting after `timeout_wall_s` wall seconds (the gait is gone): the clock runs on
@@ -55,6 +59,7 @@ class LockstepClock:
         self.announced = Command.safe()  # what the gait says it sent for the held edge
         self.stale_since: float | None = None  # wall time the clock began waiting for a repeat
         self.stale_given_up = False
+        self.reset_at = math.nan     # the simulated time of the last reset
 
     # --- fed by the node ------------------------------------------------------------------
 
@@ -74,9 +79,12 @@ class LockstepClock:
         self.hold, self.at_hold, self.hold_wall = t, True, wall
 
     def reset(self, t: float, wall: float) -> None:
-        """The simulation was reset at `t`: wait there until the gait starts."""
+        """The simulation was reset at `t`: wait there until the gait starts. Again at the last
+        reset's time, the gait's announcements since that reset stand (the same reset twice)."""
+        if t != self.reset_at:
+            self.pending = math.inf
         self.arrive(t, wall)
-        self.pending, self.wait_for_start = math.inf, True
+        self.wait_for_start, self.reset_at = True, t
 
     # --- asked by the node ----------------------------------------------------------------
 

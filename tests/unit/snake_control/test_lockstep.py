@@ -82,6 +82,27 @@ def test_a_reset_holds_the_clock_until_the_gait_announces_its_start() -> None:
     assert sim.t == pytest.approx(STEP_S)
 
 
+def test_a_reset_sent_again_after_the_gait_started_keeps_the_start() -> None:
+    sim = Sim()
+    sim.clock.reset(0.0, sim.wall)
+    assert not sim.tick()
+    sim.clock.announced_edge(0.02, A)  # the gait started; its command A is still on its way
+    sim.clock.reset(0.0, sim.wall)  # the same request again (its node refuses it once A is in)
+    sim.send(A)
+    assert sim.tick(), "the repeated reset forgot the gait's start: the clock still holds"
+    assert not sim.warnings
+
+
+def test_a_reset_at_a_later_time_waits_for_a_new_start() -> None:
+    sim = started()
+    sim.run_until_held()  # at the first edge
+    sim.clock.announced_edge(math.inf, Command.safe())  # the gait stopped
+    sim.send(Command.safe())
+    sim.tick()
+    sim.clock.reset(sim.t, sim.wall)
+    assert not sim.tick(), "a reset at a new time must wait for the gait's next start"
+
+
 def test_the_clock_stops_at_the_announced_edge_not_a_tick_short_of_it() -> None:
     """The first fault: steps of 5 ms toward an edge at 20 ms (hold 20 ms + 1 µs) must not
     stop, nor publish /clock, at 20 ms itself: there the gait would answer while the clock
