@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     leases = [rosproc.DomainLease() for _ in range(args.parallel)]
     try:
-        with tempfile.TemporaryDirectory(prefix="bench-campaign-") as tmp:
+        with rosproc.shm_in_use(), tempfile.TemporaryDirectory(prefix="bench-campaign-") as tmp:
             work = Path(tmp)
             (work / "protocol.yaml").write_text(yaml.safe_dump(protocol), encoding="utf-8")
             env = rosproc.isolated_environ(leases[0].domain_id, work / "log")

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -55,3 +57,39 @@ def test_probe_sees_a_publisher_in_another_process(ros_env, procs, probe) -> Non
     assert talker.returncode == 0 and not talker.alive()
     assert not os.path.exists(f"/proc/{talker.pid}"), f"pid {talker.pid} still exists"
     probe.wait_for_publishers_gone("chatter")
+
+
+def _recording_tool(tmp_path: Path) -> tuple[str, Path]:
+    """A stand-in for the `fastdds` CLI that records each call (the real one deletes files
+    of other runs' live nodes' segments if it runs at the wrong moment)."""
+    calls = tmp_path / "calls"
+    tool = tmp_path / "fastdds"
+    tool.write_text(f'#!/bin/sh\necho "$@" >> {calls}\n', encoding="utf-8")
+    tool.chmod(0o755)
+    return str(tool), calls
+
+
+def test_shm_clean_runs_only_while_no_run_is_in_a_ros_env(ros_env, tmp_path, monkeypatch
+                                                          ) -> None:
+    tool, calls = _recording_tool(tmp_path)
+    monkeypatch.setattr(rosproc, "fastdds_tool", lambda: tool)
+    # this test's own ros_env holds the machine's lock: no clean
+    assert not rosproc.shm_clean()
+    assert not calls.exists()
+    # another process inside a ros_env (its shared lock on a lock file of this test's)
+    lock = tmp_path / "shm.lock"
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from tests.support import rosproc\n"
+         "with rosproc.shm_in_use(rosproc.Path(sys.argv[1])):\n"
+         "    print('held', flush=True); time.sleep(60)", str(lock)],
+        cwd=rosproc.SOURCE_ROOT, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout is not None and holder.stdout.readline() == "held\n"
+        assert not rosproc.shm_clean(lock)
+        assert not calls.exists()
+    finally:
+        holder.kill()
+        holder.wait(30)
+    # the last one out cleans
+    assert rosproc.shm_clean(lock)
+    assert calls.read_text(encoding="utf-8") == "shm clean\n"

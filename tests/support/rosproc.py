@@ -12,7 +12,8 @@ Shared by the tests and the benchmarks (and free for the bridge's tests):
   waits for discovery by polling publisher/subscriber counts (never a fixed sleep).
 - `SteppedClock`: /clock from the probe in lock-step with a node's replies, so that a node's
   timing is measured in simulated time, independent of the machine's load.
-- `shm_clean()`: `fastdds shm clean`, for the segments a killed process leaves in /dev/shm.
+- `shm_clean()`: `fastdds shm clean`, for the segments a killed process leaves in /dev/shm,
+  run only while no run on this machine is inside a `ros_env` (parallel test workers).
 """
 
 from __future__ import annotations
@@ -40,6 +41,8 @@ SOURCE_ROOT = Path(__file__).resolve().parents[2]
 #: Domain ids handed out; 0 (the default, where a developer's own nodes live) is never used.
 DOMAIN_IDS = range(1, 101)
 _LOCK_DIR = Path(tempfile.gettempdir()) / "snake_ros_domains"
+#: Held shared by every `ros_env` while its participants live; `shm_clean` needs it exclusive.
+SHM_LOCK = _LOCK_DIR / "shm.lock"
 
 #: Variables that could widen discovery beyond this machine or point at another profile.
 _DROPPED_VARS = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER",
@@ -128,7 +131,8 @@ def ros_env(log_dir: Path) -> Iterator[RosEnv]:
     lease = DomainLease()
     log_dir.mkdir(parents=True, exist_ok=True)
     try:
-        yield RosEnv(lease.domain_id, log_dir)
+        with shm_in_use():
+            yield RosEnv(lease.domain_id, log_dir)
     finally:
         lease.release()
         shm_clean()
@@ -140,12 +144,35 @@ def fastdds_tool() -> str | None:
     return str(beside) if beside.exists() else shutil.which("fastdds")
 
 
-def shm_clean() -> None:
-    """Remove Fast DDS shared-memory segments no live process uses (safe beside live nodes)."""
+@contextlib.contextmanager
+def shm_in_use(lock: Path = SHM_LOCK) -> Iterator[None]:
+    """A shared lock on `lock` while this run's DDS participants may live (see shm_clean)."""
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_SH)
+        yield  # closing the file drops the lock
+
+
+def shm_clean(lock: Path = SHM_LOCK) -> bool:
+    """`fastdds shm clean` unless a run on this machine is inside a `ros_env`; whether it ran.
+
+    The tool deletes the files of every segment whose lock file it can lock, and a starting
+    process creates a segment's files a moment before it locks them: a clean beside a starting
+    node (another test worker's) can take its segment away. So it runs only while it holds
+    `lock` exclusively; the last run to leave its `ros_env` cleans up after all of them.
+    """
     tool = fastdds_tool()
-    if tool is not None:
+    if tool is None:
+        return False
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock, "a") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return False
         subprocess.run([tool, "shm", "clean"], stdout=subprocess.DEVNULL,
                        stderr=subprocess.DEVNULL, timeout=60, check=False)
+    return True
 
 
 def executable_argv(name: str) -> list[str]:
