@@ -17,6 +17,8 @@ The firmware image and the harness are found, or built, in this order (stderr sa
 from __future__ import annotations
 
 import argparse
+import contextlib
+import fcntl
 import hashlib
 import os
 import shutil
@@ -24,7 +26,7 @@ import signal
 import subprocess
 import sys
 import threading
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -88,11 +90,28 @@ def cache_dir() -> Path:
     return Path(base) / "snake_control"
 
 
+@contextlib.contextmanager
+def make_lock() -> Iterator[None]:
+    """One firmware make at a time on this machine (a lock file in the cache): two runs
+    started together on first use would otherwise build the same objects at once."""
+    path = cache_dir() / "make.lock"
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        handle = open(path, "a")  # noqa: SIM115 - closed below, after the lock is dropped
+    except OSError:  # no writable cache: build without the guard
+        yield
+        return
+    with handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        yield
+
+
 def _make(directory: Path, args: Sequence[str]) -> None:
     if shutil.which("make") is None:
         raise VirtualUnoError(f"make not found; {APT_HINT}")
     cmd = ["make", "-s", "-C", str(directory), *args]
-    out = subprocess.run(cmd, capture_output=True, text=True)
+    with make_lock():
+        out = subprocess.run(cmd, capture_output=True, text=True)
     if out.returncode != 0:
         last = (out.stderr.strip() or out.stdout.strip()).splitlines()[-1:] or ["(no output)"]
         raise VirtualUnoError(f"{' '.join(cmd)} failed: {last[0]}; is the toolchain installed? "

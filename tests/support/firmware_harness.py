@@ -20,6 +20,8 @@ from typing import TYPE_CHECKING, TypeVar
 
 import pytest
 
+from snake_control.hardware import virtual_uno
+
 if TYPE_CHECKING:
     from snake_control.hardware.profile import HardwareProfile
     from snake_control.hardware.protocol import ReadyFrame
@@ -64,7 +66,7 @@ def build(regulator: str = "itv2050", test_hooks: bool = False) -> tuple[Path, P
 
     test_hooks: the simulation-only build whose loop hangs on frame type 0x7E (watchdog test).
     """
-    with _build_lock:
+    with _build_lock, virtual_uno.make_lock():  # threads here, other test workers, other runs
         args = ["make", "-s", "-C", str(FIRMWARE_DIR), f"REGULATOR={regulator}",
                 f"TEST_HOOKS={int(test_hooks)}", "all", "harness"]
         out = subprocess.run(args, capture_output=True, text=True)
