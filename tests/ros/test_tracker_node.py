@@ -77,7 +77,12 @@ def test_the_node_publishes_the_robots_pose_on_the_bed_and_its_diagnostics(
     assert tracking, [s.message for s in running]
     seen = [int(_values(s)["markers_seen"]) for s in tracking]
     assert max(seen) == 6 and min(seen) >= 4, seen  # a frame may miss one of the robot's
-    assert all(float(_values(s)["frame_rate_hz"]) > 0 for s in tracking)
+    # a rate needs two frames: a status sent between the first tracked frame and the second
+    # (a loaded machine drops late frames in between) says 0, rightly
+    rates = [(int(_values(s)["frames_tracked"]), float(_values(s)["frame_rate_hz"]))
+             for s in tracking]
+    assert all(rate > 0 for frames, rate in rates if frames >= 2), rates
+    assert any(frames >= 2 for frames, _ in rates), rates
     last = _values(diags.messages()[-1].status[0])
     assert int(last["frames_tracked"]) + int(last["dropped_frames"]) == int(DURATION_S * FPS)
     assert int(last["frames_tracked"]) >= len(msgs)
