@@ -21,7 +21,9 @@ import pytest
 from snake_msgs_py.contract import TOPIC_ODOM, TOPIC_PRESSURE_SETPOINTS, TOPIC_VALVE_STATES
 from tests.support import rosproc
 
-pytestmark = [pytest.mark.ros, pytest.mark.colcon]
+# One worker builds the venv and the workspace for all of them, first: it is the longest chain.
+pytestmark = [pytest.mark.ros, pytest.mark.colcon, pytest.mark.slow,
+              pytest.mark.xdist_group("colcon")]
 
 PACKAGE = "snake_control"
 EXECUTABLES = ("gait", "sim", "bridge", "bringup", "campaign", "tracker")
@@ -57,9 +59,11 @@ def lab_environ(venv: Path) -> dict[str, str]:
 def lab_venv(tmp_path_factory: pytest.TempPathFactory) -> Path:
     venv = tmp_path_factory.mktemp("colcon-venv") / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)
+    # --no-compile: byte-compiling every module of these packages costs 60 % more CPU than
+    # installing them (13 s on 20 s here); Python compiles what the lab imports when it does
     pip = subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "-q",
-                          *VENV_PACKAGES], capture_output=True, text=True, timeout=900,
-                         env=lab_environ(venv), check=False)
+                          "--no-compile", *VENV_PACKAGES], capture_output=True, text=True,
+                         timeout=900, env=lab_environ(venv), check=False)
     if pip.returncode != 0:
         unavailable(f"cannot install the lab's venv: {pip.stderr.strip().splitlines()[-1:]}")
     return venv
