@@ -54,9 +54,10 @@ setup(
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         # `--scheduler ADDRESS`: sweeps, fits and sensitivity studies on a Dask cluster
         "cluster": ["dask[distributed]>=2024.1"],
-        # pytest-timeout: a per-test timeout (pyproject.toml); cobs: the COBS oracle of the tests
-        "test": ["pytest>=7", "pytest-timeout>=2.1", "hypothesis>=6", "cobs>=1.2", "ruff>=0.5",
-                 "mypy>=1.8", "types-PyYAML", "mcap>=1.1"],
+        # pytest-timeout: a per-test timeout (pyproject.toml); pytest-xdist: the parallel run of
+        # scripts/test; cobs: the COBS oracle of the tests
+        "test": ["pytest>=7", "pytest-timeout>=2.1", "pytest-xdist>=3.5", "hypothesis>=6",
+                 "cobs>=1.2", "ruff>=0.5", "mypy>=1.8", "types-PyYAML", "mcap>=1.1"],
         # Only for benchmarks/bench_simulator.py: the side-by-side speed ratio against MuJoCo.
         "bench": ["mujoco>=3.2"],
         # snake-track and the tracker node: ArUco marker detection (cv2.aruco.ArucoDetector)

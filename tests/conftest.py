@@ -1,52 +1,46 @@
 """Fixtures for tests that run real nodes: an isolated ROS environment per test, a probe node in
 this process, and processes that are always stopped by pid (then /dev/shm is cleaned).
 
-With `CI` set nothing may skip: a skipped test or module (no rclpy, no AVR toolchain) is
-reported as a failure naming the reason, so a CI without them cannot pass.
+With `CI` set nothing may skip (tests/support/no_skips.py). The suite runs in parallel
+(pytest-xdist, scripts/test): the colcon chain and the tests marked `slow` are handed out first,
+then the other ROS and firmware tests, then the rest, so that no worker starts a long test at
+the end.
 """
 
 from __future__ import annotations
 
 import importlib.util
-import os
 import tempfile
-from collections.abc import Generator, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
 
 from tests.support import rosproc
+from tests.support.no_skips import (  # noqa: F401 - hooks, registered by being here
+    pytest_make_collect_report,
+    pytest_runtest_makereport,
+)
 
 HAVE_RCLPY = importlib.util.find_spec("rclpy") is not None
 
 
-def _no_skips() -> bool:
-    return bool(os.environ.get("CI"))
+def _start_rank(item: pytest.Item) -> int:
+    """0 for the colcon chain (a venv, a build, then its tests), 1 for the other `slow` tests,
+    2 for the other ROS and firmware ones, 3 for the rest."""
+    if item.get_closest_marker("colcon") is not None:
+        return 0
+    if item.get_closest_marker("slow") is not None:
+        return 1
+    if any(item.get_closest_marker(m) is not None for m in ("ros", "firmware")):
+        return 2
+    return 3
 
 
-def _skip_to_failure(report: Any) -> None:
-    """Turn a skip report into a failure that says what was missing."""
-    reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
-    report.outcome = "failed"
-    report.longrepr = f"skipped with CI set, and nothing may skip in CI: {reason}"
-
-
-@pytest.hookimpl(hookwrapper=True)
-def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]
-                              ) -> Generator[None, Any, None]:
-    outcome = yield
-    report = outcome.get_result()
-    if _no_skips() and report.skipped and not hasattr(report, "wasxfail"):
-        _skip_to_failure(report)
-
-
-@pytest.hookimpl(hookwrapper=True)
-def pytest_make_collect_report(collector: pytest.Collector) -> Generator[None, Any, None]:
-    outcome = yield
-    report = outcome.get_result()
-    if _no_skips() and report.skipped:
-        _skip_to_failure(report)
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Longest first (a stable sort: the order within a rank is the files')."""
+    items.sort(key=_start_rank)
 
 
 @pytest.fixture(scope="session", autouse=True)

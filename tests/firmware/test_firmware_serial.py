@@ -96,6 +96,7 @@ def _damaged(rng: random.Random, seq: int) -> bytes:
     return _raw(V, P.TYPE_COMMAND, seq, struct.pack("<B3H", odd | 0x80, *sig))
 
 
+@pytest.mark.slow
 def test_corruption_never_moves_a_pin_and_is_counted(sim: fh.FirmwareHarness,
                                                      client: fh.RawClient) -> None:
     rng = random.Random(4)

@@ -149,6 +149,7 @@ def _warnings(rec: rosproc.Recorder) -> list[tuple[float, str]]:
             and "_regulator reads" in s.msg.status[0].message]
 
 
+@pytest.mark.slow
 def test_a_lost_supply_warns_naming_the_regulator(built: tuple[Path, Path], tmp_path: Path,
                                                   procs: rosproc.ProcessGroup,
                                                   probe: rosproc.Probe) -> None:

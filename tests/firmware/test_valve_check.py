@@ -59,6 +59,7 @@ def _lines(proc: rosproc.NodeProcess, prefix: str) -> list[str]:
     return [line for line in proc.stdout().splitlines() if line.startswith(prefix)]
 
 
+@pytest.mark.slow
 def test_valve_check_opens_each_valve_then_passes_each_regulator(procs, probe) -> None:
     applied = probe.record(TOPIC_APPLIED_VALVES, UInt8MultiArray, COMMAND_QOS)
     pty = _virtual_uno(procs)
@@ -96,6 +97,7 @@ def test_valve_check_opens_each_valve_then_passes_each_regulator(procs, probe) -
                      "the bridge's applied valves back to all vented")
 
 
+@pytest.mark.slow
 def test_a_lost_supply_fails_every_regulator(procs, probe) -> None:
     pty = _virtual_uno(procs, "--supply-loss-at", "0")
     _bridge(procs, pty)
@@ -107,6 +109,7 @@ def test_a_lost_supply_fails_every_regulator(procs, probe) -> None:
     assert "valve_check: FAIL: 0 of 3 regulators passed" in check.stdout()
 
 
+@pytest.mark.slow
 def test_ctrl_c_leaves_the_robot_safe(procs, probe) -> None:
     applied = probe.record(TOPIC_APPLIED_VALVES, UInt8MultiArray, COMMAND_QOS)
     pty = _virtual_uno(procs)
@@ -124,6 +127,7 @@ def test_ctrl_c_leaves_the_robot_safe(procs, probe) -> None:
     assert not any(applied.last().data)
 
 
+@pytest.mark.slow
 def test_refuses_while_the_gait_publishes(procs, probe) -> None:
     applied = probe.record(TOPIC_APPLIED_VALVES, UInt8MultiArray, COMMAND_QOS)
     pty = _virtual_uno(procs)

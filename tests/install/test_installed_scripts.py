@@ -146,6 +146,7 @@ def _follow(probe: rosproc.Probe, valves_pub, pressures_pub, applied, valves, wh
     rosproc.wait_for(shown, START_TIMEOUT_S, what, poll_s=0.05)
 
 
+@pytest.mark.slow
 def test_sim_node(user, uprobe) -> None:
     from std_msgs.msg import UInt8MultiArray
 
@@ -226,6 +227,7 @@ def test_bridge_missing_profile_is_one_line(user, tmp_path) -> None:
                      "directory; pass another with -p hardware_profile:=FILE"], bridge.output()
 
 
+@pytest.mark.slow
 def test_bringup_simulation(user) -> None:
     group, cwd = user
     bringup = run(group, cwd, "snake-bringup", "--duration", "4", "--startup-timeout",
@@ -243,6 +245,7 @@ def test_bringup_simulation(user) -> None:
     assert 0.5 * offline < float(found.group(1)) / 100 < 2 * offline, (found.group(0), offline)
 
 
+@pytest.mark.slow
 def test_bringup_hardware_with_the_virtual_uno(user) -> None:
     group, cwd = user
     uno, pty = start_virtual_uno(group, cwd)

@@ -48,6 +48,7 @@ DURATION_S = 8.0
 SAFE_STATE_TIMEOUT_S = 60.0
 
 
+@pytest.mark.slow
 def test_timed_run_prints_the_speed_and_writes_the_plot(procs, tmp_path) -> None:
     plot, csv = tmp_path / "path.png", tmp_path / "path.csv"
     proc = procs.argv([*rosproc.executable_argv("bringup"), "--duration", f"{DURATION_S:g}",

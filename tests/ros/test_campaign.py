@@ -93,6 +93,7 @@ def odom_stamps(messages: Sequence[tuple[int, bytes]]) -> list[float]:
             + 1e-9 * m.header.stamp.nanosec for _, data in messages]
 
 
+@pytest.mark.slow
 def test_ci_campaign_on_the_simulation(ros_env: rosproc.RosEnv, tmp_path: Path) -> None:
     out = tmp_path / "ci"
     code, stdout, stderr = finish(campaign(ros_env, tmp_path, CI_PROTOCOL, out))
@@ -149,6 +150,7 @@ def test_ci_campaign_on_the_simulation(ros_env: rosproc.RosEnv, tmp_path: Path) 
             (r["bag"], log_s[0], log_s[-1], stamps[0], stamps[-1])
 
 
+@pytest.mark.slow
 def test_sigint_then_resume_runs_only_the_rest(ros_env: rosproc.RosEnv, tmp_path: Path) -> None:
     """Ctrl-C in the middle of a trial: it is marked incomplete and the campaign stops (130);
     --resume reruns it and the trials not run, leaves the complete ones (and their bags) alone,
@@ -233,6 +235,7 @@ TRACKER_TRIAL_S = 6.0
 
 
 @pytest.mark.firmware
+@pytest.mark.slow
 def test_hardware_campaign_with_the_firmware_in_simavr(ros_env: rosproc.RosEnv,
                                                        tmp_path: Path) -> None:
     """--hardware: the real bridge and the firmware in simavr; the operator's Enter and
@@ -283,6 +286,7 @@ def test_hardware_campaign_with_the_firmware_in_simavr(ros_env: rosproc.RosEnv,
 
 
 @pytest.mark.firmware
+@pytest.mark.slow
 def test_hardware_campaign_measures_from_a_tracker(ros_env: rosproc.RosEnv,
                                                    tmp_path: Path) -> None:
     """With tracker_topic the speed comes from its poses (here a PoseStamped from the test,
@@ -343,6 +347,7 @@ def test_hardware_campaign_measures_from_a_tracker(ros_env: rosproc.RosEnv,
 
 
 @pytest.mark.firmware
+@pytest.mark.slow
 def test_hardware_trial_starts_only_once_the_link_is_up(ros_env: rosproc.RosEnv,
                                                         tmp_path: Path) -> None:
     """Against snake-virtual-uno with the bridge listening 10 s for a READY before its HELLO

@@ -92,6 +92,7 @@ def _start_virtual_uno(procs: rosproc.ProcessGroup) -> tuple[rosproc.NodeProcess
 
 @pytest.mark.firmware
 @pytest.mark.ros
+@pytest.mark.slow
 def test_hardware_campaign_measures_each_trial_from_the_camera(tmp_path: Path, procs, probe,
                                                                ros_env) -> None:
     from geometry_msgs.msg import PoseStamped

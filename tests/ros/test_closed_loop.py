@@ -143,6 +143,7 @@ def test_gait_and_sim_move_as_the_offline_run(procs, probe, direction, offline) 
     assert errors.max() <= PATH_TOLERANCE * scale, (errors.max(), scale)
 
 
+@pytest.mark.slow
 def test_peristalsis_moves_the_axial_robot_through_the_gait(procs, probe) -> None:
     """robot_params naming an axial parameter file, the gait in mode:=peristaltic, in lockstep:
     the three-segment robot moves head first, as the offline run of the same model does."""

@@ -25,6 +25,7 @@ def test_run_writes_csv_plot_and_json(tmp_path):
     assert_drawn_figure(tmp_path / "run.png")
 
 
+@pytest.mark.slow
 def test_valve_drive_through_the_command_line():
     out = run("run", "--drive", "valves", "--pressure", "0.55", "--duration", "8",
               "--direction", "reverse-signals", "--json")
@@ -68,6 +69,7 @@ SECTION_3_2 = ("run", "--model", "axial", "--segments", "1", "--mode", "peristal
                "--drive", "valves", "--pressure", "0.55", "--duration", "60", "--json")
 
 
+@pytest.mark.slow
 def test_the_papers_section_3_2_test_one_actuator_in_peristalsis(tmp_path):
     """One actuator, both chambers filled and vented together: head first with the scales
     (mu_tf < mu_tb), less than a tenth of that with isotropic tangential friction, tail first

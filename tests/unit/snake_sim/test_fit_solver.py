@@ -22,6 +22,7 @@ from tests.support.summary_csv import write_summary
 from tests.support.synthetic_speeds import TAIL_FIRST, TRUE, noisy_conditions
 
 
+@pytest.mark.slow
 def test_fit_recovers_the_parameters_that_made_the_speeds(tmp_path):
     """Speeds simulated with k_A = 48 and mu_tb = 0.44 are fitted from Table 1 (40, 0.5)."""
     true = RobotParams(k_A=48.0, mu_tb=0.44)
@@ -115,6 +116,7 @@ def _k_a_conditions(duration: float) -> list[Condition]:
                       2e-4, duration) for (d, s, p), e in zip(cells, noise, strict=True)]
 
 
+@pytest.mark.slow
 def test_the_search_with_short_runs_ends_where_the_own_durations_do():
     """12 s conditions: the search runs 8 s (2 warm-up periods and 2 more), and its answer is
     checked, and reported, at 12 s: the same values as a fit with 12 s runs throughout."""

@@ -48,6 +48,7 @@ def test_fits_from_every_start_find_the_one_optimum(tmp_path):
     assert "distinct optima of 2 local fits (the file's values and 1 Sobol starts)" in text.stdout
 
 
+@pytest.mark.slow
 def test_a_start_finds_the_optimum_the_fit_from_a_far_file_misses(tmp_path):
     """Found by looking (docs/studies.md): from a parameter file with k_A at the top of its range
     (120 N/MPa), the fit of k_A and k_w_scale to the tests' synthetic tail-first speeds stops

@@ -103,6 +103,7 @@ def test_an_unknown_name_is_refused_with_the_allowed_ones():
         run_tanh(20.0, 0.1, tableau="nope")
 
 
+@pytest.mark.slow
 def test_naming_the_default_changes_nothing_and_another_method_changes_little():
     """Each model's default (prb ROS34PW2, axial ROS34PW3) named or not: the same bits."""
     default = run_tanh(20.0, 1.0)
