@@ -64,7 +64,10 @@ def test_valve_check_opens_each_valve_then_passes_each_regulator(procs, probe) -
     applied = probe.record(TOPIC_APPLIED_VALVES, UInt8MultiArray, COMMAND_QOS)
     pty = _virtual_uno(procs)
     _bridge(procs, pty)
-    check = _valve_check(procs)
+    # 3 s per regulator, not the default settling time + 1 s (1.6 s): a loaded machine runs the
+    # simulated regulators late (in a parallel fresh-clone run at load average 7-10 one read
+    # 0.268 MPa after 1.6 s, the one before still 0.030), and only the verdicts are under test
+    check = _valve_check(procs, "--regulator-time", "3.0")
     assert check.wait(3 * TIMEOUT_S) == 0, check.output()
     out = check.stdout()
     # each valve alone, in the contract's order, applied by the firmware as commanded
