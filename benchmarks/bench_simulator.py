@@ -39,12 +39,12 @@ from snake_msgs_py.directions import SIM_DIRECTIONS
 from snake_msgs_py.waveform import actuator_phases
 from snake_sim import fast_model, model
 from snake_sim import integrator as integ
+from snake_sim.integrator import borrowed
 from snake_sim.params import RobotParams
 from snake_sim.reference import DEFAULT_RTOL, reference_tanh, reference_valves
 from snake_sim.simulate import Result, run_tanh, run_valves
 from snake_sim.snake import DEFAULT_DT, TanhSnake, ValveSnake
 from snake_sim.sweep import sweep
-from snake_sim.tableaus import Tableau
 
 AMPLITUDE_N, PRESSURE_MPA = 20.0, 0.55
 ACCURACY_S, TIMING_S, RATIO_S = 20.0, 60.0, 20.0
@@ -174,11 +174,13 @@ def mujoco_ratio(repeats: int = 9) -> None:
 
 @njit
 def _time_evaluations(n: int, q: np.ndarray, v: np.ndarray, F: np.ndarray, par: np.ndarray,
-                      coef: np.ndarray, damping: bool) -> float:
-    """Stage 1's evaluation (damping: M, Q and Dmp) or a later stage's (Q alone)."""
-    K, C2 = fast_model.mass_coefficients(coef)
-    M, Q, D = np.empty((model.NQ, model.NQ)), np.empty(model.NQ), np.zeros((model.NQ, model.NQ))
-    work = np.empty((fast_model.WORK_ROWS, model.NQ))
+                      coef: np.ndarray, damping: bool, K: np.ndarray, C2: np.ndarray,
+                      M: np.ndarray, Q: np.ndarray, D: np.ndarray, work: np.ndarray) -> float:
+    """Stage 1's evaluation (damping: M, Q and Dmp) or a later stage's (Q alone), on borrowed
+    arrays as in the step."""
+    q, v, F, par, coef = borrowed(q), borrowed(v), borrowed(F), borrowed(par), borrowed(coef)
+    K, C2, M, Q = borrowed(K), borrowed(C2), borrowed(M), borrowed(Q)
+    D, work = borrowed(D), borrowed(work)
     total = 0.0
     for k in range(n):
         q[2 + k % 9] += 1e-15  # a new point each call, nothing for the compiler to hoist
@@ -192,13 +194,12 @@ def _time_evaluations(n: int, q: np.ndarray, v: np.ndarray, F: np.ndarray, par: 
 
 
 @njit
-def _time_accelerations(n: int, q: np.ndarray, Q0: np.ndarray, par: np.ndarray,
-                        coef: np.ndarray) -> float:
+def _time_accelerations(n: int, cs: np.ndarray, sn: np.ndarray, Q0: np.ndarray,
+                        par: np.ndarray, K: np.ndarray, S2: np.ndarray, S: np.ndarray,
+                        Q: np.ndarray) -> float:
     """M^-1 Q by the 9 x 9 Schur complement (stages 2-4), with the copy of Q."""
-    K, C2 = fast_model.mass_coefficients(coef)
-    S2 = fast_model.schur_coefficients(par, K, C2)
-    cs, sn = np.cos(q[2:]), np.sin(q[2:])
-    S, Q = np.empty((model.NQ, model.NQ)), np.empty(model.NQ)
+    cs, sn, Q0, par = borrowed(cs), borrowed(sn), borrowed(Q0), borrowed(par)
+    K, S2, S, Q = borrowed(K), borrowed(S2), borrowed(S), borrowed(Q)
     total = 0.0
     for k in range(n):
         cs[k % 9] += 1e-15
@@ -209,49 +210,35 @@ def _time_accelerations(n: int, q: np.ndarray, Q0: np.ndarray, par: np.ndarray,
 
 
 @njit
-def _time_cholesky(n: int, W: np.ndarray, size: int = model.NQ) -> float:
-    """n factorizations of W's leading size x size block; size omitted is a compile-time
-    constant, as the prb step's."""
-    L = np.empty_like(W)
+def _time_cholesky(n: int, W: np.ndarray, L: np.ndarray) -> float:
+    """n factorizations of W (11 x 11) into L, a compile-time size as in the step."""
+    W, L = borrowed(W), borrowed(L)
     total = 0.0
     for _ in range(n):
         L[:, :] = W
-        integ._cholesky(L, size)  # as the step calls it: inlined, fixed size
+        integ._cholesky(L, model.NQ)  # as the step calls it: inlined, fixed size
         total += L[5, 5]
     return total
 
 
 @njit
-def _time_solves(n: int, W: np.ndarray, size: int = model.NQ) -> float:
-    L = W.copy()
-    integ.cholesky_in_place(L)
-    x = np.ones(W.shape[0])
+def _time_solves(n: int, L: np.ndarray, x: np.ndarray) -> float:
+    """n solve pairs with L of `integ.cholesky_in_place`."""
+    L, x = borrowed(L), borrowed(x)
     for _ in range(n):
-        integ._forward(L, x, size)
-        integ._backward(L, x, size)
+        integ._forward(L, x, model.NQ)
+        integ._backward(L, x, model.NQ)
     return float(x[0])
 
 
 @njit
-def _time_drive(n: int, mode: int, dp: np.ndarray) -> float:
-    F = np.empty(6)
+def _time_drive(n: int, mode: int, dp: np.ndarray, F: np.ndarray) -> float:
+    dp, F = borrowed(dp), borrowed(F)
     total = 0.0
     for k in range(n):
         integ.drive_forces_into(k * 1e-4, mode, dp, F)
         total += F[0]
     return total
-
-
-@njit
-def _time_steps(n: int, q: np.ndarray, v: np.ndarray, mode: int, dp: np.ndarray,
-                par: np.ndarray, coef: np.ndarray, tab: Tableau | None) -> float:
-    K, C2 = fast_model.mass_coefficients(coef)
-    S2 = fast_model.schur_coefficients(par, K, C2)
-    buf = integ.step_buffer()
-    for k in range(n):
-        integ.rosenbrock_w_step(q, v, k * 1e-3, 1e-3, mode, dp, par, coef, K, C2, S2, True,
-                                buf, (k + 1) * 1e-3, k > 0, tab)
-    return float(q[0])
 
 
 def step_profile(calls: int = 100_000) -> None:
@@ -277,24 +264,39 @@ def step_profile(calls: int = 100_000) -> None:
             best = min(best, time.process_time() - cpu)
         return best / n * 1e6
 
-    tab = None  # the default method
-    step_tanh = us(lambda n: _time_steps(n, q.copy(), v.copy(), integ.TANH, snake._dp, par, coef,
-                                         tab), calls // 10)
-    step_valves = us(lambda n: _time_steps(n, q.copy(), v.copy(), integ.VALVES, dp_valves, par,
-                                           coef, tab), calls // 10)
+    K, C2 = fast_model.mass_coefficients(coef)
+    S2 = fast_model.schur_coefficients(par, K, C2)
+    nq = model.NQ
+    M, Qw, D = np.empty((nq, nq)), np.empty(nq), np.zeros((nq, nq))
+    work = np.empty((fast_model.WORK_ROWS, nq))
+    L = W.copy()
+    integ.cholesky_in_place(L)
+    none = np.empty((0, nq))
+
+    def steps(mode: int, dp: np.ndarray) -> Callable[[int], object]:
+        """n steps as a run takes them (integ.integrate, the default method)."""
+        return lambda n: integ.integrate(q.copy(), v.copy(), 0.0, DEFAULT_DT, n, mode, dp, par,
+                                         True, 0, none, none, None)
+
+    step_tanh = us(steps(integ.TANH, snake._dp), calls // 10)
+    step_valves = us(steps(integ.VALVES, dp_valves), calls // 10)
     pieces = (
-        ("model: M, Q and Dmp (stage 1)", 1, us(lambda n: _time_evaluations(n, q.copy(), v, F,
-                                                                           par, coef, True))),
-        ("model: Q alone (stages 2-4)", 3, us(lambda n: _time_evaluations(n, q.copy(), v, F,
-                                                                         par, coef, False))),
+        ("model: M, Q and Dmp (stage 1)", 1,
+         us(lambda n: _time_evaluations(n, q.copy(), v, F, par, coef, True, K, C2, M, Qw, D,
+                                        work))),
+        ("model: Q alone (stages 2-4)", 3,
+         us(lambda n: _time_evaluations(n, q.copy(), v, F, par, coef, False, K, C2, M, Qw, D,
+                                        work))),
         ("M_i^-1 Q_i by the 9 x 9 Schur complement", 3,
-         us(lambda n: _time_accelerations(n, q, Q, par, coef))),
-        ("11 x 11 Cholesky of W, with its copy", 1, us(lambda n: _time_cholesky(n, W))),
-        ("11 x 11 triangular solve pair with W", 4, us(lambda n: _time_solves(n, W))),
+         us(lambda n: _time_accelerations(n, np.cos(q[2:]), np.sin(q[2:]), Q, par, K, S2,
+                                          np.empty((nq, nq)), np.empty(nq)))),
+        ("11 x 11 Cholesky of W, with its copy", 1,
+         us(lambda n: _time_cholesky(n, W, np.empty_like(W)))),
+        ("11 x 11 triangular solve pair with W", 4, us(lambda n: _time_solves(n, L, np.ones(nq)))),
         ("tanh drive, six forces (stage 1 reuses 4's)", 3,
-         us(lambda n: _time_drive(n, integ.TANH, snake._dp))),
+         us(lambda n: _time_drive(n, integ.TANH, snake._dp, np.empty(6)))),
         ("valve drive, six forces (likewise)", 3,
-         us(lambda n: _time_drive(n, integ.VALVES, dp_valves))),
+         us(lambda n: _time_drive(n, integ.VALVES, dp_valves, np.empty(6)))),
     )
     print(f"4. one step's pieces, each alone in a compiled loop, best of 3 (us of CPU){mark()}")
     print(f"   whole step: tanh {step_tanh:.2f} us, valves {step_valves:.2f} us")

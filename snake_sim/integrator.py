@@ -29,10 +29,13 @@ array `dp` whose meaning depends on `mode`:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any, cast
 
 import numpy as np
 from numba import njit
+from numba.core import types
+from numba.extending import intrinsic
 
 from snake_sim.fast_model import (
     WORK_ROWS,
@@ -343,6 +346,31 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
     combine_stages(b, stages, q, v, kq, kv, NQ)
 
 
+def _borrowed_typer(typingctx: Any, arr: Any) -> Any:
+    """`borrowed`'s typing and code: arr's own struct with a null meminfo and parent."""
+    if not isinstance(arr, types.Array):
+        return None
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        ary = context.make_array(arr)(context, builder, value=args[0])
+        ary.meminfo = context.get_constant_null(types.voidptr)
+        ary.parent = context.get_constant_null(types.voidptr)
+        return ary._getvalue()
+
+    return arr(arr), codegen
+
+
+#: arr without its reference count, for the step loop's arrays (compiled code only).
+#:
+#: Compiled code counts references to an array by atomic (locked) increments and decrements:
+#: each call with array arguments and each slice takes two per array, 272 a step, and each
+#: is a barrier to the processor's reordering of memory accesses, in a step that is bound by
+#: latency. A borrowed array's copies and slices carry a null count, which the calls skip.
+#: The caller keeps arr alive while the borrowed one is used (`integrate` passes its arrays
+#: down as arguments, which live until the call returns).
+borrowed = cast(Callable[[np.ndarray], np.ndarray], intrinsic(_borrowed_typer))
+
+
 @njit(cache=True)
 def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, mode: int,
               dp: np.ndarray, par: np.ndarray, friction_on: bool, sample_every: int,
@@ -352,12 +380,26 @@ def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, m
 
     Every `sample_every` steps the state is written to the next row of out_q / out_v (which
     must have n_steps // sample_every rows, or zero rows to record nothing). Returns the rows
-    written.
+    written. The steps run on `borrowed` arrays.
     """
     coef = lever_arms(par[A], par[B])
     K, C2 = mass_coefficients(coef)
     S2 = schur_coefficients(par, K, C2)
     buf = step_buffer()
+    return _integrate_borrowed(q, v, t0, h, n_steps, mode, dp, par, coef, K, C2, S2, buf,
+                               friction_on, sample_every, out_q, out_v, tab)
+
+
+@njit(cache=True)
+def _integrate_borrowed(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int,
+                        mode: int, dp: np.ndarray, par: np.ndarray, coef: np.ndarray,
+                        K: np.ndarray, C2: np.ndarray, S2: np.ndarray, buf: np.ndarray,
+                        friction_on: bool, sample_every: int, out_q: np.ndarray,
+                        out_v: np.ndarray, tab: Tableau | None) -> int:
+    """`integrate`'s loop on `borrowed` arrays (its arguments live until it returns)."""
+    q, v, dp, par, coef = borrowed(q), borrowed(v), borrowed(dp), borrowed(par), borrowed(coef)
+    K, C2, S2, buf = borrowed(K), borrowed(C2), borrowed(S2), borrowed(buf)
+    out_q, out_v = borrowed(out_q), borrowed(out_v)
     rows = 0
     for n in range(n_steps):
         # each step ends where the next starts, bitwise: the next reuses its last drive
