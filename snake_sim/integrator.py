@@ -99,9 +99,10 @@ def tanh_drive_params(amplitude: float, epsilon: float, period: float,
     return np.concatenate([[amplitude, epsilon, period], np.cos(psi), np.sin(psi)])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def drive_forces_into(t: float, mode: int, dp: np.ndarray, F: np.ndarray) -> None:
-    """Write the six actuator forces F_k = A_s w_k(t) (N, positive pushes the tips apart)."""
+    """Write the six actuator forces F_k = A_s w_k(t) (N, positive pushes the tips apart);
+    inlined into the step, as the model's evaluation is (snake_sim.fast_model)."""
     if mode == TANH:
         wt = 2.0 * math.pi * t / dp[2]
         c, s = math.cos(wt), math.sin(wt)
