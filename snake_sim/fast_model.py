@@ -6,11 +6,6 @@ equations by the chain's recursions instead: link velocities and forces accumula
 chain, O(links) per term rather than O(links^2), into arrays the caller owns (no allocation).
 tests/unit/snake_sim/test_fast_model.py holds both equal to 1e-12. The joint springs are the
 one piece of code the two share (`model.add_joint_springs`).
-
-The evaluation's functions are inlined where they are called (`inline="always"`): a call passes
-each array as its seven words and the callee reloads them, and the step, on borrowed arrays
-(`integrator.borrowed`), ran 1.15x faster with the calls gone (docs/simulator-accuracy.md,
-Speed).
 """
 
 from __future__ import annotations
@@ -81,7 +76,7 @@ COS_C = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.480158728947
 SINCOS_MAX = 1.0e5
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def sincos_into(x: np.ndarray, cs: np.ndarray, sn: np.ndarray) -> None:
     """cs, sn := cos x, sin x elementwise, within 1 ulp of the library's for |x| <=
     `SINCOS_MAX` (fdlibm's reduction by pi/2 and kernels, the quadrant picked by arithmetic,
@@ -137,7 +132,7 @@ def schur_coefficients(par: np.ndarray, K: np.ndarray, C2: np.ndarray) -> np.nda
     return S2
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def schur_matrix_into(cs: np.ndarray, sn: np.ndarray, par: np.ndarray, S2: np.ndarray,
                       S: np.ndarray) -> None:
     """The lower triangle of the Schur complement D - B^T B / (m N) of M's base block (9 x 9),
@@ -152,7 +147,7 @@ def schur_matrix_into(cs: np.ndarray, sn: np.ndarray, par: np.ndarray, S2: np.nd
 WORK_ROWS = 11
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def add_friction_slope(coef: np.ndarray, cs: np.ndarray, sn: np.ndarray, gxx: np.ndarray,
                        gxy: np.ndarray, gyy: np.ndarray, Dmp: np.ndarray) -> None:
     """Add the friction's slope -sum_i H_i^T G_i H_i to Dmp, by suffix sums of the G_i.
@@ -190,7 +185,7 @@ def add_friction_slope(coef: np.ndarray, cs: np.ndarray, sn: np.ndarray, gxx: np
     Dmp[1, 1] -= syy
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def mass_and_forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.ndarray,
                          coef: np.ndarray, K: np.ndarray, C2: np.ndarray, friction_on: bool,
                          want_damping: bool, M: np.ndarray, Q: np.ndarray, Dmp: np.ndarray,
@@ -206,7 +201,7 @@ def mass_and_forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: n
     mass_matrix_into(work[0], work[1], par, K, C2, M)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def mass_matrix_into(cs: np.ndarray, sn: np.ndarray, par: np.ndarray, K: np.ndarray,
                      C2: np.ndarray, M: np.ndarray) -> None:
     """M of `mass_matrix` from the links' cos and sin: M_theta_ij = m C2_ij cos(theta_i -
@@ -222,7 +217,7 @@ def mass_matrix_into(cs: np.ndarray, sn: np.ndarray, par: np.ndarray, K: np.ndar
             M[2 + i, 2 + j] = M[2 + j, 2 + i] = m * C2[i, j] * (cs[i] * cs[j] + sn[i] * sn[j])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.ndarray,
                 coef: np.ndarray, friction_on: bool, want_damping: bool, Q: np.ndarray,
                 Dmp: np.ndarray, work: np.ndarray) -> None:

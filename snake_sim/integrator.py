@@ -99,10 +99,9 @@ def tanh_drive_params(amplitude: float, epsilon: float, period: float,
     return np.concatenate([[amplitude, epsilon, period], np.cos(psi), np.sin(psi)])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def drive_forces_into(t: float, mode: int, dp: np.ndarray, F: np.ndarray) -> None:
-    """Write the six actuator forces F_k = A_s w_k(t) (N, positive pushes the tips apart);
-    inlined into the step, as the model's evaluation is (snake_sim.fast_model)."""
+    """Write the six actuator forces F_k = A_s w_k(t) (N, positive pushes the tips apart)."""
     if mode == TANH:
         wt = 2.0 * math.pi * t / dp[2]
         c, s = math.cos(wt), math.sin(wt)
@@ -367,9 +366,16 @@ def _borrowed_typer(typingctx: Any, arr: Any) -> Any:
 #: each call with array arguments and each slice takes two per array, 272 a step, and each
 #: is a barrier to the processor's reordering of memory accesses, in a step that is bound by
 #: latency. A borrowed array's copies and slices carry a null count, which the calls skip.
-#: The caller keeps arr alive while the borrowed one is used (`integrate` passes its arrays
-#: down as arguments, which live until the call returns).
+#: The caller keeps arr alive while the borrowed one is used (`integrate`: its arguments, and
+#: its own arrays by a use after the loop).
 borrowed = cast(Callable[[np.ndarray], np.ndarray], intrinsic(_borrowed_typer))
+
+
+@njit(cache=True)
+def _alive(coef: np.ndarray, K: np.ndarray, C2: np.ndarray, S2: np.ndarray,
+           buf: np.ndarray) -> None:
+    """Nothing: a use of `integrate`'s own arrays after its loop, so that they live (and their
+    borrowed views stay valid) until there."""
 
 
 @njit(cache=True)
@@ -381,35 +387,27 @@ def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, m
 
     Every `sample_every` steps the state is written to the next row of out_q / out_v (which
     must have n_steps // sample_every rows, or zero rows to record nothing). Returns the rows
-    written. The steps run on `borrowed` arrays.
+    written. The steps run on `borrowed` arrays: the arguments live until the call returns,
+    the arrays made here until `_alive`.
     """
     coef = lever_arms(par[A], par[B])
     K, C2 = mass_coefficients(coef)
     S2 = schur_coefficients(par, K, C2)
     buf = step_buffer()
-    return _integrate_borrowed(q, v, t0, h, n_steps, mode, dp, par, coef, K, C2, S2, buf,
-                               friction_on, sample_every, out_q, out_v, tab)
-
-
-@njit(cache=True)
-def _integrate_borrowed(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int,
-                        mode: int, dp: np.ndarray, par: np.ndarray, coef: np.ndarray,
-                        K: np.ndarray, C2: np.ndarray, S2: np.ndarray, buf: np.ndarray,
-                        friction_on: bool, sample_every: int, out_q: np.ndarray,
-                        out_v: np.ndarray, tab: Tableau | None) -> int:
-    """`integrate`'s loop on `borrowed` arrays (its arguments live until it returns)."""
-    q, v, dp, par, coef = borrowed(q), borrowed(v), borrowed(dp), borrowed(par), borrowed(coef)
-    K, C2, S2, buf = borrowed(K), borrowed(C2), borrowed(S2), borrowed(buf)
-    out_q, out_v = borrowed(out_q), borrowed(out_v)
+    qb, vb, dpb, parb = borrowed(q), borrowed(v), borrowed(dp), borrowed(par)
+    coefb, Kb, C2b, S2b, bufb = borrowed(coef), borrowed(K), borrowed(C2), borrowed(S2), \
+        borrowed(buf)
+    out_qb, out_vb = borrowed(out_q), borrowed(out_v)
     rows = 0
     for n in range(n_steps):
         # each step ends where the next starts, bitwise: the next reuses its last drive
-        rosenbrock_w_step(q, v, t0 + n * h, h, mode, dp, par, coef, K, C2, S2, friction_on,
-                          buf, t0 + (n + 1) * h, n > 0, tab)
-        if sample_every > 0 and (n + 1) % sample_every == 0 and rows < out_q.shape[0]:
-            out_q[rows, :] = q
-            out_v[rows, :] = v
+        rosenbrock_w_step(qb, vb, t0 + n * h, h, mode, dpb, parb, coefb, Kb, C2b, S2b,
+                          friction_on, bufb, t0 + (n + 1) * h, n > 0, tab)
+        if sample_every > 0 and (n + 1) % sample_every == 0 and rows < out_qb.shape[0]:
+            out_qb[rows, :] = qb
+            out_vb[rows, :] = vb
             rows += 1
+    _alive(coef, K, C2, S2, buf)
     return rows
 
 
