@@ -1,14 +1,16 @@
 """The axial model's cost and step accuracy next to the prb model's; prints figures.
 
 1. Cost: CPU seconds per simulated second of the valve drive (0.55 MPa, 20 s runs) under the
-   prb model (1 ms) and the axial model (three segments) at the prb step, at its own default
-   (snake_sim.axial_snake.AXIAL_DEFAULT_DT, method axial_integrator.TABLEAU) and at the
-   default before it (ROS34PW2 at 0.5 ms), interleaved in one process, and the ratios.
+   prb model (1 ms) and the axial model (three segments) at fixed steps of the prb model's
+   1 ms, at its default (error-controlled steps, snake_sim.axial_snake.AXIAL_DEFAULT_DT, method
+   axial_integrator.TABLEAU) and at the fixed step before it (ROS34PW3 at 0.625 ms),
+   interleaved in one process, and the ratios; the controlled run's steps a simulated second.
    Target (issue 19): at most 1.5.
 2. Where an axial step's time goes: each piece of one step of the default method timed alone
    in a compiled loop (as benchmarks/bench_simulator.py section 4 does for the prb model), at
-   a state of a running gait.
-3. Accuracy: the speed at 1 ms and at the axial default step against a tight-tolerance
+   a state of a running gait, at 1.5 ms (about the controlled run's mean step).
+3. Accuracy: the speed at fixed steps of 1 ms and 0.625 ms and at the axial default
+   (controlled) against a tight-tolerance
    solve of the term-by-term equations (snake_sim.axial_reference, LSODA at rtol 1e-8), 20 s:
    the tanh drive (20 N) and the valve drive (0.55 MPa) in every direction, and peristalsis
    (one actuator, T = 4 s, both scales' directions; the three-segment robot, T = 2 s). Target:
@@ -35,7 +37,7 @@ from snake_sim import axial_fast as af
 from snake_sim import axial_integrator as ax_integ
 from snake_sim.axial_model import K_AX
 from snake_sim.axial_reference import reference_tanh, reference_valves
-from snake_sim.axial_snake import AXIAL_DEFAULT_DT, AxialValveSnake
+from snake_sim.axial_snake import AxialSnake, AxialValveSnake
 from snake_sim.params import RobotParams
 from snake_sim.simulate import Result, run_tanh, run_valves
 from snake_sim.tableaus import Tableau
@@ -46,6 +48,10 @@ AXIAL = RobotParams(model="axial")
 ONE_ACTUATOR = AXIAL.with_segments(1).replace(period=4.0)
 
 
+FIXED_BEFORE = 6.25e-4  # the axial model's fixed default step before the controlled one
+PROFILE_STEP = 1.5e-3
+
+
 def cpu_per_sim_s(params: RobotParams, dt: float | None = None,
                   tableau: str | None = None) -> float:
     start = time.process_time()
@@ -53,12 +59,32 @@ def cpu_per_sim_s(params: RobotParams, dt: float | None = None,
     return (time.process_time() - start) / COST_S
 
 
+class _Counted:
+    """Collects the axial snakes made meanwhile, to read their controllers' step counts."""
+
+    def __enter__(self) -> list[AxialSnake]:
+        self.made: list[AxialSnake] = []
+        self.init = AxialSnake.__init__
+        made, init = self.made, self.init
+
+        def counted(snake: AxialSnake, *args: object, **kwargs: object) -> None:
+            init(snake, *args, **kwargs)  # type: ignore[arg-type]
+            made.append(snake)
+        AxialSnake.__init__ = counted  # type: ignore[method-assign, assignment]
+        return self.made
+
+    def __exit__(self, *exc: object) -> None:
+        AxialSnake.__init__ = self.init  # type: ignore[method-assign]
+
+
 def cost(repeats: int) -> None:
-    cases = (("prb 1 ms", PRB, None, None), ("axial 1 ms", AXIAL, 1e-3, None),
-             (f"axial {AXIAL_DEFAULT_DT * 1000:g} ms (default)", AXIAL, None, None),
-             ("axial 0.5 ms ROS34PW2 (before)", AXIAL, 5e-4, "ROS34PW2"))
-    for _, params, dt, tab in cases:  # compile and warm up
-        cpu_per_sim_s(params, dt, tab)
+    cases = (("prb 1 ms", PRB, None, None), ("axial 1 ms fixed", AXIAL, 1e-3, None),
+             ("axial controlled (default)", AXIAL, None, None),
+             (f"axial {FIXED_BEFORE * 1000:g} ms fixed (before)", AXIAL, FIXED_BEFORE, None))
+    with _Counted() as made:
+        for _, params, dt, tab in cases:  # compile and warm up
+            cpu_per_sim_s(params, dt, tab)
+    accepted, rejected = made[1].controller[2:] / COST_S
     times: list[list[float]] = [[] for _ in cases]
     for _ in range(repeats):
         for runs, (_, params, dt, tab) in zip(times, cases, strict=True):
@@ -68,6 +94,8 @@ def cost(repeats: int) -> None:
     for (name, _, _, _), m in zip(cases, med, strict=True):
         print(f"   {name:30s} {m:.4f}  ratio to prb {m / med[0]:.2f} (target <= 1.5)",
               flush=True)
+    print(f"   the controlled run's steps a simulated second: {accepted:.0f} accepted, "
+          f"{rejected:.0f} rejected (mean step {1000 / accepted:.2f} ms)")
 
 
 @njit
@@ -114,7 +142,7 @@ def _cpu_s(call: Callable[[int], object], n: int) -> float:
 
 def step_profile(calls: int = 50_000) -> None:
     """Microseconds of CPU per call of each piece of an axial step, three segments."""
-    snake = AxialValveSnake(AXIAL)
+    snake = AxialValveSnake(AXIAL, FIXED_BEFORE)
     snake.command((1, 0, 0, 1, 1, 0), (5.5e5,) * 3)
     snake.advance(1.0)
     snake.command((0, 1, 1, 0, 0, 1), (5.5e5,) * 3)
@@ -124,14 +152,14 @@ def step_profile(calls: int = 50_000) -> None:
     F = ax_integ.drive_forces(snake.time, ax_integ.VALVES, dp, 3)
     M, _, Dmp = af.mass_and_forces(q, v, F, par, True, True)
     gamma = ax_integ.TABLEAU.gamma
-    W = M - gamma * AXIAL_DEFAULT_DT * Dmp
+    h = PROFILE_STEP
+    W = M - gamma * h * Dmp
 
     def us(call: Callable[[int], object], n: int = calls) -> float:
         call(10)  # compile
         return min(_cpu_s(call, n) for _ in range(3)) / n * 1e6
 
     nq = q.shape[0]
-    h = AXIAL_DEFAULT_DT
     step = us(lambda n: _time_steps(n, q.copy(), v.copy(), dp, par, h, None),
               calls // 10)
     W = W + (gamma * h) ** 2 * par[K_AX] * np.diag(
@@ -154,7 +182,8 @@ def step_profile(calls: int = 50_000) -> None:
         print(f"   {name:52s} {c:6.3f} us x {per_step} a step = {c * per_step:6.2f} us")
 
 
-def _ours(drive: str, direction: str, mode: str, params: RobotParams, dt: float) -> Result:
+def _ours(drive: str, direction: str, mode: str, params: RobotParams,
+          dt: float | None) -> Result:
     if drive == "tanh":
         return run_tanh(AMPLITUDE_N, ACCURACY_S, direction, params, dt)
     return run_valves(PRESSURE_MPA, ACCURACY_S, direction, params, dt, mode)
@@ -176,10 +205,13 @@ def accuracy() -> None:
         r = ref.speed_m_s
         line = (f"   {drive:6s} {direction:16s} {mode:11s} S={params.segments} "
                 f"T={params.period:g} s: reference {r * 1000:+.4f} mm/s")
-        for dt in (1e-3, AXIAL_DEFAULT_DT):
-            got = _ours(drive, direction, mode, params, dt).speed_m_s
-            line += (f"; {dt * 1000:g} ms {got * 1000:+.4f} ({(got / r - 1) * 100:+.3f} %, "
+        for dt in (1e-3, FIXED_BEFORE, None):
+            with _Counted() as made:
+                got = _ours(drive, direction, mode, params, dt).speed_m_s
+            name = "controlled" if dt is None else f"{dt * 1000:g} ms"
+            line += (f"; {name} {got * 1000:+.4f} ({(got / r - 1) * 100:+.3f} %, "
                      f"{(got - r) * 1000:+.4f} mm/s)")
+        line += f", {made[0].controller[2] / ACCURACY_S:.0f} steps/s"
         print(line, flush=True)
 
 

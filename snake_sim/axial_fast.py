@@ -22,13 +22,14 @@ import numpy as np
 from numba import njit
 
 from snake_sim.axial_model import C_K, SEGMENTS, add_springs, stretch_column
-from snake_sim.fast_model import fast_tanh
+from snake_sim.fast_model import fast_tanh, sincos_into
 from snake_sim.model import ETA_N, ETA_T, J_B, M_B, MU_N, MU_TB, MU_TF, V_S, A, B, C, G
 
 #: Rows (each NQ long) of the scratch array `mass_and_forces_into` takes.
-WORK_ROWS = 18
+WORK_ROWS = 22
 _CS, _SN, _REAR, _FRONT, _UX, _UY, _WX, _WY, _FX, _FY = range(10)
 _GXX, _GXY, _GYY, _FAX, _FAY, _GAXX, _GAXY, _GAYY = range(10, 18)
+_VT, _VN, _ST, _SNN = range(18, 22)
 
 
 @njit(cache=True)
@@ -57,8 +58,9 @@ def mass_and_forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: n
     fx, fy = work[_FX], work[_FY]
     gxx, gxy, gyy = work[_GXX], work[_GXY], work[_GYY]
     fax, fay, gaxx, gaxy, gayy = work[_FAX], work[_FAY], work[_GAXX], work[_GAXY], work[_GAYY]
+    vt, vn, st, snn = work[_VT], work[_VN], work[_ST], work[_SNN]
+    sincos_into(q[2:2 + n], cs, sn)  # the prb model's vectorized polynomials (fast_model)
     for i in range(n):
-        cs[i], sn[i] = math.cos(q[2 + i]), math.sin(q[2 + i])
         rear[i], front[i] = a, b
     for j in range(n - 1):
         col = stretch_column(j, n)
@@ -101,19 +103,24 @@ def mass_and_forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: n
                 ax += -lever * om * om * cs[mm] - 2.0 * rate * om * sn[mm]
                 ay += -lever * om * om * sn[mm] + 2.0 * rate * om * cs[mm]
         fx[i], fy[i] = -m_b * ax, -m_b * ay
-        if friction_on:  # axial_model.friction_at, inline: its slope only when wanted
+        vt[i] = cs[i] * vx + sn[i] * vy
+        vn[i] = -sn[i] * vx + cs[i] * vy
+    if friction_on:  # axial_model.friction_at, inline: its slope only when wanted
+        # the smooth signs in a loop of their own: independent calls the processor overlaps
+        # (as fast_model.forces_into does)
+        for i in range(n):
+            st[i] = fast_tanh(vt[i] / v_s)
+            snn[i] = fast_tanh(vn[i] / v_s)
+        for i in range(n):
             tx, ty = cs[i], sn[i]
-            vt = tx * vx + ty * vy
-            vn = -ty * vx + tx * vy
-            st = fast_tanh(vt / v_s)
-            snn = fast_tanh(vn / v_s)
-            ft = -mg * (mu_sum * st + mu_dif * st * st) - eta_t * vt
-            fn = -mg * mu_n * snn - eta_n * vn
+            ft = -mg * (mu_sum * st[i] + mu_dif * st[i] * st[i]) - eta_t * vt[i]
+            fn = -mg * mu_n * snn[i] - eta_n * vn[i]
             fx[i] += ft * tx - fn * ty
             fy[i] += ft * ty + fn * tx
             if want_damping:
-                gt = max(mg * (mu_sum + 2.0 * mu_dif * st) * (1.0 - st * st) / v_s, 0.0) + eta_t
-                gn = mg * mu_n * (1.0 - snn * snn) / v_s + eta_n
+                gt = max(mg * (mu_sum + 2.0 * mu_dif * st[i]) * (1.0 - st[i] * st[i]) / v_s,
+                         0.0) + eta_t
+                gn = mg * mu_n * (1.0 - snn[i] * snn[i]) / v_s + eta_n
                 gxx[i] = gt * tx * tx + gn * ty * ty
                 gxy[i] = (gt - gn) * tx * ty
                 gyy[i] = gt * ty * ty + gn * tx * tx
@@ -163,8 +170,8 @@ def mass_and_forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: n
             + b * cs[h] + a * cs[r] + sigma * (sn[r] - sn[h])
         dy = front[r] * sn[r] + (rear[r + 1] + front[r + 1]) * sn[r + 1] + rear[h] * sn[h] \
             + b * sn[h] + a * sn[r] + sigma * (cs[h] - cs[r])
-        length = math.hypot(dx, dy)
-        ex, ey = dx / length, dy / length
+        inv_length = 1.0 / math.sqrt(dx * dx + dy * dy)  # never near 0 or 1e150
+        ex, ey = dx * inv_length, dy * inv_length
         # theta_r: f_r n_r + a n_r + sigma t_r; theta_{r+1}: w; theta_h: r_h n_h + b n_h
         # - sigma t_h; the stretches: w
         g0 = ex * (-(front[r] + a) * sn[r] + sigma * cs[r]) \

@@ -36,9 +36,10 @@ from snake_sim.integrator import (
     stage_point,
     stage_position_increment,
 )
-from snake_sim.tableaus import MAX_STAGES, ROS34PW3, Tableau
+from snake_sim.tableaus import EMBEDDED, MAX_STAGES, ROS34PW3, Tableau
 
-__all__ = ["NONE", "TABLEAU", "TANH", "VALVES", "chamber_state", "drive_forces", "integrate"]
+__all__ = ["NONE", "TABLEAU", "TANH", "VALVES", "chamber_state", "drive_forces", "integrate",
+           "integrate_controlled"]
 
 V_T0, V_TAU, V_TAU_R, V_KA, V_TARGET = 0, 1, 2, 3, 4
 
@@ -51,6 +52,14 @@ TABLEAU = ROS34PW3
 STAGES = len(TABLEAU.b)
 ALPHA, GAMMA, B_WEIGHTS, C_NODES = TABLEAU.alpha, TABLEAU.gammas, TABLEAU.b, TABLEAU.c
 GAMMA_DIAG = TABLEAU.gamma
+#: b - b_hat of the default method: the stages' combination that estimates a step's error.
+ERROR_WEIGHTS = TABLEAU.b - EMBEDDED["ROS34PW3"]
+#: The step-size controller's safety factor, bounds on a step's growth and shrinking, and
+#: its PI rule's exponents (0.7 / k and 0.4 / k for an error of order k = 3).
+SAFETY, GROW_MAX, SHRINK_MAX = 0.9, 4.0, 0.2
+PI_ALPHA, PI_BETA = 0.7 / 3.0, 0.4 / 3.0
+#: A step within this fraction of the next sample or the piece's end is stretched to it.
+STRETCH = 0.05
 
 
 @njit(cache=True)
@@ -221,3 +230,79 @@ def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, m
             out_v[rows, :] = v
             rows += 1
     return rows
+
+
+@njit(cache=True)
+def error_norm(buf: np.ndarray, nq: int, weights: np.ndarray) -> float:
+    """The last step's error estimate sum_i (b_i - b_hat_i) k_i (the default method's), each
+    coordinate's and velocity's times its weight (1 / its absolute tolerance: weights[:nq] the
+    coordinates', weights[nq:] the velocities'), as a root mean square: at most 1 accepts the
+    step. Reads the stages `rosenbrock_w_step` left in `buf`."""
+    row = 4 * nq
+    total = 0.0
+    for n in range(nq):
+        eq, ev = 0.0, 0.0
+        for i in range(STAGES):
+            eq += ERROR_WEIGHTS[i] * buf[row + i, n]
+            ev += ERROR_WEIGHTS[i] * buf[row + MAX_STAGES + i, n]
+        total += (eq * weights[n]) ** 2 + (ev * weights[nq + n]) ** 2
+    return math.sqrt(total / (2 * nq))
+
+
+@njit(cache=True)
+def integrate_controlled(q: np.ndarray, v: np.ndarray, t0: float, duration: float,
+                         h_max: float, interval: float, mode: int, dp: np.ndarray,
+                         par: np.ndarray, friction_on: bool, weights: np.ndarray,
+                         out_q: np.ndarray, out_v: np.ndarray, ctrl: np.ndarray) -> None:
+    """Advance (q, v) from t0 by `duration` in steps of the default method whose size a
+    controller picks from the embedded error estimate (`error_norm` at most 1), up to h_max.
+    Steps land exactly on t0 + k interval (k = 1, 2, ..: the rows of out_q / out_v, as many as
+    they hold; interval 0: none) and on the end.
+
+    ctrl carries the controller from call to call: [the step to try next, the last accepted
+    step's error, steps accepted, steps rejected]. The step size follows Gustafsson's PI rule
+    (Hairer & Wanner II, IV.8), which rejects fewer steps than the plain rule where stability
+    limits the step. Deterministic: the same calls give the same numbers, bit for bit."""
+    nq = q.shape[0]
+    buf = step_buffer(nq)
+    q0, v0 = np.empty(nq), np.empty(nq)
+    t_end = t0 + duration
+    rows = out_q.shape[0] if interval > 0.0 else 0
+    row = 0
+    t = t0
+    h = min(ctrl[0], h_max)
+    err_old = ctrl[1]
+    while t_end - t > 1e-12 * max(1.0, abs(t_end)):
+        sampling = row < rows
+        target = min(t0 + (row + 1) * interval, t_end) if sampling else t_end
+        step = h
+        landing = t + step * (1.0 + STRETCH) >= target
+        if landing:
+            step = target - t
+        q0[:] = q
+        v0[:] = v
+        rosenbrock_w_step(q, v, t, step, mode, dp, par, friction_on, buf, None)
+        err = max(error_norm(buf, nq, weights), 1e-10)
+        if err <= 1.0:
+            ctrl[2] += 1
+            factor = SAFETY * err ** (-PI_ALPHA) * err_old ** PI_BETA
+            proposal = step * min(GROW_MAX, max(SHRINK_MAX, factor))
+            if landing and step < h:  # cut short to land: the step tried before still holds
+                proposal = max(proposal, h)
+            h = min(proposal, h_max)
+            err_old = err
+            if landing:
+                t = target
+                if sampling:
+                    out_q[row, :] = q
+                    out_v[row, :] = v
+                    row += 1
+            else:
+                t += step
+        else:
+            ctrl[3] += 1
+            q[:] = q0
+            v[:] = v0
+            h = step * max(SHRINK_MAX, SAFETY * err ** (-1.0 / 3.0))
+    ctrl[0] = h
+    ctrl[1] = err_old

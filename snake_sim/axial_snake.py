@@ -17,10 +17,39 @@ from snake_sim.params import RobotParams
 from snake_sim.snake import DEFAULT_DT, DEFAULT_MAX_PRESSURE_PA, Snake, TanhSnake, ValveSnake
 from snake_sim.tableaus import Tableau
 
-#: The axial model's integrator step (s), with its method `axial_integrator.TABLEAU`: at the prb
-#: model's 1 ms the stiff stretch mode puts peristalsis 4 to 35 % off a tight solve; at
-#: 0.625 ms every measured case is within 0.12 % (docs/simulator-accuracy.md, "Other methods").
-AXIAL_DEFAULT_DT = 6.25e-4
+
+class ControlledStep(float):
+    """A step (s) that asks an axial snake for error control: the largest step of a run whose
+    steps a controller picks (axial_integrator.integrate_controlled) to `AXIAL_TOLERANCE`,
+    landing on every sample and piece end. A float still, so that the runs (snake_sim.simulate)
+    sample and record it as any step; a plain float is a fixed step."""
+
+    __slots__ = ()
+
+
+#: The axial model's default step: error-controlled, up to 2.5 ms. Fixed steps at the prb model's
+#: 1 ms put peristalsis 4 to 35 % off a tight solve; the stretches' fast transients after a
+#: valve switch need small steps, the motion between them does not
+#: (docs/simulator-accuracy.md, "The axial model").
+AXIAL_DEFAULT_DT = ControlledStep(2.5e-3)
+#: The controller's absolute tolerances (axial_integrator.error_norm) at the default step: on
+#: the positions (m; an angle's error times the links' mean half length) and on the velocities
+#: (m/s), the latter well below the friction's v_s (1 mm/s), whose steep slope a loose one
+#: lets ring (docs/simulator-accuracy.md, "The axial model").
+POSITION_TOLERANCE = 1e-5
+VELOCITY_TOLERANCE = 1e-4
+#: The first step a controlled snake tries (s).
+FIRST_STEP = 1e-4
+
+
+def error_weights(params: RobotParams) -> np.ndarray:
+    """1 / the absolute tolerance of each coordinate and velocity (axial_integrator.error_norm),
+    from `POSITION_TOLERANCE` and `VELOCITY_TOLERANCE`."""
+    segs = params.segments
+    nq = am.n_coordinates(segs)
+    lever = np.ones(nq)
+    lever[2:2 + 3 * segs] = 0.5 * (params.a + params.b)
+    return np.concatenate([lever / POSITION_TOLERANCE, lever / VELOCITY_TOLERANCE])
 
 
 def default_dt(params: RobotParams) -> float:
@@ -38,7 +67,14 @@ class AxialSnake(Snake):
         if not (isinstance(dt, (int, float)) and 0.0 < dt <= 0.01):
             raise ValueError(f"dt = {dt!r} s: allowed is 0 < dt <= 0.01 s")
         self.params = params if params is not None else RobotParams(model="axial")
-        self.dt = float(dt)
+        #: The step (s): fixed, or the largest of a controlled run (a `ControlledStep`).
+        self.dt = ControlledStep(dt) if isinstance(dt, ControlledStep) else float(dt)
+        #: The controller's weights (1 / each absolute tolerance), None for fixed steps.
+        self.tolerance = (error_weights(self.params) if isinstance(dt, ControlledStep)
+                          else None)
+        #: The controller's state (axial_integrator.integrate_controlled): the next step, the
+        #: last error, the steps accepted and rejected.
+        self.controller = np.array([FIRST_STEP, 1.0, 0.0, 0.0])
         self.friction = friction
         self.segments = self.params.segments
         self._par = am.pack_params(self.params)
@@ -52,6 +88,18 @@ class AxialSnake(Snake):
 
     def _steps(self, t0: float, h: float, n_steps: int, mode: int, dp: np.ndarray,
                sample_every: int, out_q: np.ndarray, out_v: np.ndarray) -> None:
+        """n_steps steps of h, or (controlled) the same span in the controller's steps, with
+        the samples at the same times; the step it would try next carries on to the next
+        call."""
+        if self.tolerance is not None:
+            if self.tableau is not None:
+                raise ValueError("a controlled step takes the default method only; give a "
+                                 "fixed step (dt) for another")
+            ax_integ.integrate_controlled(self.q, self.v, t0, n_steps * h, self.dt,
+                                          sample_every * h, mode, dp, self._par,
+                                          self.friction, self.tolerance, out_q, out_v,
+                                          self.controller)
+            return
         ax_integ.integrate(self.q, self.v, t0, h, n_steps, mode, dp, self._par, self.friction,
                            sample_every, out_q, out_v, self.tableau)
 

@@ -153,6 +153,15 @@ ROSW6S4OS = _from_transformed(
     [6.4562170746532350, -4.853141317768053, 9.7653183340692600, 2.0810841772787230,
      0.6603936866352417, 0.6000000000000000])
 
+#: Embedded weights b_hat of the tableaux that publish them: an order-2 solution from the same
+#: stages, so sum_i (b_i - b_hat_i) k_i estimates a step's local error for a step-size
+#: controller (snake_sim.axial_integrator.integrate_controlled). ROS34PW3's: Rang & Angermann
+#: 2005, table 5.
+EMBEDDED: dict[str, np.ndarray] = {
+    "ROS34PW3": np.array([3.1300297285209688e-01, -2.8946895245112692e-01,
+                          9.7646597959903003e-01, 0.0]),
+}
+
 #: Every tableau by name, and whether it is a W-method (keeps its order with any T).
 TABLEAUS: dict[str, Tableau] = {
     "ROS34PW2": ROS34PW2, "ROS34PW1a": ROS34PW1A, "ROS34PW1b": ROS34PW1B,
