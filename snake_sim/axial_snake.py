@@ -92,9 +92,9 @@ class AxialSnake(Snake):
         the samples at the same times; the step it would try next carries on to the next
         call."""
         if self.tolerance is not None:
-            if self.tableau is not None:
-                raise ValueError("a controlled step takes the default method only; give a "
-                                 "fixed step (dt) for another")
+            if self.tableau is not None and self.tableau is not ax_integ.TABLEAU:
+                raise ValueError("an error-controlled step takes the axial model's method "
+                                 "(ROS34PW3) only: give a fixed step (dt) for another")
             ax_integ.integrate_controlled(self.q, self.v, t0, n_steps * h, self.dt,
                                           sample_every * h, mode, dp, self._par,
                                           self.friction, self.tolerance, out_q, out_v,

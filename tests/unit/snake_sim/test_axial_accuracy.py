@@ -1,6 +1,6 @@
 """The axial model's integrator against a tight-tolerance solve of its term-by-term equations
-(snake_sim.axial_reference) at the axial model's default step and method, 0.625 ms of
-ROS34PW3: undulation, and peristalsis, which at the prb model's 1 ms is 4 to 35 % off
+(snake_sim.axial_reference) at the axial model's default, error-controlled steps of ROS34PW3:
+undulation, and peristalsis, which at fixed steps of the prb model's 1 ms is 4 to 35 % off
 (docs/simulator-accuracy.md)."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ from __future__ import annotations
 import pytest
 
 from snake_sim.axial_reference import reference_tanh, reference_valves
-from snake_sim.axial_snake import AXIAL_DEFAULT_DT
+from snake_sim.axial_snake import AXIAL_DEFAULT_DT, ControlledStep
 from snake_sim.params import RobotParams
 from snake_sim.simulate import run_tanh, run_valves
 
@@ -27,8 +27,8 @@ def test_the_tanh_drive_at_the_default_step(direction):
 @pytest.mark.parametrize(("params", "duration"), [(ONE_ACTUATOR, 12.0), (AXIAL, 6.0)],
                          ids=["one-actuator", "three-segments"])
 def test_peristalsis_at_the_default_step(params, duration):
-    assert AXIAL_DEFAULT_DT == 6.25e-4
     result = run_valves(0.55, duration, "forward", params, mode="peristaltic")
+    assert isinstance(result.info["dt_s"], ControlledStep)
     assert result.info["dt_s"] == AXIAL_DEFAULT_DT
     ref = reference_valves(0.55, duration, "forward", params, "peristaltic",
                            method="LSODA").speed_m_s

@@ -18,6 +18,9 @@ from tests.support.summary_csv import write_summary
 
 ONE_ACTUATOR = RobotParams(model="axial").with_segments(1).replace(period=4.0)
 AXIAL_ONE = ("--model", "axial", "--segments", "1", "--period", "4")
+#: How close two controlled axial runs of parameters a few bits apart agree (the peristaltic
+#: speeds of two conditions here differ by far more).
+CONTROLLED_REL = 1e-4
 
 
 def test_a_run_spec_runs_the_mode_it_names():
@@ -52,7 +55,9 @@ def test_sensitivity_in_peristalsis(tmp_path):
     params = with_study_values(ONE_ACTUATOR, {"k_axial": float(first["k_axial"]),
                                               "zeta_axial": float(first["zeta_axial"])})
     direct = run_valves(0.55, 12.0, "forward", params, mode="peristaltic").speed_m_s
-    assert float(first["forward 0.55 MPa"]) == pytest.approx(direct, rel=1e-7, abs=1e-12)
+    # the axial model's controlled steps: a parameter read back from the CSV a bit off can
+    # flip a step's acceptance, which moves the speed by the controller's tolerance
+    assert float(first["forward 0.55 MPa"]) == pytest.approx(direct, rel=CONTROLLED_REL)
 
 
 def test_fit_runs_every_condition_in_the_mode_asked(tmp_path):
@@ -67,7 +72,7 @@ def test_fit_runs_every_condition_in_the_mode_asked(tmp_path):
     for c in conditions:
         expected = run_valves(c["pressure_MPa"], 20.0, "forward", ONE_ACTUATOR,
                               mode="peristaltic").speed_m_s
-        assert c["model_before_m_s"] == pytest.approx(expected, rel=1e-9)
+        assert c["model_before_m_s"] == pytest.approx(expected, rel=CONTROLLED_REL)
 
 
 @pytest.mark.parametrize("args", [

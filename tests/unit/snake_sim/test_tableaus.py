@@ -15,7 +15,7 @@ import pytest
 
 from snake_sim.params import RobotParams
 from snake_sim.simulate import run_tanh
-from snake_sim.tableaus import TABLEAUS, W_METHODS, Tableau, tableau
+from snake_sim.tableaus import EMBEDDED, TABLEAUS, W_METHODS, Tableau, tableau
 
 ORDER = {name: 3 for name in TABLEAUS} | {"ROSW6S4OS": 4}
 Fun = Callable[[float, np.ndarray], np.ndarray]
@@ -112,4 +112,18 @@ def test_naming_the_default_changes_nothing_and_another_method_changes_little():
     axial = RobotParams(model="axial")
     a = run_tanh(20.0, 0.5, params=axial)
     np.testing.assert_array_equal(run_tanh(20.0, 0.5, params=axial, tableau="ROS34PW3").q, a.q)
-    assert np.abs(run_tanh(20.0, 0.5, params=axial, tableau="ROSW6S4OS").q - a.q).max() > 0.0
+    fixed = run_tanh(20.0, 0.5, params=axial, dt=6.25e-4).q
+    assert np.abs(run_tanh(20.0, 0.5, params=axial, dt=6.25e-4, tableau="ROSW6S4OS").q
+                  - fixed).max() > 0.0
+    with pytest.raises(ValueError, match="fixed step"):  # the controller's estimate is ROS34PW3's
+        run_tanh(20.0, 0.5, params=axial, tableau="ROSW6S4OS")
+
+
+def test_the_embedded_row_is_a_method_of_order_two():
+    """ROS34PW3's b_hat (the controller's error estimate) as a W-method of its own: order 2
+    for any Jacobian, so b - b_hat estimates the step's error to order 3."""
+    base = TABLEAUS["ROS34PW3"]
+    embedded = base._replace(b=EMBEDDED["ROS34PW3"])
+    for jacobian in JACOBIANS.values():
+        for s in slopes(embedded, pendulum, jacobian, [1.0, 0.0]):
+            assert 2 - 0.15 < s < 2 + 0.5
