@@ -22,8 +22,9 @@ import numpy as np
 from numba import njit
 
 from snake_sim.axial_fast import WORK_ROWS, mass_and_forces_into
-from snake_sim.axial_model import K_AX, SEGMENTS
+from snake_sim.axial_model import K_AX, SEGMENTS, n_coordinates
 from snake_sim.fast_model import fast_tanh
+from snake_sim.params import N_SEGMENTS
 from snake_sim.integrator import (
     NONE,
     TANH,
@@ -42,6 +43,7 @@ __all__ = ["NONE", "TABLEAU", "TANH", "VALVES", "chamber_state", "drive_forces",
            "integrate_controlled"]
 
 V_T0, V_TAU, V_TAU_R, V_KA, V_TARGET = 0, 1, 2, 3, 4
+ROBOT_NQ = n_coordinates(N_SEGMENTS)  # the robot's three segments: 17 coordinates
 
 #: The axial model's default method: ROS34PW3 (Rang & Angermann 2005, order 3 as a W-method,
 #: A-stable), not the prb model's ROS34PW2: at its default step (snake_sim.axial_snake) it is
@@ -144,6 +146,36 @@ def _accelerations(M: np.ndarray, Q: np.ndarray, S: np.ndarray, nq: int) -> None
     Q[1] = qy - by * inv_mn
 
 
+@njit(inline="always", error_model="numpy")
+def _factor(LW: np.ndarray, nq: int) -> None:
+    """`_cholesky` of W, with the robot's size as a constant where it is the robot (fixed
+    loop bounds for the compiler, as snake_sim.integrator has them)."""
+    if nq == ROBOT_NQ:
+        _cholesky(LW, ROBOT_NQ)
+    else:
+        _cholesky(LW, nq)
+
+
+@njit(inline="always", error_model="numpy")
+def _solve(LW: np.ndarray, x: np.ndarray, nq: int) -> None:
+    """x := W^-1 x by the factor of `_factor`, the robot's size a constant likewise."""
+    if nq == ROBOT_NQ:
+        _forward(LW, x, ROBOT_NQ)
+        _backward(LW, x, ROBOT_NQ)
+    else:
+        _forward(LW, x, nq)
+        _backward(LW, x, nq)
+
+
+@njit(inline="always", error_model="numpy")
+def _stage_accelerations(M: np.ndarray, Q: np.ndarray, S: np.ndarray, nq: int) -> None:
+    """`_accelerations`, the robot's size a constant likewise."""
+    if nq == ROBOT_NQ:
+        _accelerations(M, Q, S, ROBOT_NQ)
+    else:
+        _accelerations(M, Q, S, nq)
+
+
 @njit(cache=True, error_model="numpy")
 def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: int,
                       dp: np.ndarray, par: np.ndarray, friction_on: bool,
@@ -183,7 +215,7 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
             LW[r, col] -= gh * Dmp[r, col]
     for col in range(first_e, nq):
         LW[col, col] += gh * gh * kax
-    _cholesky(LW, nq)
+    _factor(LW, nq)
     for i in range(stages):
         stage_point(alpha, gammas, i, q, v, kq, kv, qs, vs, sv, nq)
         for col in range(first_e, nq):  # sq_i, needed on the stretches only
@@ -196,17 +228,15 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
                 kvi[n] = h * Q[n]
             for col in range(first_e, nq):
                 kvi[col] -= kax * gh * h * v[col]
-            _forward(LW, kvi, nq)
-            _backward(LW, kvi, nq)
+            _solve(LW, kvi, nq)
         else:
             drive_forces_into(t + c[i] * h, mode, dp, segs, F)
             mass_and_forces_into(qs, vs, F, par, friction_on, False, Ms, Q, Dmp, work)
-            _accelerations(Ms, Q, S, nq)  # Q := M_i^-1 Q_i
+            _stage_accelerations(Ms, Q, S, nq)  # Q := M_i^-1 Q_i
             damping_product(gh, Q, sv, Dmp, y, u, nq)
             for col in range(first_e, nq):  # the axial springs' part of T
                 u[col] -= kax * (gh * gh * Q[col] + sq[col] + gh * (vs[col] + sv[col]))
-            _forward(LW, u, nq)
-            _backward(LW, u, nq)
+            _solve(LW, u, nq)
             for n in range(nq):
                 kvi[n] = h * (Q[n] + u[n])
         stage_position_increment(h, gh, vs, sv, kvi, kq[i], nq)
