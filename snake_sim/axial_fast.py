@@ -24,6 +24,7 @@ from numba import njit
 from snake_sim.axial_model import C_K, SEGMENTS, add_springs, stretch_column
 from snake_sim.fast_model import fast_tanh, sincos_into
 from snake_sim.model import ETA_N, ETA_T, J_B, M_B, MU_N, MU_TB, MU_TF, V_S, A, B, C, G
+from snake_sim.params import N_SEGMENTS
 
 #: Rows (each NQ long) of the scratch array `mass_and_forces_into` takes.
 WORK_ROWS = 22
@@ -48,10 +49,24 @@ def mass_and_forces_into(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: n
                          friction_on: bool, want_damping: bool, M: np.ndarray, Q: np.ndarray,
                          Dmp: np.ndarray, work: np.ndarray) -> None:
     """Write M, Q and (if want_damping) Dmp of snake_sim.axial_model.mass_and_forces into the
-    given arrays, by the columns' suffix sums; `work` is scratch of shape (WORK_ROWS, NQ)."""
+    given arrays, by the columns' suffix sums; `work` is scratch of shape (WORK_ROWS, NQ).
+    The robot's three segments take a copy with their sizes as constants (fixed loop bounds
+    for the compiler)."""
     segs = int(par[SEGMENTS])
+    if segs == N_SEGMENTS:
+        _mass_and_forces(q, v, drive, par, friction_on, want_damping, M, Q, Dmp, work,
+                         N_SEGMENTS)
+    else:
+        _mass_and_forces(q, v, drive, par, friction_on, want_damping, M, Q, Dmp, work, segs)
+
+
+@njit(inline="always", error_model="numpy")
+def _mass_and_forces(q: np.ndarray, v: np.ndarray, drive: np.ndarray, par: np.ndarray,
+                     friction_on: bool, want_damping: bool, M: np.ndarray, Q: np.ndarray,
+                     Dmp: np.ndarray, work: np.ndarray, segs: int) -> None:
+    """`mass_and_forces_into` for a chain of `segs` segments."""
     n = 3 * segs
-    nq = q.shape[0]
+    nq = 2 + n + 2 * segs
     m_b, a, b, c = par[M_B], par[A], par[B], par[C]
     cs, sn, rear, front = work[_CS], work[_SN], work[_REAR], work[_FRONT]
     ux, uy, wx, wy = work[_UX], work[_UY], work[_WX], work[_WY]

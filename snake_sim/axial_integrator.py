@@ -24,7 +24,6 @@ from numba import njit
 from snake_sim.axial_fast import WORK_ROWS, mass_and_forces_into
 from snake_sim.axial_model import K_AX, SEGMENTS, n_coordinates
 from snake_sim.fast_model import fast_tanh
-from snake_sim.params import N_SEGMENTS
 from snake_sim.integrator import (
     NONE,
     TANH,
@@ -37,6 +36,7 @@ from snake_sim.integrator import (
     stage_point,
     stage_position_increment,
 )
+from snake_sim.params import N_SEGMENTS
 from snake_sim.tableaus import EMBEDDED, MAX_STAGES, ROS34PW3, Tableau
 
 __all__ = ["NONE", "TABLEAU", "TANH", "VALVES", "chamber_state", "drive_forces", "integrate",
