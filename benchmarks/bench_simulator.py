@@ -12,6 +12,8 @@
 4. Where a step's time goes: each piece of one ROS34PW2 step timed alone in a compiled loop,
    and the valve run's Python between its compiled calls.
 5. Wall time of the default sweep, 2 directions x 8 amplitudes x 20 s.
+6. The axial model's cost against the prb model's (issue 19: at most 1.5x), the valve drive
+   interleaved: benchmarks/bench_axial.py section 1 (that benchmark has its step and accuracy).
 
 The load average (1 min) and the core count are printed at the start and the end; a figure
 taken while other work (the load average less this benchmark's own share) is above half the
@@ -353,6 +355,14 @@ def main() -> None:
     wall = time.perf_counter() - start
     print(f"5. default sweep, {len(points)} runs x 20 s on {len(cores)} cores: {wall:.1f} s "
           f"wall{mark()}")
+    axial_ratio()
+
+
+def axial_ratio() -> None:
+    """Section 6: bench_axial's cost section (imported here: it imports this module)."""
+    from benchmarks import bench_axial
+    print("6. the axial model (bench_axial section 1):")
+    bench_axial.cost(repeats=3)
 
 
 if __name__ == "__main__":
