@@ -1,7 +1,9 @@
-"""Fixed-step integration of the axial model (snake_sim.axial_model) by the same four-stage
-Rosenbrock-W steps as the prb model (snake_sim.integrator, whose stage and Cholesky helpers
-this module imports), with another tableau by default (ROS34PW3, `TABLEAU`), for a chain of
-any number of segments.
+"""Integration of the axial model (snake_sim.axial_model) by the same four-stage Rosenbrock-W
+steps as the prb model (snake_sim.integrator, whose stage and Cholesky helpers this module
+imports), with another tableau by default (ROS34PW3, `TABLEAU`), for a chain of any number of
+segments: at fixed steps (`integrate`) or at steps a controller picks from the tableau's
+embedded error estimate (`integrate_controlled`, the default's: the stretches' transients
+after a valve switch need small steps, the motion between them does not).
 
 What differs from snake_sim.integrator, and why: the axial springs are stiff (a stretch
 oscillates at sqrt(k_axial / m_b) ~ 10^3 rad/s, faster than the 1 ms step can follow), so the
@@ -46,10 +48,10 @@ V_T0, V_TAU, V_TAU_R, V_KA, V_TARGET = 0, 1, 2, 3, 4
 ROBOT_NQ = n_coordinates(N_SEGMENTS)  # the robot's three segments: 17 coordinates
 
 #: The axial model's default method: ROS34PW3 (Rang & Angermann 2005, order 3 as a W-method,
-#: A-stable), not the prb model's ROS34PW2: at its default step (snake_sim.axial_snake) it is
-#: within 0.12 % of a tight solve where ROS34PW2 at 0.5 ms was 0.42 % off, with 20 % fewer
-#: steps (docs/simulator-accuracy.md, "Other methods"). A step takes it when its `tab` is None,
-#: as compile-time constants (snake_sim.integrator).
+#: A-stable), not the prb model's ROS34PW2: at a fixed 0.625 ms it is within 0.12 % of a tight
+#: solve where ROS34PW2 at 0.5 ms was 0.42 % off (docs/simulator-accuracy.md, "Other
+#: methods"), and it has an embedded row for the controller. A step takes it when its `tab` is
+#: None, as compile-time constants (snake_sim.integrator).
 TABLEAU = ROS34PW3
 STAGES = len(TABLEAU.b)
 ALPHA, GAMMA, B_WEIGHTS, C_NODES = TABLEAU.alpha, TABLEAU.gammas, TABLEAU.b, TABLEAU.c

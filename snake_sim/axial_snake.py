@@ -20,9 +20,10 @@ from snake_sim.tableaus import Tableau
 
 class ControlledStep(float):
     """A step (s) that asks an axial snake for error control: the largest step of a run whose
-    steps a controller picks (axial_integrator.integrate_controlled) to `AXIAL_TOLERANCE`,
-    landing on every sample and piece end. A float still, so that the runs (snake_sim.simulate)
-    sample and record it as any step; a plain float is a fixed step."""
+    steps a controller picks (axial_integrator.integrate_controlled) to `POSITION_TOLERANCE`
+    and `VELOCITY_TOLERANCE`, landing on every sample and piece end. A float still, so that
+    the runs (snake_sim.simulate) sample and record it as any step; a plain float is a fixed
+    step."""
 
     __slots__ = ()
 

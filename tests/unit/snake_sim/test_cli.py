@@ -5,6 +5,7 @@ import json
 
 import pytest
 
+from snake_sim.axial_snake import AXIAL_DEFAULT_DT
 from snake_sim.params import RobotParams
 from snake_sim.simulate import run_tanh, run_valves
 from tests.support.figures import assert_drawn_figure
@@ -96,17 +97,17 @@ def test_segments_other_than_three_are_refused_for_the_prb_model():
 
 
 def test_each_model_takes_its_own_default_step_and_dt_overrides_it():
-    """The axial model's 0.625 ms default reaches the run (the same speed as run_valves at
-    0.625 ms); --dt still sets the step; the prb model keeps 1 ms."""
+    """The axial model's default (error-controlled steps up to 2.5 ms) reaches the run (the
+    same speed as run_valves's default); --dt sets a fixed step; the prb model keeps 1 ms."""
     args = ("run", "--model", "axial", "--drive", "valves", "--pressure", "0.55",
             "--duration", "6", "--json")
     axial = json.loads(run(*args).stdout)
     told = json.loads(run(*args, "--dt", "0.001").stdout)
     prb = json.loads(run("run", "--duration", "6", "--json").stdout)
-    assert (axial["dt_s"], told["dt_s"], prb["dt_s"]) == (6.25e-4, 1e-3, 1e-3)
+    assert (axial["dt_s"], told["dt_s"], prb["dt_s"]) == (AXIAL_DEFAULT_DT, 1e-3, 1e-3)
     params = RobotParams(model="axial")
     assert axial["speed_m_s"] == pytest.approx(
-        run_valves(0.55, 6.0, params=params, dt=6.25e-4).speed_m_s, rel=1e-12)
+        run_valves(0.55, 6.0, params=params).speed_m_s, rel=1e-12)
     assert told["speed_m_s"] == pytest.approx(
         run_valves(0.55, 6.0, params=params, dt=1e-3).speed_m_s, rel=1e-12)
     assert axial["speed_m_s"] != told["speed_m_s"]
