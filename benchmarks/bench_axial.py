@@ -30,11 +30,11 @@ import numpy as np
 from numba import njit
 
 from benchmarks import described
-from benchmarks.bench_simulator import _time_cholesky, _time_solves
 from benchmarks.load import load_reported, mark
 from snake_msgs_py.directions import SIM_DIRECTIONS
 from snake_sim import axial_fast as af
 from snake_sim import axial_integrator as ax_integ
+from snake_sim import integrator as integ
 from snake_sim.axial_model import K_AX
 from snake_sim.axial_reference import reference_tanh, reference_valves
 from snake_sim.axial_snake import AxialSnake, AxialValveSnake
@@ -119,6 +119,30 @@ def _time_steps(n: int, q: np.ndarray, v: np.ndarray, dp: np.ndarray, par: np.nd
     for k in range(n):
         ax_integ.rosenbrock_w_step(q, v, k * h, h, ax_integ.VALVES, dp, par, True, buf, tab)
     return float(q[0])
+
+
+@njit
+def _time_cholesky(n: int, W: np.ndarray, size: int) -> float:
+    """n factorizations of W's leading size x size block (the axial chain's size)."""
+    L = np.empty_like(W)
+    total = 0.0
+    for _ in range(n):
+        L[:, :] = W
+        integ._cholesky(L, size)
+        total += L[5, 5]
+    return total
+
+
+@njit
+def _time_solves(n: int, W: np.ndarray, size: int) -> float:
+    """n solve pairs with W's Cholesky factor (the axial chain's size)."""
+    L = W.copy()
+    integ.cholesky_in_place(L)
+    x = np.ones(W.shape[0])
+    for _ in range(n):
+        integ._forward(L, x, size)
+        integ._backward(L, x, size)
+    return float(x[0])
 
 
 @njit

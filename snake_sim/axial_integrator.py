@@ -33,6 +33,7 @@ from snake_sim.integrator import (
     _backward,
     _cholesky,
     _forward,
+    borrowed,
     combine_stages,
     damping_product,
     stage_point,
@@ -246,6 +247,12 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
 
 
 @njit(cache=True)
+def _alive(buf: np.ndarray, q0: np.ndarray, v0: np.ndarray) -> None:
+    """Nothing: a use of a loop's own arrays after it, so that they live (and their borrowed
+    views stay valid) until there."""
+
+
+@njit(cache=True)
 def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, mode: int,
               dp: np.ndarray, par: np.ndarray, friction_on: bool, sample_every: int,
               out_q: np.ndarray, out_v: np.ndarray, tab: Tableau | None) -> int:
@@ -254,13 +261,18 @@ def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, m
     `sample_every` steps the state goes to the next row of out_q / out_v (as
     snake_sim.integrator.integrate). Returns the rows written."""
     buf = step_buffer(q.shape[0])
+    # the steps on `borrowed` arrays, as integrator.integrate's (no reference counting)
+    qb, vb, dpb, parb, bufb = borrowed(q), borrowed(v), borrowed(dp), borrowed(par), \
+        borrowed(buf)
+    out_qb, out_vb = borrowed(out_q), borrowed(out_v)
     rows = 0
     for n in range(n_steps):
-        rosenbrock_w_step(q, v, t0 + n * h, h, mode, dp, par, friction_on, buf, tab)
-        if sample_every > 0 and (n + 1) % sample_every == 0 and rows < out_q.shape[0]:
-            out_q[rows, :] = q
-            out_v[rows, :] = v
+        rosenbrock_w_step(qb, vb, t0 + n * h, h, mode, dpb, parb, friction_on, bufb, tab)
+        if sample_every > 0 and (n + 1) % sample_every == 0 and rows < out_qb.shape[0]:
+            out_qb[rows, :] = qb
+            out_vb[rows, :] = vb
             rows += 1
+    _alive(buf, q, v)
     return rows
 
 
@@ -296,8 +308,13 @@ def integrate_controlled(q: np.ndarray, v: np.ndarray, t0: float, duration: floa
     (Hairer & Wanner II, IV.8), which rejects fewer steps than the plain rule where stability
     limits the step. Deterministic: the same calls give the same numbers, bit for bit."""
     nq = q.shape[0]
-    buf = step_buffer(nq)
-    q0, v0 = np.empty(nq), np.empty(nq)
+    buf_own = step_buffer(nq)
+    q0_own, v0_own = np.empty(nq), np.empty(nq)
+    # the steps on `borrowed` arrays, as integrator.integrate's (no reference counting); the
+    # arrays made here live until `_alive`, the arguments until the call returns
+    buf, q0, v0 = borrowed(buf_own), borrowed(q0_own), borrowed(v0_own)
+    q, v, dp, par = borrowed(q), borrowed(v), borrowed(dp), borrowed(par)
+    weights, out_q, out_v = borrowed(weights), borrowed(out_q), borrowed(out_v)
     t_end = t0 + duration
     rows = out_q.shape[0] if interval > 0.0 else 0
     row = 0
@@ -338,3 +355,4 @@ def integrate_controlled(q: np.ndarray, v: np.ndarray, t0: float, duration: floa
             h = step * max(SHRINK_MAX, SAFETY * err ** (-1.0 / 3.0))
     ctrl[0] = h
     ctrl[1] = err_old
+    _alive(buf_own, q0_own, v0_own)

@@ -51,8 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_argument("--params", type=Path, default=None,
                         help="robot parameter YAML (default: Table 1, as config/robot.yaml)")
     common.add_argument("--dt", type=_positive("--dt", "s"), default=None,
-                        help=f"integrator step in s, dividing 0.01 (default: the model's, "
-                             f"{DEFAULT_DT} prb, {AXIAL_DEFAULT_DT} axial)")
+                        help=f"a fixed integrator step in s, dividing 0.01 (default: the "
+                             f"model's: {DEFAULT_DT} fixed for prb; error-controlled steps of "
+                             f"at most {float(AXIAL_DEFAULT_DT)} for axial)")
     common.add_argument("--model", choices=MODELS, default=None,
                         help="prb (the paper's) or axial (chambers stretch); default: the "
                              "parameter file's, prb")

@@ -24,7 +24,7 @@ from snake_msgs_py.directions import (
 from snake_msgs_py.waveform import MODES, actuator_phases, edge_times, valve_pattern
 from snake_sim import axial_model, model, tableaus
 from snake_sim import integrator as integ
-from snake_sim.axial_snake import default_dt, tanh_snake, valve_snake
+from snake_sim.axial_snake import ControlledStep, default_dt, tanh_snake, valve_snake
 from snake_sim.metrics import undulation_speed
 from snake_sim.params import RobotParams
 from snake_sim.snake import ValveSnake
@@ -125,7 +125,7 @@ def run_tanh(amplitude: float, duration: float, direction: str = "forward",
     q[0] = snake.q
     q[1:], _ = snake.advance(n * SAMPLE_DT, sample_every=every)
     info = {"drive": "tanh", "amplitude_N": float(amplitude), "direction": direction, "dt_s": dt,
-            **_model_info(p)}
+            "dt_controlled": isinstance(dt, ControlledStep), **_model_info(p)}
     return Result(np.arange(n + 1) * SAMPLE_DT, q, p, info)
 
 
@@ -169,7 +169,8 @@ def run_valves(pressure_mpa: float, duration: float, direction: str = "forward",
     else:
         valve_pieces(snake, bounds, patterns, setpoints, every, q)
     info = {"drive": "valves", "pressure_MPa": float(pressure_mpa), "direction": direction,
-            "mode": mode, "dt_s": dt, **_model_info(p)}
+            "mode": mode, "dt_s": dt, "dt_controlled": isinstance(dt, ControlledStep),
+            **_model_info(p)}
     return Result(np.arange(n + 1) * SAMPLE_DT, q, p, info)
 
 

@@ -107,6 +107,8 @@ def test_each_model_takes_its_own_default_step_and_dt_overrides_it():
     told = json.loads(run(*args, "--dt", "0.001").stdout)
     prb = json.loads(run("run", "--duration", "6", "--json").stdout)
     assert (axial["dt_s"], told["dt_s"], prb["dt_s"]) == (AXIAL_DEFAULT_DT, 1e-3, 1e-3)
+    assert (axial["dt_controlled"], told["dt_controlled"], prb["dt_controlled"]) == (
+        True, False, False)
     params = RobotParams(model="axial")
     assert axial["speed_m_s"] == pytest.approx(
         run_valves(0.55, 6.0, params=params).speed_m_s, rel=1e-12)
