@@ -366,7 +366,12 @@ def test_hardware_trial_starts_only_once_the_link_is_up(ros_env: rosproc.RosEnv,
     try:
         profile = rosproc.SOURCE_ROOT / "config" / "hardware_itv2050.yaml"
         out = tmp_path / "late_link"
-        proc = campaign(ros_env, tmp_path, {**ROBOT_PROTOCOL, "trials": 1}, out, "--hardware",
+        # at the robot's 2 s period the first pattern lasts a third of a second, several of
+        # the firmware's STATUS reports (every 50 ms of its time) even when simavr runs late;
+        # at 0.5 s it lasted 83 ms and a loaded run's reports missed it
+        protocol = {**ROBOT_PROTOCOL, "trials": 1, "period": TRACKER_PERIOD_S,
+                    "duration_s": TRACKER_TRIAL_S}
+        proc = campaign(ros_env, tmp_path, protocol, out, "--hardware",
                         "--ros-args", "-p", f"port:={uno.pty()}", "-p", "boot_wait_s:=10.0",
                         "-p", f"hardware_profile:={profile}",
                         "-p", "diagnostics_period_s:=0.2", stdin=subprocess.PIPE)
