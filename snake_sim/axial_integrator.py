@@ -115,10 +115,17 @@ def drive_forces(t: float, mode: int, dp: np.ndarray, segments: int) -> np.ndarr
     return F
 
 
+@njit(inline="always")
+def _k_row(nq: int) -> int:
+    """The first row of the stages' k_i in a step's buffer (`step_buffer`): kq_i at this row
+    + i, kv_i at this row + MAX_STAGES + i (after W, Dmp, M_i and the Schur complement)."""
+    return 4 * nq
+
+
 @njit(cache=True)
 def step_buffer(nq: int) -> np.ndarray:
     """Scratch for `rosenbrock_w_step`, allocated once per `integrate` call, not per step."""
-    return np.empty((4 * nq + 2 * MAX_STAGES + 8 + WORK_ROWS, nq))
+    return np.empty((_k_row(nq) + 2 * MAX_STAGES + 8 + WORK_ROWS, nq))
 
 
 @njit(inline="always", error_model="numpy")
@@ -204,7 +211,7 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
     # every array of the step in `buf`: W, Dmp, M_i, Schur complement; k_i; Q, stage point,
     # sums, drive, a product; the model's scratch
     LW, Dmp, Ms, S = buf[:nq], buf[nq:2 * nq], buf[2 * nq:3 * nq], buf[3 * nq:4 * nq]
-    row = 4 * nq
+    row = _k_row(nq)
     kq, kv = buf[row:row + stages], buf[row + MAX_STAGES:row + MAX_STAGES + stages]
     row += 2 * MAX_STAGES
     Q, qs, vs, sq, sv, F = buf[row], buf[row + 1], buf[row + 2], buf[row + 3], buf[row + 4], \
@@ -282,7 +289,7 @@ def error_norm(buf: np.ndarray, nq: int, weights: np.ndarray) -> float:
     coordinate's and velocity's times its weight (1 / its absolute tolerance: weights[:nq] the
     coordinates', weights[nq:] the velocities'), as a root mean square: at most 1 accepts the
     step. Reads the stages `rosenbrock_w_step` left in `buf`."""
-    row = 4 * nq
+    row = _k_row(nq)
     total = 0.0
     for n in range(nq):
         eq, ev = 0.0, 0.0

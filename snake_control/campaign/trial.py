@@ -30,15 +30,15 @@ from snake_control.stack.client import StopRequestedError
 CALL_TIMEOUT_S = 20.0
 #: How often a trial on the simulation tries to start the gait exactly at the reset.
 START_ATTEMPTS = 10
+#: Wall seconds to wait, after a trial on the robot, for the tracker's pose of its end.
+TRACKER_WAIT_S = 2.0
+#: Simulated seconds of odometry past a trial's end to wait for (its last sample included).
+ODOM_PAST_END_S = 0.05
 
 
 class NotStartedError(RuntimeError):
     """A simulated trial whose gait never started at the reset: it did not run, and nothing
     is measured (its gait is stopped, so the robot would rest there: a speed of 0.0)."""
-#: Wall seconds to wait, after a trial on the robot, for the tracker's pose of its end.
-TRACKER_WAIT_S = 2.0
-#: Simulated seconds of odometry past a trial's end to wait for (its last sample included).
-ODOM_PAST_END_S = 0.05
 
 
 def _recorded(rec: TrialRecorder, key: TrialKey, out: Path,
