@@ -196,18 +196,16 @@ def _time_evaluations(n: int, q: np.ndarray, v: np.ndarray, F: np.ndarray, par: 
 
 
 @njit
-def _time_accelerations(n: int, cs: np.ndarray, sn: np.ndarray, Q0: np.ndarray,
-                        par: np.ndarray, K: np.ndarray, S2: np.ndarray, S: np.ndarray,
-                        Q: np.ndarray) -> float:
-    """M^-1 Q by the 9 x 9 Schur complement (stages 2-4), with the copy of Q."""
-    cs, sn, Q0, par = borrowed(cs), borrowed(sn), borrowed(Q0), borrowed(par)
-    K, S2, S, Q = borrowed(K), borrowed(S2), borrowed(S), borrowed(Q)
+def _time_mass_times(n: int, cs: np.ndarray, sn: np.ndarray, par: np.ndarray, K: np.ndarray,
+                     C2: np.ndarray, z: np.ndarray, scratch: np.ndarray, out: np.ndarray) -> float:
+    """M_i zs_i from the links' cos and sin (stages 2-4's product in place of a solve)."""
+    cs, sn, par, K, C2 = borrowed(cs), borrowed(sn), borrowed(par), borrowed(K), borrowed(C2)
+    z, scratch, out = borrowed(z), borrowed(scratch), borrowed(out)
     total = 0.0
     for k in range(n):
-        cs[k % 9] += 1e-15
-        Q[:] = Q0
-        integ._accelerations(cs, sn, par, K, S2, Q, S)
-        total += Q[3]
+        z[k % 11] += 1e-15
+        integ.mass_times_into(cs, sn, par, K, C2, z, scratch, out)
+        total += out[3]
     return total
 
 
@@ -267,7 +265,6 @@ def step_profile(calls: int = 100_000) -> None:
         return best / n * 1e6
 
     K, C2 = fast_model.mass_coefficients(coef)
-    S2 = fast_model.schur_coefficients(par, K, C2)
     nq = model.NQ
     M, Qw, D = np.empty((nq, nq)), np.empty(nq), np.zeros((nq, nq))
     work = np.empty((fast_model.WORK_ROWS, nq))
@@ -277,8 +274,8 @@ def step_profile(calls: int = 100_000) -> None:
 
     def steps(mode: int, dp: np.ndarray) -> Callable[[int], object]:
         """n steps as a run takes them (integ.integrate, the default method)."""
-        return lambda n: integ.integrate(q.copy(), v.copy(), 0.0, DEFAULT_DT, n, mode, dp, par,
-                                         True, 0, none, none, None)
+        return lambda n: integ.integrate(q.copy(), v.copy(), np.empty(nq), False, 0.0,
+                                         DEFAULT_DT, n, mode, dp, par, True, 0, none, none, None)
 
     step_tanh = us(steps(integ.TANH, snake._dp), calls // 10)
     step_valves = us(steps(integ.VALVES, dp_valves), calls // 10)
@@ -289,9 +286,9 @@ def step_profile(calls: int = 100_000) -> None:
         ("model: Q alone (stages 2-4)", 3,
          us(lambda n: _time_evaluations(n, q.copy(), v, F, par, coef, False, K, C2, M, Qw, D,
                                         work))),
-        ("M_i^-1 Q_i by the 9 x 9 Schur complement", 3,
-         us(lambda n: _time_accelerations(n, np.cos(q[2:]), np.sin(q[2:]), Q, par, K, S2,
-                                          np.empty((nq, nq)), np.empty(nq)))),
+        ("M_i zs_i, the constraint's product", 3,
+         us(lambda n: _time_mass_times(n, np.cos(q[2:]), np.sin(q[2:]), par, K, C2, Q.copy(),
+                                       np.empty((2, nq)), np.empty(nq)))),
         ("11 x 11 Cholesky of W, with its copy", 1,
          us(lambda n: _time_cholesky(n, W, np.empty_like(W)))),
         ("11 x 11 triangular solve pair with W", 4, us(lambda n: _time_solves(n, L, np.ones(nq)))),

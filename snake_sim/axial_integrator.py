@@ -1,6 +1,7 @@
-"""Integration of the axial model (snake_sim.axial_model) by the same four-stage Rosenbrock-W
-steps as the prb model (snake_sim.integrator, whose stage and Cholesky helpers this module
-imports), with another tableau by default (ROS34PW3, `TABLEAU`), for a chain of any number of
+"""Integration of the axial model (snake_sim.axial_model) by four-stage Rosenbrock-W steps, as
+the prb model (snake_sim.integrator, whose stage and Cholesky helpers this module imports), but
+of its ODE form, q'' = M(q)^-1 Q (the prb model's is the index-1 form), with another tableau by
+default (ROS34PW3, `TABLEAU`), for a chain of any number of
 segments: at fixed steps (`integrate`) or at steps a controller picks from the tableau's
 embedded error estimate (`integrate_controlled`, the default's: the stretches' transients
 after a valve switch need small steps, the motion between them does not).

@@ -116,33 +116,6 @@ def mass_coefficients(coef: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return K, C2
 
 
-@njit(cache=True)
-def schur_coefficients(par: np.ndarray, K: np.ndarray, C2: np.ndarray) -> np.ndarray:
-    """S2 = m (C2 - K K^T / N): the angles' Schur complement is S2_ij cos(theta_i - theta_j).
-
-    M = [[m N I, B], [B^T, D]] with B's column i = m K_i n_i and D_ij = m C2_ij cos(theta_i -
-    theta_j) + J_b delta_ij, so D - B^T B / (m N) has the same form with C2 - K K^T / N: the
-    integrator solves with this 9 x 9 matrix instead of the 11 x 11 M (`schur_matrix_into`).
-    """
-    m = par[M_B]
-    S2 = np.empty((N_LINKS, N_LINKS))
-    for i in range(N_LINKS):
-        for j in range(N_LINKS):
-            S2[i, j] = m * (C2[i, j] - K[i] * K[j] / N_LINKS)
-    return S2
-
-
-@njit(cache=True, error_model="numpy")
-def schur_matrix_into(cs: np.ndarray, sn: np.ndarray, par: np.ndarray, S2: np.ndarray,
-                      S: np.ndarray) -> None:
-    """The lower triangle of the Schur complement D - B^T B / (m N) of M's base block (9 x 9),
-    from the links' cos and sin and S2 of `schur_coefficients`."""
-    for i in range(N_LINKS):
-        S[i, i] = S2[i, i] + par[J_B]
-        for j in range(i):
-            S[i, j] = S2[i, j] * (cs[i] * cs[j] + sn[i] * sn[j])
-
-
 #: Rows of the scratch array `mass_and_forces_into` takes.
 WORK_ROWS = 11
 

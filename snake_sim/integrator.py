@@ -6,20 +6,25 @@ explicit method would need steps of nanoseconds. A Rosenbrock-W method treats th
 terms implicitly through one matrix per step, W = M - gamma h Dmp (Dmp = dQ/dq_dot), solves
 only linear systems, and keeps its order for any approximation of the Jacobian, so the soft
 joint springs and the velocity-product terms can stay explicit. ROS34PW2 (Rang & Angermann,
-BIT 45, 2005) is of order 3 as a W-method, L-stable and stiffly accurate. It replaced the
-two-stage, order-2 Rosenbrock-W method of Verwer et al. (SIAM J. Sci. Comput. 1999) because at
-the same 1 ms step it is within 0.25 % of a tight-tolerance solve where the two-stage method
-was 1.9 % off; an error-controlled step did not pay for itself (the measurements are
-in docs/simulator-accuracy.md). Each step costs four evaluations of the model (stage 1 with M
-and Dmp by `fast_model.mass_and_forces_into`, stages 2 to 4 the forces alone by
-`fast_model.forces_into`), one 11 x 11 Cholesky factorization (W) and three 9 x 9 ones (the
-stages' accelerations by the Schur complement of the mass matrix's base block).
+BIT 45, 2005) is of order 3 as a W-method, L-stable and stiffly accurate, and built for
+index-1 differential-algebraic equations. It is applied to the equations of motion in their
+index-1 form, M(q) a = Q with the accelerations a as a variable of their own
+(`rosenbrock_w_step`): each stage then multiplies by its mass matrix where the ODE form,
+q'' = M(q)^-1 Q, solved with it, and at the default 1 ms step the runs are three times closer
+to a tight-tolerance solve than the ODE form's (docs/simulator-accuracy.md). It replaced the
+two-stage, order-2 Rosenbrock-W method of Verwer et al. (SIAM J. Sci. Comput. 1999), 1.9 %
+off in speed at the same step; an error-controlled step did not pay for itself. Each step
+costs four evaluations of the model (stage 1 with M and Dmp by
+`fast_model.mass_and_forces_into`, stages 2 to 4 the forces alone by
+`fast_model.forces_into`), one 11 x 11 Cholesky factorization (W) and four solves with it.
 
 The drive enters as six actuator forces A_s w_k(t), evaluated by `drive_forces_into` from a small
 array `dp` whose meaning depends on `mode`:
-- TANH: dp = [A, epsilon, T, cos psi_0 .. cos psi_5, sin psi_0 .. sin psi_5] (the paper's
-  eq. 13, from `tanh_drive_params`: sin(2 pi t / T + psi_k) by the angle sum, one sine
-  and one cosine a call instead of six sines)
+- TANH: dp = [A, epsilon, T, cos psi_0 .. cos psi_5, sin psi_0 .. sin psi_5, o_0 .. o_2]
+  (the paper's eq. 13, from `tanh_drive_params`: sin(2 pi t / T + psi_k) by the angle sum,
+  one sine and one cosine a call instead of six sines; o_s = 1 where segment s's right
+  chamber is in antiphase with its left, psi_2s+1 = psi_2s + pi, as in the gait: its force is
+  then the left one's negated, tanh and sine being odd, and one tanh serves the pair)
 - VALVES: dp = [t0, tau, tau_r, k_A (N/Pa), v_0..v_5, w_0..w_5, P*_0..P*_2, P_0..P_2]
   chamber drive w_k and regulator pressure P_s follow their targets v_k, P*_s (held constant
   from t0) with first-order lags, solved exactly. The targets change only between calls (the
@@ -43,10 +48,8 @@ from snake_sim.fast_model import (
     forces_into,
     mass_and_forces_into,
     mass_coefficients,
-    schur_coefficients,
-    schur_matrix_into,
 )
-from snake_sim.model import M_B, NQ, A, B, lever_arms
+from snake_sim.model import J_B, M_B, NQ, A, B, lever_arms
 from snake_sim.params import N_ACTUATORS, N_LINKS, N_SEGMENTS
 from snake_sim.tableaus import MAX_STAGES, ROS34PW2, Tableau
 
@@ -63,6 +66,10 @@ ALPHA, GAMMA, B_WEIGHTS, C_NODES = TABLEAU.alpha, TABLEAU.gammas, TABLEAU.b, TAB
 TANH = 0
 VALVES = 1
 NONE = 2
+
+# Where the TANH mode's dp has its antiphase flags; a pair counts as antiphase within this.
+T_OPPOSED = 3 + 2 * N_ACTUATORS
+ANTIPHASE_RAD = 1e-12
 
 # Layout of dp in VALVES mode.
 V_T0, V_TAU, V_TAU_R, V_KA = 0, 1, 2, 3
@@ -96,7 +103,9 @@ def tanh_drive_params(amplitude: float, epsilon: float, period: float,
     psi = np.asarray(phases, dtype=float)
     if psi.shape != (N_ACTUATORS,):
         raise ValueError(f"phases has shape {psi.shape}; exactly {N_ACTUATORS} values allowed")
-    return np.concatenate([[amplitude, epsilon, period], np.cos(psi), np.sin(psi)])
+    opposed = [float(abs(math.remainder(psi[2 * s + 1] - psi[2 * s] - math.pi, 2.0 * math.pi))
+                     < ANTIPHASE_RAD) for s in range(N_ACTUATORS // 2)]
+    return np.concatenate([[amplitude, epsilon, period], np.cos(psi), np.sin(psi), opposed])
 
 
 @njit(cache=True)
@@ -106,7 +115,10 @@ def drive_forces_into(t: float, mode: int, dp: np.ndarray, F: np.ndarray) -> Non
         wt = 2.0 * math.pi * t / dp[2]
         c, s = math.cos(wt), math.sin(wt)
         for k in range(N_ACTUATORS):
-            F[k] = dp[0] * fast_tanh(dp[1] * (s * dp[3 + k] + c * dp[3 + N_ACTUATORS + k]))
+            if k % 2 == 1 and dp[T_OPPOSED + k // 2] != 0.0:
+                F[k] = -F[k - 1]
+            else:
+                F[k] = dp[0] * fast_tanh(dp[1] * (s * dp[3 + k] + c * dp[3 + N_ACTUATORS + k]))
     elif mode == VALVES:  # chamber_state, without its arrays (four calls a step)
         dt = t - dp[V_T0]
         ec = math.exp(-dt / dp[V_TAU])
@@ -132,7 +144,9 @@ def drive_forces(t: float, mode: int, dp: np.ndarray) -> np.ndarray:
 def _cholesky(A: np.ndarray, n: int) -> None:
     """`cholesky_in_place` of the leading n x n block; inlined, so that a caller's constant n
     gives the compiler fixed loop bounds. (By columns, as `_forward` is, it was slower: its
-    updates go through memory, where these sums stay in registers.)
+    updates go through memory, where these sums stay in registers.) L^T goes to the upper
+    triangle too, which the factorization never reads: there `_forward` finds L's columns as
+    rows, in consecutive memory, which the compiler vectorizes.
     """
     for j in range(n):
         s = A[j, j]
@@ -145,6 +159,7 @@ def _cholesky(A: np.ndarray, n: int) -> None:
             for k in range(j):
                 s -= A[i, k] * A[j, k]
             A[i, j] = s * inv
+            A[j, i] = A[i, j]
 
 
 @njit(inline="always", error_model="numpy")
@@ -159,7 +174,7 @@ def _forward(L: np.ndarray, x: np.ndarray, n: int) -> None:
         x[j] *= L[j, j]
         xj = x[j]
         for i in range(j + 1, n):
-            x[i] -= L[i, j] * xj
+            x[i] -= L[j, i] * xj  # L[i, j], from the upper triangle's copy
 
 
 @njit(inline="always", error_model="numpy")
@@ -176,7 +191,7 @@ def _backward(L: np.ndarray, x: np.ndarray, n: int) -> None:
 @njit(cache=True, error_model="numpy")
 def cholesky_in_place(A: np.ndarray) -> None:
     """Overwrite the lower triangle of a symmetric positive definite A with L, L L^T = A, but
-    with 1 / L_jj on the diagonal.
+    with 1 / L_jj on the diagonal, and the upper triangle with L^T.
 
     In place and with reciprocals because the integrator factorizes four matrices a step and
     solves with them seven times: no allocation, multiplications instead of divisions.
@@ -193,31 +208,35 @@ def cholesky_solve_in_place(L: np.ndarray, x: np.ndarray) -> None:
 
 
 @njit(inline="always", error_model="numpy")
-def _accelerations(cs: np.ndarray, sn: np.ndarray, par: np.ndarray, K: np.ndarray,
-                   S2: np.ndarray, Q: np.ndarray, S: np.ndarray) -> None:
-    """Q := M^-1 Q by the Schur complement of M's base block M_bb = m N I (2 x 2).
+def mass_times_into(cs: np.ndarray, sn: np.ndarray, par: np.ndarray, K: np.ndarray,
+                    C2: np.ndarray, z: np.ndarray, scratch: np.ndarray, out: np.ndarray) -> None:
+    """out := M(q) z from the links' cos and sin, without forming M (`mass_matrix_into`'s
+    entries): M_theta z_theta = m (c .* C2 (c .* z_theta) + s .* C2 (s .* z_theta)) + J_b
+    z_theta, as cos(theta_i - theta_j) = c_i c_j + s_i s_j; the base rows m N z_b + B z_theta.
 
-    M = [[m N I, B], [B^T, D]], B's column i = m K_i n_i: the angles' part x_theta solves
-    (D - B^T B / (m N)) x_theta = Q_theta - B^T Q_b / (m N), a 9 x 9 system whose matrix
-    `fast_model.schur_matrix_into` forms directly, and x_b = (Q_b - B x_theta) / (m N). That
-    is a 9 x 9 factorization instead of 11 x 11, and no M to assemble.
+    A product where the ODE form solved with M_i: 162 multiply-adds in place of a 9 x 9
+    factorization and its solves. C2 is symmetric, so its rows are read as columns (the
+    compiler vectorizes over i); `scratch` holds two rows of N_LINKS.
     """
     m = par[M_B]
-    inv_mn = 1.0 / (m * N_LINKS)
-    schur_matrix_into(cs, sn, par, S2, S)
-    qx, qy = Q[0] * inv_mn, Q[1] * inv_mn
-    x = Q[2:]
-    for i in range(N_LINKS):
-        x[i] -= m * K[i] * (cs[i] * qy - sn[i] * qx)
-    _cholesky(S, N_LINKS)
-    _forward(S, x, N_LINKS)
-    _backward(S, x, N_LINKS)
+    zx, zy = z[0], z[1]
+    wc, ws = scratch[0], scratch[1]
     bx, by = 0.0, 0.0
     for i in range(N_LINKS):
-        bx -= K[i] * sn[i] * x[i]
-        by += K[i] * cs[i] * x[i]
-    Q[0] = qx - m * bx * inv_mn
-    Q[1] = qy - m * by * inv_mn
+        bx -= K[i] * sn[i] * z[2 + i]
+        by += K[i] * cs[i] * z[2 + i]
+        wc[i] = 0.0
+        ws[i] = 0.0
+    for j in range(N_LINKS):
+        zc, zs = cs[j] * z[2 + j], sn[j] * z[2 + j]
+        for i in range(N_LINKS):
+            wc[i] += C2[j, i] * zc
+            ws[i] += C2[j, i] * zs
+    out[0] = m * (N_LINKS * zx + bx)
+    out[1] = m * (N_LINKS * zy + by)
+    for i in range(N_LINKS):
+        out[2 + i] = m * (K[i] * (cs[i] * zy - sn[i] * zx) + cs[i] * wc[i] + sn[i] * ws[i]) \
+            + par[J_B] * z[2 + i]
 
 
 @njit(inline="always")
@@ -225,15 +244,33 @@ def stage_point(alpha: np.ndarray, gammas: np.ndarray, i: int, q: np.ndarray, v:
                 kq: np.ndarray, kv: np.ndarray, qs: np.ndarray, vs: np.ndarray, sv: np.ndarray,
                 n: int) -> None:
     """Stage i's point (qs, vs) = y + sum_j alpha_ij k_j and sv = sum_j gamma_ij kv_j over the
-    first n coordinates; shared with snake_sim.axial_integrator, inlined."""
+    first n coordinates; shared with snake_sim.axial_integrator, inlined. The coordinates in
+    the inner loop: each sum in the order of j, and the compiler vectorizes over them."""
     for c in range(n):
         qs[c] = q[c]
         vs[c] = v[c]
         sv[c] = 0.0
-        for j in range(i):
-            qs[c] += alpha[i, j] * kq[j, c]
-            vs[c] += alpha[i, j] * kv[j, c]
-            sv[c] += gammas[i, j] * kv[j, c]
+    for j in range(i):
+        aij, gij = alpha[i, j], gammas[i, j]
+        for c in range(n):
+            qs[c] += aij * kq[j, c]
+            vs[c] += aij * kv[j, c]
+            sv[c] += gij * kv[j, c]
+
+
+@njit(inline="always")
+def acceleration_stage_point(alpha: np.ndarray, gammas: np.ndarray, i: int, a: np.ndarray,
+                             ka: np.ndarray, zs: np.ndarray, sa: np.ndarray) -> None:
+    """Stage i's accelerations zs = a + sum_j alpha_ij ka_j and sa = sum_j gamma_ij ka_j
+    (`rosenbrock_w_step`'s algebraic variable), as `stage_point` for q and v."""
+    for c in range(NQ):
+        zs[c] = a[c]
+        sa[c] = 0.0
+    for j in range(i):
+        aij, gij = alpha[i, j], gammas[i, j]
+        for c in range(NQ):
+            zs[c] += aij * ka[j, c]
+            sa[c] += gij * ka[j, c]
 
 
 @njit(inline="always")
@@ -270,7 +307,7 @@ def combine_stages(b: np.ndarray, stages: int, q: np.ndarray, v: np.ndarray, kq:
 
 
 #: Rows of the scratch array a step works in (`step_buffer`).
-BUFFER_ROWS = 3 * NQ + 2 * MAX_STAGES + 7 + WORK_ROWS
+BUFFER_ROWS = 2 * NQ + 3 * MAX_STAGES + 12 + WORK_ROWS
 
 
 @njit(cache=True)
@@ -279,27 +316,67 @@ def step_buffer() -> np.ndarray:
     return np.empty((BUFFER_ROWS, NQ))
 
 
+@njit(inline="always")
+def _buffer_rows(buf: np.ndarray, stages: int) -> tuple[np.ndarray, ...]:
+    """The step's arrays in `buf`: W, Dmp; the stage increments kq, kv, ka; Q, the stage point
+    (qs, vs, zs), the gamma sums (sv, sa), drive, M zs, two products and the model's scratch."""
+    LW, Dmp = buf[:NQ], buf[NQ:2 * NQ]
+    row = 2 * NQ
+    kq = buf[row:row + stages]
+    kv = buf[row + MAX_STAGES:row + MAX_STAGES + stages]
+    ka = buf[row + 2 * MAX_STAGES:row + 2 * MAX_STAGES + stages]
+    row += 3 * MAX_STAGES
+    return (LW, Dmp, kq, kv, ka, buf[row], buf[row + 1], buf[row + 2], buf[row + 3],
+            buf[row + 4], buf[row + 5], buf[row + 6], buf[row + 7], buf[row + 8], buf[row + 9],
+            buf[row + 10:row + 12], buf[row + 12:])
+
+
 @njit(cache=True, error_model="numpy")
-def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: int,
-                      dp: np.ndarray, par: np.ndarray, coef: np.ndarray, K: np.ndarray,
-                      C2: np.ndarray, S2: np.ndarray, friction_on: bool, buf: np.ndarray,
+def consistent_accelerations(q: np.ndarray, v: np.ndarray, t: float, mode: int, dp: np.ndarray,
+                             par: np.ndarray, coef: np.ndarray, K: np.ndarray, C2: np.ndarray,
+                             friction_on: bool, buf: np.ndarray, a: np.ndarray) -> None:
+    """a := M(q)^-1 Q(q, q_dot, t): the accelerations that belong to the state, where the
+    step's algebraic variable starts (`integrate`, when the caller has none)."""
+    LW, Dmp, _, _, _, Q, _, _, _, _, _, F, _, _, _, _, work = _buffer_rows(buf, 1)
+    drive_forces_into(t, mode, dp, F)
+    mass_and_forces_into(q, v, F, par, coef, K, C2, friction_on, False, LW, Q, Dmp, work)
+    _cholesky(LW, NQ)
+    _forward(LW, Q, NQ)
+    _backward(LW, Q, NQ)
+    a[:] = Q
+
+
+@njit(cache=True, error_model="numpy")
+def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, a: np.ndarray, t: float, h: float,
+                      mode: int, dp: np.ndarray, par: np.ndarray, coef: np.ndarray,
+                      K: np.ndarray, C2: np.ndarray, friction_on: bool, buf: np.ndarray,
                       t_end: float, drive_ready: bool, tab: Tableau | None) -> None:
-    """Advance (q, v) in place from t to t_end = t + h (t_end as the caller computes it, up to
-    rounding) by one step of the method `tab` (None: ROS34PW2, the module's constants).
+    """Advance (q, v, a) in place from t to t_end = t + h (t_end as the caller computes it, up
+    to rounding) by one step of the method `tab` (None: ROS34PW2, the module's constants).
+
+    The method is applied to the equations of motion in their index-1 form, the accelerations
+    a an algebraic variable of their own:
+
+        q' = v,   v' = a,   0 = M(q) a - Q(q, v, t).
+
+    With the Jacobian approximated as the ODE form's T (the slope of -Q by v, Dmp, kept; by
+    q, dropped; the constraint's slope by a, M0 = M(q) at the step's start, exact), stage i
+    solves one 11 x 11 system, with the same W = M0 - gamma h Dmp for every stage:
+
+        W L_i = Q_i - M_i zs_i + Dmp (gamma h zs_i + sv_i),   L_i = gamma ka_i + sa_i,
+        kv_i = h (zs_i + L_i),   kq_i = h (vs_i + sv_i) + gamma h kv_i,
+
+    at the stage point (qs_i, vs_i, zs_i) = (q, v, a) + sum_j alpha_ij k_j, with the sums
+    sv_i, sa_i = sum_j gamma_ij (kv_j, ka_j). A stage needs the product M_i zs_i, where the
+    ODE form, q'' = M(q)^-1 Q, needs a solve with M_i: three 9 x 9 factorizations a step
+    fewer, and the step is more accurate (docs/simulator-accuracy.md). Stage 1's kv_1 = h W^-1
+    Q_1, whatever a is. a must belong to (q, v) (`consistent_accelerations`); the method
+    carries it from step to step and across calls, as it does q and v.
 
     A method whose last stage is at the step's end (c = 1: ROS34PW2's is) evaluates it at
     t_end, and its drive stays in `buf`: a caller whose next step starts at this t_end,
     bitwise, passes drive_ready there and the step skips its stage 1 drive (one of four
     evaluations of the tanh drive). For other methods drive_ready is ignored.
-
-    With y = (q, q_dot) and the Jacobian approximated by T = [[0, I], [0, M0^-1 Dmp]] (M0, Dmp
-    at the step's start), each stage's 22 x 22 system reduces to one 11 x 11 system:
-    W kv_i = h M0 a_i + h Dmp sv_i with W = M0 - gamma h Dmp, a_i = M_i^-1 Q_i at the stage's
-    point (q_i, v_i), sv_i = sum_j GAMMA_ij kv_j, and kq_i = h (v_i + sv_i) + gamma h kv_i.
-    As M0 = W + gamma h Dmp, kv_i = h a_i + h W^-1 Dmp (gamma h a_i + sv_i): one product with
-    Dmp a stage and no M0 after W is formed (stage 1: a_1 = M0^-1 Q_1, sv_1 = 0, so kv_1 = h
-    W^-1 Q_1). a_i comes from `_accelerations` (9 x 9 Schur complement; S2 from
-    `fast_model.schur_coefficients`).
     """
     if tab is None:  # numba prunes the branch not taken: the default's are constants
         alpha, gammas, b, c, gamma, stages = ALPHA, GAMMA, B_WEIGHTS, C_NODES, GAMMA_DIAG, STAGES
@@ -307,15 +384,9 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
         alpha, gammas, b, c, gamma, stages = tab.alpha, tab.gammas, tab.b, tab.c, tab.gamma, \
             tab.b.shape[0]
     gh = gamma * h
-    # every array of the step in `buf`: W, Dmp, Schur complement; k_i; Q, stage point, sums,
-    # drive, a product; the model's scratch
-    LW, Dmp, S = buf[:NQ], buf[NQ:2 * NQ], buf[2 * NQ:3 * NQ]
-    row = 3 * NQ
-    kq, kv = buf[row:row + stages], buf[row + MAX_STAGES:row + MAX_STAGES + stages]
-    row += 2 * MAX_STAGES
-    Q, qs, vs, sv, F = buf[row], buf[row + 1], buf[row + 2], buf[row + 3], buf[row + 4]
-    y, u = buf[row + 5], buf[row + 6]
-    work = buf[row + 7:]
+    inv_gamma = 1.0 / gamma
+    LW, Dmp, kq, kv, ka, Q, qs, vs, zs, sv, sa, F, Mz, y, u, scratch, work = \
+        _buffer_rows(buf, stages)
     last_at_end = c[stages - 1] == 1.0
     if not (drive_ready and last_at_end):
         drive_forces_into(t, mode, dp, F)
@@ -326,24 +397,34 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
     _cholesky(LW, NQ)
     for i in range(stages):
         stage_point(alpha, gammas, i, q, v, kq, kv, qs, vs, sv, NQ)
-        kvi = kv[i]
-        if i == 0:
+        kvi, kai = kv[i], ka[i]
+        if i == 0:  # zs = a, sv = sa = 0: W L_1 = Q_1 - W a
             for n in range(NQ):
-                kvi[n] = h * Q[n]
+                kvi[n] = Q[n]
             _forward(LW, kvi, NQ)
             _backward(LW, kvi, NQ)
+            for n in range(NQ):
+                kai[n] = (kvi[n] - a[n]) * inv_gamma
+                kvi[n] *= h
         else:
+            acceleration_stage_point(alpha, gammas, i, a, ka, zs, sa)
             drive_forces_into(t_end if i == stages - 1 and last_at_end else t + c[i] * h, mode,
                               dp, F)
             forces_into(qs, vs, F, par, coef, friction_on, False, Q, Dmp, work)
-            _accelerations(work[0], work[1], par, K, S2, Q, S)  # Q := M_i^-1 Q_i
-            damping_product(gh, Q, sv, Dmp, y, u, NQ)
+            mass_times_into(work[0], work[1], par, K, C2, zs, scratch, Mz)
+            damping_product(gh, zs, sv, Dmp, y, u, NQ)
+            for n in range(NQ):
+                u[n] += Q[n] - Mz[n]
             _forward(LW, u, NQ)
             _backward(LW, u, NQ)
             for n in range(NQ):
-                kvi[n] = h * (Q[n] + u[n])
+                kai[n] = (u[n] - sa[n]) * inv_gamma
+                kvi[n] = h * (zs[n] + u[n])
         stage_position_increment(h, gh, vs, sv, kvi, kq[i], NQ)
     combine_stages(b, stages, q, v, kq, kv, NQ)
+    for i in range(stages):
+        for n in range(NQ):
+            a[n] += b[i] * ka[i, n]
 
 
 def _borrowed_typer(typingctx: Any, arr: Any) -> Any:
@@ -372,48 +453,50 @@ borrowed = cast(Callable[[np.ndarray], np.ndarray], intrinsic(_borrowed_typer))
 
 
 @njit(cache=True)
-def _alive(coef: np.ndarray, K: np.ndarray, C2: np.ndarray, S2: np.ndarray,
-           buf: np.ndarray) -> None:
+def _alive(coef: np.ndarray, K: np.ndarray, C2: np.ndarray, buf: np.ndarray) -> None:
     """Nothing: a use of `integrate`'s own arrays after its loop, so that they live (and their
     borrowed views stay valid) until there."""
 
 
 @njit(cache=True)
-def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, mode: int,
-              dp: np.ndarray, par: np.ndarray, friction_on: bool, sample_every: int,
-              out_q: np.ndarray, out_v: np.ndarray, tab: Tableau | None) -> int:
+def integrate(q: np.ndarray, v: np.ndarray, a: np.ndarray, a_known: bool, t0: float, h: float,
+              n_steps: int, mode: int, dp: np.ndarray, par: np.ndarray, friction_on: bool,
+              sample_every: int, out_q: np.ndarray, out_v: np.ndarray,
+              tab: Tableau | None) -> int:
     """Take n_steps steps of h from t0 by the method `tab` (None: ROS34PW2), updating (q, v)
-    in place.
+    and the accelerations a (the method's algebraic variable, `rosenbrock_w_step`) in place.
 
-    Every `sample_every` steps the state is written to the next row of out_q / out_v (which
-    must have n_steps // sample_every rows, or zero rows to record nothing). Returns the rows
-    written. The steps run on `borrowed` arrays: the arguments live until the call returns,
-    the arrays made here until `_alive`.
+    a_known says that a belongs to (q, v), as the last call left it; if not, a starts from
+    `consistent_accelerations`. Every `sample_every` steps the state is written to the next
+    row of out_q / out_v (which must have n_steps // sample_every rows, or zero rows to record
+    nothing). Returns the rows written. The steps run on `borrowed` arrays: the arguments live
+    until the call returns, the arrays made here until `_alive`.
     """
     coef = lever_arms(par[A], par[B])
     K, C2 = mass_coefficients(coef)
-    S2 = schur_coefficients(par, K, C2)
     buf = step_buffer()
-    qb, vb, dpb, parb = borrowed(q), borrowed(v), borrowed(dp), borrowed(par)
-    coefb, Kb, C2b, S2b, bufb = borrowed(coef), borrowed(K), borrowed(C2), borrowed(S2), \
-        borrowed(buf)
+    if not a_known:
+        consistent_accelerations(q, v, t0, mode, dp, par, coef, K, C2, friction_on, buf, a)
+    qb, vb, ab, dpb, parb = borrowed(q), borrowed(v), borrowed(a), borrowed(dp), borrowed(par)
+    coefb, Kb, C2b, bufb = borrowed(coef), borrowed(K), borrowed(C2), borrowed(buf)
     out_qb, out_vb = borrowed(out_q), borrowed(out_v)
     rows = 0
     for n in range(n_steps):
         # each step ends where the next starts, bitwise: the next reuses its last drive
-        rosenbrock_w_step(qb, vb, t0 + n * h, h, mode, dpb, parb, coefb, Kb, C2b, S2b,
+        rosenbrock_w_step(qb, vb, ab, t0 + n * h, h, mode, dpb, parb, coefb, Kb, C2b,
                           friction_on, bufb, t0 + (n + 1) * h, n > 0, tab)
         if sample_every > 0 and (n + 1) % sample_every == 0 and rows < out_qb.shape[0]:
             out_qb[rows, :] = qb
             out_vb[rows, :] = vb
             rows += 1
-    _alive(coef, K, C2, S2, buf)
+    _alive(coef, K, C2, buf)
     return rows
 
 
 @njit(cache=True)
-def integrate_valve_pieces(q: np.ndarray, v: np.ndarray, h: float, bounds: np.ndarray,
-                           targets: np.ndarray, setpoints: np.ndarray, lags: np.ndarray,
+def integrate_valve_pieces(q: np.ndarray, v: np.ndarray, a: np.ndarray, a_known: bool,
+                           h: float, bounds: np.ndarray, targets: np.ndarray,
+                           setpoints: np.ndarray, lags: np.ndarray,
                            w: np.ndarray, P: np.ndarray, par: np.ndarray, friction_on: bool,
                            sample_every: int, first_rows: np.ndarray, out_q: np.ndarray,
                            out_v: np.ndarray) -> None:
@@ -422,9 +505,9 @@ def integrate_valve_pieces(q: np.ndarray, v: np.ndarray, h: float, bounds: np.nd
     `snake.ValveSnake.advance` takes one piece (the same steps, so the same numbers: the
     Python between the pieces' calls was 3 % of a valve run).
 
-    lags = (chamber lag, regulator lag, k_A in N/Pa); w and P (chamber drives and regulator
-    pressures) are updated in place; piece j's samples (every `sample_every` steps) go to the
-    rows of out_q, out_v from first_rows[j].
+    lags = (chamber lag, regulator lag, k_A in N/Pa); a (accelerations, as `integrate`'s), w
+    and P (chamber drives and regulator pressures) are updated in place; piece j's samples
+    (every `sample_every` steps) go to the rows of out_q, out_v from first_rows[j].
     """
     dp = np.empty(N_VALVE_DP)
     for j in range(bounds.shape[0] - 1):
@@ -442,10 +525,10 @@ def integrate_valve_pieces(q: np.ndarray, v: np.ndarray, h: float, bounds: np.nd
         rest = duration - n_full * h
         r0 = first_rows[j]
         r1 = r0 + n_full // sample_every
-        integrate(q, v, t0, h, n_full, VALVES, dp, par, friction_on, sample_every,
-                  out_q[r0:r1], out_v[r0:r1], None)
+        integrate(q, v, a, a_known or j > 0, t0, h, n_full, VALVES, dp, par, friction_on,
+                  sample_every, out_q[r0:r1], out_v[r0:r1], None)
         if rest > 1e-9:
-            integrate(q, v, t0 + n_full * h, rest, 1, VALVES, dp, par, friction_on, 0,
+            integrate(q, v, a, True, t0 + n_full * h, rest, 1, VALVES, dp, par, friction_on, 0,
                       out_q[:0], out_v[:0], None)
         w_end, P_end = chamber_state(t0 + duration, dp)
         w[:] = w_end

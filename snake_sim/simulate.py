@@ -213,9 +213,11 @@ def _valve_pieces_compiled(snake: ValveSnake, bounds: list[float],
     w, pressure = snake.chamber_drive(), snake.applied_pressures_pa()
     first_rows = np.array([_sample_index(b0) + 1 for b0 in bounds[:-1]])
     out_v = np.empty_like(q)
-    integ.integrate_valve_pieces(snake.q, snake.v, snake.dt, np.array(bounds), targets,
+    integ.integrate_valve_pieces(snake.q, snake.v, snake.a, snake._accelerations_known(),
+                                 snake.dt, np.array(bounds), targets,
                                  np.array(snake.setpoints_pa), lags, w, pressure, snake._par,
                                  snake.friction, every, first_rows, q, out_v)
+    snake._accelerations_noted()
     snake.command(patterns[-1], setpoints)
     snake.time = bounds[-1]
     snake._w, snake._pressure = w, pressure

@@ -37,6 +37,13 @@ class Snake:
         self._par = model.pack_params(self.params)
         self.q = model.straight_state() if q0 is None else np.array(q0, dtype=float)
         self.v = np.zeros(model.NQ)
+        #: The accelerations the integrator carries from step to step (the index-1 form's
+        #: algebraic variable, snake_sim.integrator.rosenbrock_w_step), valid for the (q, v)
+        #: in `_a_of`. They satisfy M(q) a = Q to the method's error only (a few per cent at
+        #: 1 ms, more across the friction's fast sign changes): the state's own accelerations
+        #: are the model's M^-1 Q.
+        self.a = np.zeros(model.NQ)
+        self._a_of: np.ndarray | None = None
         self.time = 0.0
         #: The integrator's method (snake_sim.tableaus), None for the model's default.
         self.tableau: Tableau | None = None
@@ -65,8 +72,19 @@ class Snake:
     def _steps(self, t0: float, h: float, n_steps: int, mode: int, dp: np.ndarray,
                sample_every: int, out_q: np.ndarray, out_v: np.ndarray) -> None:
         """n_steps integrator steps of h from t0 (the model's integrator: snake_sim.integrator)."""
-        integ.integrate(self.q, self.v, t0, h, n_steps, mode, dp, self._par, self.friction,
-                        sample_every, out_q, out_v, self.tableau)
+        integ.integrate(self.q, self.v, self.a, self._accelerations_known(), t0, h, n_steps,
+                        mode, dp, self._par, self.friction, sample_every, out_q, out_v,
+                        self.tableau)
+        self._accelerations_noted()
+
+    def _accelerations_known(self) -> bool:
+        """Whether `a` belongs to the state: not if q or v were set since the last step (the
+        integrator then starts a from M(q)^-1 Q)."""
+        return self._a_of is not None and np.array_equal(self._a_of[:model.NQ], self.q) \
+            and np.array_equal(self._a_of[model.NQ:], self.v)
+
+    def _accelerations_noted(self) -> None:
+        self._a_of = np.concatenate([self.q, self.v])
 
     # --- what can be read off --------------------------------------------------------------
     def link_positions(self) -> np.ndarray:
