@@ -240,37 +240,34 @@ def mass_times_into(cs: np.ndarray, sn: np.ndarray, par: np.ndarray, K: np.ndarr
 
 
 @njit(inline="always")
+def stage_sums(alpha: np.ndarray, gammas: np.ndarray, i: int, x: np.ndarray, kx: np.ndarray,
+               xs: np.ndarray, sx: np.ndarray, n: int) -> None:
+    """Stage i's xs = x + sum_j alpha_ij kx_j and sx = sum_j gamma_ij kx_j over the first n
+    coordinates (the velocities' and the accelerations'). The coordinates in the inner loop:
+    each sum in the order of j, and the compiler vectorizes over them."""
+    for c in range(n):
+        xs[c] = x[c]
+        sx[c] = 0.0
+    for j in range(i):
+        aij, gij = alpha[i, j], gammas[i, j]
+        for c in range(n):
+            xs[c] += aij * kx[j, c]
+            sx[c] += gij * kx[j, c]
+
+
+@njit(inline="always")
 def stage_point(alpha: np.ndarray, gammas: np.ndarray, i: int, q: np.ndarray, v: np.ndarray,
                 kq: np.ndarray, kv: np.ndarray, qs: np.ndarray, vs: np.ndarray, sv: np.ndarray,
                 n: int) -> None:
     """Stage i's point (qs, vs) = y + sum_j alpha_ij k_j and sv = sum_j gamma_ij kv_j over the
-    first n coordinates; shared with snake_sim.axial_integrator, inlined. The coordinates in
-    the inner loop: each sum in the order of j, and the compiler vectorizes over them."""
+    first n coordinates; shared with snake_sim.axial_integrator, inlined."""
     for c in range(n):
         qs[c] = q[c]
-        vs[c] = v[c]
-        sv[c] = 0.0
     for j in range(i):
-        aij, gij = alpha[i, j], gammas[i, j]
+        aij = alpha[i, j]
         for c in range(n):
             qs[c] += aij * kq[j, c]
-            vs[c] += aij * kv[j, c]
-            sv[c] += gij * kv[j, c]
-
-
-@njit(inline="always")
-def acceleration_stage_point(alpha: np.ndarray, gammas: np.ndarray, i: int, a: np.ndarray,
-                             ka: np.ndarray, zs: np.ndarray, sa: np.ndarray) -> None:
-    """Stage i's accelerations zs = a + sum_j alpha_ij ka_j and sa = sum_j gamma_ij ka_j
-    (`rosenbrock_w_step`'s algebraic variable), as `stage_point` for q and v."""
-    for c in range(NQ):
-        zs[c] = a[c]
-        sa[c] = 0.0
-    for j in range(i):
-        aij, gij = alpha[i, j], gammas[i, j]
-        for c in range(NQ):
-            zs[c] += aij * ka[j, c]
-            sa[c] += gij * ka[j, c]
+    stage_sums(alpha, gammas, i, v, kv, vs, sv, n)
 
 
 @njit(inline="always")
@@ -407,7 +404,7 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, a: np.ndarray, t: float, h: 
                 kai[n] = (kvi[n] - a[n]) * inv_gamma
                 kvi[n] *= h
         else:
-            acceleration_stage_point(alpha, gammas, i, a, ka, zs, sa)
+            stage_sums(alpha, gammas, i, a, ka, zs, sa, NQ)  # the accelerations' point
             drive_forces_into(t_end if i == stages - 1 and last_at_end else t + c[i] * h, mode,
                               dp, F)
             forces_into(qs, vs, F, par, coef, friction_on, False, Q, Dmp, work)
