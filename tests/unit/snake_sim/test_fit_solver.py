@@ -70,9 +70,8 @@ def test_the_interval_covers_the_truth_and_k_A_and_k_w_are_named_correlated():
     A 95 % interval misses the truth in one noise draw of twenty, more where the speeds are
     rough in the parameters (at 0.65 MPa a difference quotient over 0.1 of k_A varies by about
     5 %), so one draw cannot hold it: of five draws (seeds 1 to 5) at most one may miss, and
-    none by more than twice the interval. With the integrator of 2026-12-25 the draw of seed 7
-    missed by 1.35 times, and three of seeds 1 to 8 missed, by 1.03 to 1.38 times (one of
-    eight with the integrator before)."""
+    none by more than twice the interval (measured: three of seeds 1 to 8 miss, by 1.03 to
+    1.38 times)."""
     misses = 0
     with LocalExecutor(2) as executor:
         results = [fit(noisy_conditions((0.40, 0.50, 0.65), seed=seed), ["k_A", "k_w_scale"],
