@@ -34,6 +34,7 @@ from snake_sim.integrator import (
     _backward,
     _cholesky,
     _forward,
+    alive,
     borrowed,
     combine_stages,
     damping_product,
@@ -255,12 +256,6 @@ def rosenbrock_w_step(q: np.ndarray, v: np.ndarray, t: float, h: float, mode: in
 
 
 @njit(cache=True)
-def _alive(buf: np.ndarray, q0: np.ndarray, v0: np.ndarray) -> None:
-    """Nothing: a use of a loop's own arrays after it, so that they live (and their borrowed
-    views stay valid) until there."""
-
-
-@njit(cache=True)
 def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, mode: int,
               dp: np.ndarray, par: np.ndarray, friction_on: bool, sample_every: int,
               out_q: np.ndarray, out_v: np.ndarray, tab: Tableau | None) -> int:
@@ -280,7 +275,7 @@ def integrate(q: np.ndarray, v: np.ndarray, t0: float, h: float, n_steps: int, m
             out_qb[rows, :] = qb
             out_vb[rows, :] = vb
             rows += 1
-    _alive(buf, q, v)
+    alive(buf)
     return rows
 
 
@@ -319,7 +314,7 @@ def integrate_controlled(q: np.ndarray, v: np.ndarray, t0: float, duration: floa
     buf_own = step_buffer(nq)
     q0_own, v0_own = np.empty(nq), np.empty(nq)
     # the steps on `borrowed` arrays, as integrator.integrate's (no reference counting); the
-    # arrays made here live until `_alive`, the arguments until the call returns
+    # arrays made here live until `alive`, the arguments until the call returns
     buf, q0, v0 = borrowed(buf_own), borrowed(q0_own), borrowed(v0_own)
     q, v, dp, par = borrowed(q), borrowed(v), borrowed(dp), borrowed(par)
     weights, out_q, out_v = borrowed(weights), borrowed(out_q), borrowed(out_v)
@@ -363,4 +358,4 @@ def integrate_controlled(q: np.ndarray, v: np.ndarray, t0: float, duration: floa
             h = step * max(SHRINK_MAX, SAFETY * err ** (-1.0 / 3.0))
     ctrl[0] = h
     ctrl[1] = err_old
-    _alive(buf_own, q0_own, v0_own)
+    alive(buf_own, q0_own, v0_own)

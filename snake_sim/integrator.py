@@ -193,8 +193,8 @@ def cholesky_in_place(A: np.ndarray) -> None:
     """Overwrite the lower triangle of a symmetric positive definite A with L, L L^T = A, but
     with 1 / L_jj on the diagonal, and the upper triangle with L^T.
 
-    In place and with reciprocals because the integrator factorizes four matrices a step and
-    solves with them seven times: no allocation, multiplications instead of divisions.
+    In place and with reciprocals because the integrator factorizes W every step and solves
+    with it four times: no allocation, multiplications instead of divisions.
     """
     _cholesky(A, A.shape[0])
 
@@ -450,9 +450,10 @@ borrowed = cast(Callable[[np.ndarray], np.ndarray], intrinsic(_borrowed_typer))
 
 
 @njit(cache=True)
-def _alive(coef: np.ndarray, K: np.ndarray, C2: np.ndarray, buf: np.ndarray) -> None:
-    """Nothing: a use of `integrate`'s own arrays after its loop, so that they live (and their
-    borrowed views stay valid) until there."""
+def alive(*arrays: np.ndarray) -> None:
+    """Nothing: a use of a step loop's own arrays after the loop, so that they live (and their
+    `borrowed` views stay valid) until there; this module's and snake_sim.axial_integrator's
+    loops call it."""
 
 
 @njit(cache=True)
@@ -467,7 +468,7 @@ def integrate(q: np.ndarray, v: np.ndarray, a: np.ndarray, a_known: bool, t0: fl
     `consistent_accelerations`. Every `sample_every` steps the state is written to the next
     row of out_q / out_v (which must have n_steps // sample_every rows, or zero rows to record
     nothing). Returns the rows written. The steps run on `borrowed` arrays: the arguments live
-    until the call returns, the arrays made here until `_alive`.
+    until the call returns, the arrays made here until `alive`.
     """
     coef = lever_arms(par[A], par[B])
     K, C2 = mass_coefficients(coef)
@@ -486,7 +487,7 @@ def integrate(q: np.ndarray, v: np.ndarray, a: np.ndarray, a_known: bool, t0: fl
             out_qb[rows, :] = qb
             out_vb[rows, :] = vb
             rows += 1
-    _alive(coef, K, C2, buf)
+    alive(coef, K, C2, buf)
     return rows
 
 
